@@ -1,0 +1,61 @@
+"""Basis functions sigma(x) and their Jacobians sigma'(x), vectorised over points."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+def monomial_exponents(state_dim: int, degrees) -> np.ndarray:
+    """Exponents of all monomials of the given total degrees, highest power of x1 first.
+
+    For n = 2, degree 2 this is [x1^2, x1 x2, x2^2], the basis of the paper's example.
+    """
+    rows = []
+    for degree in degrees:
+        for combo in itertools.combinations_with_replacement(range(state_dim), degree):
+            exponent = np.zeros(state_dim, dtype=int)
+            for index in combo:
+                exponent[index] += 1
+            rows.append(exponent)
+    return np.array(rows, dtype=int)
+
+
+class PolynomialBasis:
+    """sigma(x) = all monomials of x of the given total degrees."""
+
+    def __init__(self, state_dim: int, degrees=(2,)):
+        degrees = tuple(int(d) for d in np.atleast_1d(degrees))
+        if state_dim < 1:
+            raise ConfigError("game.state_dim", f"must be at least 1, got {state_dim}")
+        if not degrees or min(degrees) < 1 or len(set(degrees)) != len(degrees):
+            raise ConfigError("basis.degrees", f"must be distinct positive integers, got {list(degrees)}")
+        self.state_dim = state_dim
+        self.degrees = degrees
+        self.exponents = monomial_exponents(state_dim, degrees)  # (p, n)
+        # d/dx_l of x^e = e_l x^(e - 1_l): precompute exponents and coefficients once.
+        shifted = self.exponents[None, :, :] - np.eye(state_dim, dtype=int)[:, None, :]  # (n, p, n)
+        self._jac_coeff = self.exponents.T.astype(float)  # (n, p)
+        self._jac_exponents = np.clip(shifted, 0, None)  # (n, p, n)
+
+    @property
+    def size(self) -> int:
+        return self.exponents.shape[0]
+
+    def names(self) -> list[str]:
+        names = []
+        for exponent in self.exponents:
+            factors = [f"x{l + 1}" + (f"^{e}" if e > 1 else "") for l, e in enumerate(exponent) if e]
+            names.append("*".join(factors))
+        return names
+
+    def values(self, points: np.ndarray) -> np.ndarray:
+        """sigma at each point: (M, n) -> (M, p)."""
+        return np.prod(points[:, None, :] ** self.exponents[None], axis=-1)
+
+    def jacobian(self, points: np.ndarray) -> np.ndarray:
+        """sigma' at each point: (M, n) -> (M, p, n), entry [k, a, l] = d sigma_a / d x_l."""
+        powers = np.prod(points[:, None, None, :] ** self._jac_exponents[None], axis=-1)  # (M, n, p)
+        return np.transpose(powers * self._jac_coeff[None], (0, 2, 1))

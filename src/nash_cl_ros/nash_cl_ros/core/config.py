@@ -1,0 +1,318 @@
+"""Typed configuration, parsed and validated once from ROS 2 params-file sections.
+
+A params file has a shared section ``/**`` (the game and the run, common
+knowledge of every node) and one section per node, e.g. ``player_1`` with that
+player's learner settings. ``load_params_file`` gives the same ``GameConfig``
+that the nodes build from their declared ROS parameters.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Optional
+
+import numpy as np
+import yaml
+
+from .basis import PolynomialBasis
+from .errors import ConfigError
+from .game import Game
+from .learner import LearnerGains
+from .models import make_model, matrix_param
+
+INTEGRATORS = ("euler", "rk4")
+MODES = ("lockstep", "realtime")
+EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
+
+
+def _get(params: dict, key: str, name: str, default=None, required=False):
+    if key in params:
+        return params[key]
+    if required:
+        raise ConfigError(name, "is required")
+    return default
+
+
+def _number(params, key, name, default=None, required=False, positive=False, nonnegative=False) -> float:
+    value = _get(params, key, name, default, required)
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(name, f"must be a number, got {value!r}") from None
+    if not np.isfinite(value):
+        raise ConfigError(name, f"must be finite, got {value}")
+    if positive and value <= 0:
+        raise ConfigError(name, f"must be positive, got {value}")
+    if nonnegative and value < 0:
+        raise ConfigError(name, f"must be non-negative, got {value}")
+    return value
+
+
+def _vector(params, key, name, length=None, default=None, required=False) -> np.ndarray:
+    value = _get(params, key, name, default, required)
+    try:
+        array = np.asarray(value, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError(name, f"must be a list of numbers, got {value!r}") from None
+    if length is not None and array.size != length:
+        raise ConfigError(name, f"must have {length} values, got {array.size}")
+    if not np.all(np.isfinite(array)):
+        raise ConfigError(name, f"has non-finite values: {array.tolist()}")
+    return array
+
+
+def _integers(params, key, name, default=None, required=False) -> tuple[int, ...]:
+    value = _get(params, key, name, default, required)
+    values = np.atleast_1d(value)
+    if values.size == 0 or not all(float(v) == int(v) and int(v) > 0 for v in values):
+        raise ConfigError(name, f"must be positive integers, got {value!r}")
+    return tuple(int(v) for v in values)
+
+
+def _choice(params, key, name, choices, default) -> str:
+    value = str(_get(params, key, name, default))
+    if value not in choices:
+        raise ConfigError(name, f"must be one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class ExtrapolationSpec:
+    """Where player i evaluates its Bellman error besides the trajectory (Assumption 1)."""
+
+    kind: str = "none"
+    low: tuple = ()
+    high: tuple = ()
+    counts: tuple = ()
+    num_points: int = 0
+    seed: int = 0
+    points: tuple = ()
+
+    @classmethod
+    def from_params(cls, params: dict, state_dim: int, prefix: str) -> "ExtrapolationSpec":
+        kind = _choice(params, "kind", f"{prefix}.kind", EXTRAPOLATION_KINDS, "none")
+        if kind == "none":
+            return cls()
+        if kind == "list":
+            points = _vector(params, "points", f"{prefix}.points", required=True)
+            if points.size == 0 or points.size % state_dim:
+                raise ConfigError(f"{prefix}.points", f"must hold M x {state_dim} values (row-major), got {points.size}")
+            return cls(kind=kind, points=tuple(points))
+        low = _vector(params, "low", f"{prefix}.low", length=state_dim, required=True)
+        high = _vector(params, "high", f"{prefix}.high", length=state_dim, required=True)
+        if np.any(high <= low):
+            raise ConfigError(f"{prefix}.high", f"must exceed {prefix}.low in every coordinate, got {high.tolist()} vs {low.tolist()}")
+        if kind == "grid":
+            counts = _integers(params, "counts", f"{prefix}.counts", required=True)
+            if len(counts) == 1:
+                counts = counts * state_dim
+            if len(counts) != state_dim:
+                raise ConfigError(f"{prefix}.counts", f"must have 1 or {state_dim} values, got {len(counts)}")
+            return cls(kind=kind, low=tuple(low), high=tuple(high), counts=counts)
+        num_points = _integers(params, "num_points", f"{prefix}.num_points", required=True)[0]
+        seed = int(_number(params, "seed", f"{prefix}.seed", default=0, nonnegative=True))
+        return cls(kind=kind, low=tuple(low), high=tuple(high), num_points=num_points, seed=seed)
+
+    def build(self, state_dim: int) -> np.ndarray:
+        if self.kind == "none":
+            return np.zeros((0, state_dim))
+        if self.kind == "list":
+            return np.asarray(self.points, dtype=float).reshape(-1, state_dim)
+        if self.kind == "grid":
+            axes = [np.linspace(lo, hi, c) for lo, hi, c in zip(self.low, self.high, self.counts)]
+            return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, state_dim)
+        rng = np.random.default_rng(self.seed)
+        return rng.uniform(self.low, self.high, size=(self.num_points, state_dim))
+
+
+@dataclass(frozen=True)
+class ProbingSettings:
+    """Exploration signal a * sum_k sin(w_k t) added to the applied control (baseline only)."""
+
+    amplitude: float = 0.0
+    frequencies: tuple = (1.0,)
+
+    @classmethod
+    def from_params(cls, params: dict, prefix: str) -> "ProbingSettings":
+        amplitude = _number(params, "amplitude", f"{prefix}.amplitude", default=0.0, nonnegative=True)
+        frequencies = _vector(params, "frequencies", f"{prefix}.frequencies", default=[1.0])
+        return cls(amplitude, tuple(frequencies))
+
+    def signal(self, t: float, size: int) -> np.ndarray:
+        if self.amplitude == 0.0:
+            return np.zeros(size)
+        return np.full(size, self.amplitude * float(np.sum(np.sin(np.asarray(self.frequencies) * t))))
+
+
+@dataclass(frozen=True)
+class PlayerSettings:
+    """One player's learner: gains, initial estimates, extrapolation points, probing."""
+
+    gains: LearnerGains
+    gamma_initial: float
+    critic_initial: tuple
+    actor_initial: tuple
+    extrapolation: ExtrapolationSpec
+    probing: ProbingSettings = field(default_factory=ProbingSettings)
+
+    @classmethod
+    def from_params(cls, params: dict, basis_size: int, state_dim: int, prefix: str) -> "PlayerSettings":
+        gains = LearnerGains(
+            eta_c1=_number(params, "eta_c1", f"{prefix}.eta_c1", required=True, positive=True),
+            eta_c2=_number(params, "eta_c2", f"{prefix}.eta_c2", required=True, nonnegative=True),
+            eta_a1=_number(params, "eta_a1", f"{prefix}.eta_a1", required=True, positive=True),
+            eta_a2=_number(params, "eta_a2", f"{prefix}.eta_a2", required=True, nonnegative=True),
+            beta=_number(params, "beta", f"{prefix}.beta", required=True, nonnegative=True),
+            nu=_number(params, "nu", f"{prefix}.nu", required=True, positive=True),
+            gamma_max=_number(params, "gamma_max", f"{prefix}.gamma_max", required=True, positive=True),
+        )
+        gamma_initial = _number(params, "gamma_initial", f"{prefix}.gamma_initial", required=True, positive=True)
+        if gamma_initial > gains.gamma_max:
+            raise ConfigError(f"{prefix}.gamma_initial", f"must not exceed gamma_max ({gains.gamma_max}), got {gamma_initial}")
+        critic = _vector(params, "critic_initial", f"{prefix}.critic_initial", length=basis_size, required=True)
+        actor = _vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
+        extrapolation = ExtrapolationSpec.from_params(params.get("extrapolation", {}), state_dim, f"{prefix}.extrapolation")
+        probing = ProbingSettings.from_params(params.get("probing", {}), f"{prefix}.probing")
+        return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    time_step: float
+    duration: float
+    integrator: str
+    mode: str
+    initial_state: tuple
+    record_every: int = 1
+
+    @classmethod
+    def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
+        return cls(
+            time_step=_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
+            duration=_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
+            integrator=_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
+            mode=_choice(params, "mode", f"{prefix}.mode", MODES, "lockstep"),
+            initial_state=tuple(_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
+            record_every=_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
+        )
+
+    @property
+    def num_steps(self) -> int:
+        return int(round(self.duration / self.time_step))
+
+
+@dataclass(frozen=True)
+class GameSpec:
+    """The common-knowledge game: model, dimensions, costs, bases, known ideal weights."""
+
+    name: str
+    model: str
+    state_dim: int
+    input_dims: tuple
+    basis_degrees: tuple
+    state_costs: tuple
+    input_costs: tuple
+    ideal_weights: tuple  # per player: tuple of p floats or None
+    raw: dict
+
+    @classmethod
+    def from_params(cls, params: dict, prefix: str = "game") -> "GameSpec":
+        model = str(_get(params, "model", f"{prefix}.model", required=True))
+        state_dim = _integers(params, "state_dim", f"{prefix}.state_dim", required=True)[0]
+        input_dims = _integers(params, "input_dims", f"{prefix}.input_dims", required=True)
+        num_players = _integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims))[0]
+        if num_players != len(input_dims):
+            raise ConfigError(f"{prefix}.input_dims", f"must have one entry per player ({num_players}), got {len(input_dims)}")
+        degrees = _integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,))
+        basis_size = PolynomialBasis(state_dim, degrees).size
+        state_costs, input_costs, ideal = [], [], []
+        for i in range(num_players):
+            name = f"{prefix}.player_{i + 1}"
+            section = params.get(f"player_{i + 1}")
+            if not isinstance(section, dict):
+                raise ConfigError(name, "is required (Q, R of this player)")
+            state_costs.append(matrix_param(section, "Q", f"{name}.Q", state_dim, state_dim))
+            r = _vector(section, "R", f"{name}.R", length=sum(m * m for m in input_dims), required=True)
+            blocks, offset = [], 0
+            for m in input_dims:
+                blocks.append(r[offset : offset + m * m].reshape(m, m))
+                offset += m * m
+            input_costs.append(tuple(blocks))
+            known = section.get("ideal_weights")
+            ideal.append(None if known in (None, []) else tuple(_vector(section, "ideal_weights", f"{name}.ideal_weights", length=basis_size)))
+        return cls(
+            name=str(params.get("name", "game")),
+            model=model,
+            state_dim=state_dim,
+            input_dims=input_dims,
+            basis_degrees=degrees,
+            state_costs=tuple(state_costs),
+            input_costs=tuple(input_costs),
+            ideal_weights=tuple(ideal),
+            raw=params,
+        )
+
+    @property
+    def num_players(self) -> int:
+        return len(self.input_dims)
+
+    @property
+    def basis_size(self) -> int:
+        return PolynomialBasis(self.state_dim, self.basis_degrees).size
+
+    def build(self) -> Game:
+        model = make_model(self.model, self.raw, self.state_dim, self.input_dims)
+        bases = [PolynomialBasis(self.state_dim, self.basis_degrees) for _ in self.input_dims]
+        return Game(model, list(self.state_costs), [list(r) for r in self.input_costs], bases, name=self.name)
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    game: GameSpec
+    run: RunSettings
+    players: tuple  # PlayerSettings per player
+    source: Optional[str] = None
+
+    @classmethod
+    def from_sections(cls, shared: dict, nodes: dict, source: Optional[str] = None) -> "GameConfig":
+        """``shared`` is the ``/**`` parameter tree, ``nodes`` maps node names to theirs."""
+        game = GameSpec.from_params(shared.get("game", {}))
+        run = RunSettings.from_params(shared.get("run", {}), game.state_dim)
+        players = []
+        for i in range(game.num_players):
+            node = f"player_{i + 1}"
+            section = nodes.get(node, {}).get("learner")
+            if section is None:
+                raise ConfigError(f"{node}.learner", "is required (this player's gains and initial weights)")
+            players.append(PlayerSettings.from_params(section, game.basis_size, game.state_dim, f"{node}.learner"))
+        return cls(game, run, tuple(players), source)
+
+
+def read_params_file(path) -> tuple[dict, dict]:
+    """Split a ROS 2 params file into the shared ``/**`` tree and the per-node trees."""
+    path = Path(path)
+    try:
+        document = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise ConfigError("config", f"cannot read {path}: {exc.strerror}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError("config", f"{path} is not valid YAML: {exc}") from None
+    if not isinstance(document, dict):
+        raise ConfigError("config", f"{path} is not a ROS 2 params file (top level must map node names to sections)")
+    shared, nodes = {}, {}
+    for node_name, section in document.items():
+        if not isinstance(section, dict) or "ros__parameters" not in section:
+            raise ConfigError("config", f"section {node_name!r} of {path} has no ros__parameters")
+        parameters = section["ros__parameters"] or {}
+        if node_name in ("/**", "**"):
+            shared = parameters
+        else:
+            nodes[str(node_name).lstrip("/")] = parameters
+    return shared, nodes
+
+
+def load_params_file(path, overrides: Optional[dict] = None) -> GameConfig:
+    shared, nodes = read_params_file(path)
+    if overrides:
+        shared = {**shared, "run": {**shared.get("run", {}), **overrides}}
+    return GameConfig.from_sections(shared, nodes, source=str(path))

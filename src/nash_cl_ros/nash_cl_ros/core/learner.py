@@ -1,0 +1,197 @@
+"""The concurrent-learning critic, least-squares gain and actor of section III, vectorised.
+
+One ``Learner`` holds any subset of the players: all of them in the monolithic
+simulator, one in a player node. Every quantity is evaluated for a stack of
+"slots" per player: slot 0 is the trajectory point x(t), slots 1..M_i are the
+player's extrapolation points x_ik. Everything that depends only on the fixed
+points is computed once in ``__init__``; a step costs a fixed number of numpy
+calls whatever the number of points.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import ConfigError
+from .game import Game
+
+
+@dataclass(frozen=True)
+class LearnerGains:
+    """Gains of one player's update laws (eqs. CriticUpdate, ActorUpdate)."""
+
+    eta_c1: float
+    eta_c2: float
+    eta_a1: float
+    eta_a2: float
+    beta: float
+    nu: float
+    gamma_max: float
+
+    def validate(self, prefix: str) -> None:
+        for name in ("eta_c1", "eta_c2", "eta_a1", "eta_a2", "beta", "nu", "gamma_max"):
+            value = getattr(self, name)
+            if not np.isfinite(value):
+                raise ConfigError(f"{prefix}.{name}", f"must be finite, got {value}")
+            strict = name in ("eta_c1", "eta_a1", "nu", "gamma_max")
+            if value < 0 or (strict and value == 0):
+                raise ConfigError(f"{prefix}.{name}", f"must be {'positive' if strict else 'non-negative'}, got {value}")
+
+
+@dataclass
+class LearnerState:
+    """Critic weights W_ci (P, p), least-squares gains Gamma_i (P, p, p), actor weights W_ai (P, p)."""
+
+    critic: np.ndarray
+    gamma: np.ndarray
+    actor: np.ndarray
+
+    def copy(self) -> "LearnerState":
+        return LearnerState(self.critic.copy(), self.gamma.copy(), self.actor.copy())
+
+    def axpy(self, step: float, rate: "LearnerState") -> "LearnerState":
+        return LearnerState(self.critic + step * rate.critic, self.gamma + step * rate.gamma, self.actor + step * rate.actor)
+
+
+@dataclass
+class Evaluation:
+    """What one evaluation of the laws computed, kept for diagnostics."""
+
+    rate: LearnerState
+    omega: np.ndarray  # (P, K, p)
+    rho: np.ndarray  # (P, K)
+    delta: np.ndarray  # (P, K) approximate Bellman errors, slot 0 on the trajectory
+
+
+class Learner:
+    """Update laws of the players ``players`` (0-based) of ``game``."""
+
+    def __init__(self, game: Game, players, gains, extrapolation_points):
+        self.game = game
+        self.players = list(players)
+        if len(gains) != len(self.players) or len(extrapolation_points) != len(self.players):
+            raise ConfigError("learner", "needs gains and extrapolation points for each player it learns for")
+        n, p, N = game.state_dim, game.basis_size, game.num_players
+        self.num_points = np.array([len(points) for points in extrapolation_points], dtype=int)
+        slots = 1 + int(self.num_points.max(initial=0))
+        P = len(self.players)
+        for k, (gain, points) in enumerate(zip(gains, extrapolation_points)):
+            gain.validate(f"player_{self.players[k] + 1}.learner")
+            points = np.asarray(points, dtype=float).reshape(-1, n) if len(points) else np.zeros((0, n))
+            if not np.all(np.isfinite(points)):
+                raise ConfigError(f"player_{self.players[k] + 1}.learner.extrapolation", "has non-finite points")
+        self._same_basis = all(np.array_equal(b.exponents, game.bases[0].exponents) for b in game.bases)
+        self.eta_c1 = np.array([g.eta_c1 for g in gains])
+        self.eta_a1 = np.array([g.eta_a1 for g in gains])[:, None]
+        self.eta_a2 = np.array([g.eta_a2 for g in gains])[:, None]
+        self.beta = np.array([g.beta for g in gains])[:, None, None]
+        self.nu = np.array([g.nu for g in gains])[:, None]
+        self.gamma_max = np.array([g.gamma_max for g in gains])
+        # Slot weights: eta_c1 on the trajectory, eta_c2 / M_xi on each point, 0 on padding.
+        self.slot_weights = np.zeros((P, slots))
+        self.slot_weights[:, 0] = self.eta_c1
+        self.drift_term = np.zeros((P, slots, p))  # sigma_i' f
+        self.coupling = np.zeros((P, slots, p, N * p))  # [sigma_i' G_j sigma_j'^T]_j
+        self.cost_coupling = np.zeros((P, slots, N, p, p))  # sigma_j' G_ij sigma_j'^T
+        self.state_cost = np.zeros((P, slots))  # x' Q_i x
+        for k, points in enumerate(extrapolation_points):
+            m = int(self.num_points[k])
+            if m == 0:
+                continue
+            points = np.asarray(points, dtype=float).reshape(m, n)
+            self.slot_weights[k, 1 : 1 + m] = gains[k].eta_c2 / m
+            terms = self.regressor_terms(points, [self.players[k]])
+            for array, value in zip(
+                (self.drift_term, self.coupling, self.cost_coupling, self.state_cost), terms
+            ):
+                array[k, 1 : 1 + m] = value[0]
+        self.point_mask = np.zeros((P, slots), dtype=bool)
+        for k, m in enumerate(self.num_points):
+            self.point_mask[k, 1 : 1 + m] = True
+        self._state_costs = np.stack([game.state_costs[i] for i in self.players])
+
+    def regressor_terms(self, points: np.ndarray, players=None):
+        """The point-only factors of omega_i and delta_i (eq. deltaiHat) for ``players`` at ``points``.
+
+        Returns sigma_i' f (P, M, p), [sigma_i' G_j sigma_j'^T]_j (P, M, p, N p),
+        sigma_j' G_ij sigma_j'^T (P, M, N, p, p) and x' Q_i x (P, M).
+        """
+        game = self.game
+        players = self.players if players is None else players
+        if self._same_basis:
+            jac = game.bases[0].jacobian(points)  # (M, p, n)
+            jac_all = np.broadcast_to(jac[:, None], (len(points), game.num_players) + jac.shape[1:])
+        else:
+            jac_all = np.stack([basis.jacobian(points) for basis in game.bases], axis=1)  # (M, N, p, n)
+        jac_all_t = np.swapaxes(jac_all, -1, -2)  # (M, N, n, p)
+        drift = game.model.drift(points)  # (M, n)
+        control_coupling = game.control_coupling(points)  # (M, N, n, n)
+        g_sigma = control_coupling @ jac_all_t  # G_j sigma_j'^T, (M, N, n, p)
+        drift_terms, couplings, cost_couplings, state_costs = [], [], [], []
+        for i in players:
+            jac_i = jac_all[:, i]  # (M, p, n)
+            drift_terms.append(np.einsum("man,mn->ma", jac_i, drift))
+            coupling = np.einsum("man,mjnb->majb", jac_i, g_sigma)
+            couplings.append(coupling.reshape(coupling.shape[0], coupling.shape[1], -1))
+            cost_couplings.append(jac_all @ game.cost_coupling(points, i) @ jac_all_t)
+            state_costs.append(np.einsum("mn,nl,ml->m", points, game.state_costs[i], points))
+        return tuple(np.stack(t) for t in (drift_terms, couplings, cost_couplings, state_costs))
+
+    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray) -> Evaluation:
+        """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
+
+        ``all_actor`` (N, p) holds every player's actor weights W_aj (the coordinator's bundle);
+        the rows of the local players must equal ``learner_state.actor``.
+        """
+        terms = self.regressor_terms(np.asarray(state, dtype=float)[None, :])
+        self.drift_term[:, 0] = terms[0][:, 0]
+        self.coupling[:, 0] = terms[1][:, 0]
+        self.cost_coupling[:, 0] = terms[2][:, 0]
+        self.state_cost[:, 0] = terms[3][:, 0]
+
+        critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
+        # omega_i = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj  (eq. deltaiHat)
+        omega = self.drift_term - 0.5 * (self.coupling @ all_actor.reshape(-1))
+        # sigma_j' G_ij sigma_j'^T W_aj, shared by delta_i and the actor law
+        cost_weighted = (self.cost_coupling @ all_actor[:, :, None])[..., 0]  # (P, K, N, p)
+        critic_term = np.einsum("pka,pa->pk", omega, critic)
+        # delta_i = omega_i^T W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat)
+        delta = critic_term + self.state_cost + 0.25 * np.einsum("pkja,ja->pk", cost_weighted, all_actor)
+        gamma_omega = omega @ gamma  # (Gamma_i omega_i)^T, Gamma_i symmetric
+        rho = 1.0 + self.nu * np.einsum("pka,pka->pk", omega, gamma_omega)  # rho_i = 1 + nu_i omega' Gamma omega
+        # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
+        critic_rate = -np.einsum("pka,pk->pa", gamma_omega, self.slot_weights * delta / rho)
+        # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
+        trajectory = gamma_omega[:, 0] / rho[:, 0, None]
+        gamma_rate = self.beta * gamma - self.eta_c1[:, None, None] * trajectory[:, :, None] * trajectory[:, None, :]
+        gamma_rate *= self._below_saturation(gamma)[:, None, None]
+        # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
+        #   + 1/4 sum_k w_k sum_j sigma_j' G_ij sigma_j'^T W_aj omega_k' W_ci / rho_k
+        actor_rate = -self.eta_a1 * (actor - critic) - self.eta_a2 * actor
+        actor_rate += 0.25 * np.einsum("pkja,pk->pa", cost_weighted, self.slot_weights * critic_term / rho)
+        return Evaluation(LearnerState(critic_rate, gamma_rate, actor_rate), omega, rho, delta)
+
+    def _below_saturation(self, gamma: np.ndarray) -> np.ndarray:
+        """1{||Gamma_i||_2 <= Gamma_bar_i}; the Frobenius norm bounds the spectral one, so eigvalsh only near the bound."""
+        frobenius = np.sqrt(np.einsum("pab,pab->p", gamma, gamma))
+        below = frobenius <= self.gamma_max
+        if not below.all():
+            near = ~below
+            below[near] = np.linalg.eigvalsh(gamma[near])[:, -1] <= self.gamma_max[near]
+        return below
+
+    def assumption1(self, evaluation: Evaluation):
+        """c_x = lambda_min(sum_k omega^k omega^k' / rho^k) / M_xi and its rank, per player (eq. CLRank2)."""
+        p = self.game.basis_size
+        weights = np.where(self.point_mask, 1.0 / np.maximum(evaluation.rho, 1e-300), 0.0)
+        gram = np.einsum("pka,pk,pkb->pab", evaluation.omega, weights, evaluation.omega)
+        eigenvalues = np.linalg.eigvalsh(gram)
+        tolerance = p * np.finfo(float).eps * np.maximum(np.abs(eigenvalues).max(axis=1), 1e-300)
+        rank = (eigenvalues > tolerance[:, None]).sum(axis=1)
+        cx = np.where(self.num_points > 0, eigenvalues[:, 0] / np.maximum(self.num_points, 1), 0.0)
+        return cx, rank
+
+    def extrapolation_rms(self, evaluation: Evaluation) -> np.ndarray:
+        squares = np.where(self.point_mask, evaluation.delta ** 2, 0.0).sum(axis=1)
+        return np.sqrt(squares / np.maximum(self.num_points, 1))

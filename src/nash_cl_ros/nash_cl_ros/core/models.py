@@ -1,0 +1,95 @@
+"""Plant models x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics), vectorised over points.
+
+A model exposes ``state_dim``, ``input_dims``, ``drift(X) -> (M, n)`` and
+``input_matrices(X) -> list of (M, n, m_i)``. ``make_model`` builds one by name
+from the ``game`` parameters; ``module.path:factory`` loads a user model.
+"""
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from .errors import ConfigError
+
+
+class VamvoudakisLewis2011:
+    """Two-player example of Vamvoudakis & Lewis (2011); V1* = 0.5x1^2 + x2^2, V2* = 0.25x1^2 + 0.5x2^2."""
+
+    state_dim = 2
+    input_dims = (1, 1)
+
+    def drift(self, points: np.ndarray) -> np.ndarray:
+        x1, x2 = points[:, 0], points[:, 1]
+        g1 = np.cos(2.0 * x1) + 2.0
+        g2 = np.sin(4.0 * x1 ** 2) + 2.0
+        return np.stack(
+            [x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 ** 2 + 0.25 * x2 * g2 ** 2], axis=1
+        )
+
+    def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
+        x1 = points[:, 0]
+        zeros = np.zeros_like(x1)
+        g1 = np.stack([zeros, np.cos(2.0 * x1) + 2.0], axis=1)[:, :, None]
+        g2 = np.stack([zeros, np.sin(4.0 * x1 ** 2) + 2.0], axis=1)[:, :, None]
+        return [g1, g2]
+
+
+class LinearModel:
+    """x' = A x + sum_i B_i u_i."""
+
+    def __init__(self, A: np.ndarray, B: list[np.ndarray]):
+        self.A = A
+        self.B = B
+        self.state_dim = A.shape[0]
+        self.input_dims = tuple(b.shape[1] for b in B)
+
+    def drift(self, points: np.ndarray) -> np.ndarray:
+        return points @ self.A.T
+
+    def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
+        return [np.broadcast_to(b, (points.shape[0],) + b.shape) for b in self.B]
+
+
+def matrix_param(params: dict, key: str, full_name: str, rows: int, cols: int) -> np.ndarray:
+    """A row-major matrix parameter, checked for size and finiteness."""
+    if key not in params:
+        raise ConfigError(full_name, "is required")
+    try:
+        values = np.asarray(params[key], dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError(full_name, f"must be a list of numbers, got {params[key]!r}") from None
+    if values.size != rows * cols:
+        raise ConfigError(full_name, f"needs {rows}x{cols} = {rows * cols} values (row-major), got {values.size}")
+    if not np.all(np.isfinite(values)):
+        raise ConfigError(full_name, "has non-finite values")
+    return values.reshape(rows, cols)
+
+
+def make_model(name: str, game_params: dict, state_dim: int, input_dims: tuple[int, ...]):
+    """Build the named model; ``game_params`` is the ``game`` parameter group."""
+    if name == "vamvoudakis_lewis_2011":
+        model = VamvoudakisLewis2011()
+    elif name == "linear":
+        A = matrix_param(game_params, "A", "game.A", state_dim, state_dim)
+        B = [
+            matrix_param(game_params.get(f"player_{i + 1}", {}), "B", f"game.player_{i + 1}.B", state_dim, m)
+            for i, m in enumerate(input_dims)
+        ]
+        model = LinearModel(A, B)
+    elif ":" in name:
+        module_name, _, factory_name = name.partition(":")
+        try:
+            factory = getattr(importlib.import_module(module_name), factory_name)
+        except (ImportError, AttributeError) as exc:
+            raise ConfigError("game.model", f"cannot load user model {name!r}: {exc}") from None
+        model = factory(game_params)
+    else:
+        raise ConfigError(
+            "game.model", f"unknown model {name!r}; use vamvoudakis_lewis_2011, linear or module.path:factory"
+        )
+    if model.state_dim != state_dim:
+        raise ConfigError("game.state_dim", f"model {name!r} has state dimension {model.state_dim}, config says {state_dim}")
+    if tuple(model.input_dims) != tuple(input_dims):
+        raise ConfigError("game.input_dims", f"model {name!r} has inputs {list(model.input_dims)}, config says {list(input_dims)}")
+    return model

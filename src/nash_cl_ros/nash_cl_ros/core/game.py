@@ -60,45 +60,69 @@ class Game:
                 "game.basis_degrees", f"every player's basis must have the same size for the actor law, got {sorted(sizes)}"
             )
         self.basis_size = sizes.pop()
-        self._input_cost_inv = [np.linalg.inv(self.input_costs[j][j]) for j in range(self.num_players)]
+        # Inputs padded to m_max columns with zeros, so that all players stack into one array;
+        # the padding contributes exactly nothing to G_j, G_ij or x'.
+        self.max_input_dim = max(dims)
+        m = self.max_input_dim
+        N = self.num_players
+        self._input_cost_inv = [np.linalg.inv(self.input_costs[j][j]) for j in range(N)]
+        self.input_cost_inv_padded = np.zeros((N, m, m))
+        self.input_cost_padded = np.zeros((N, N, m, m))
+        for j in range(N):
+            self.input_cost_inv_padded[j, : dims[j], : dims[j]] = self._input_cost_inv[j]
+            for i in range(N):
+                self.input_cost_padded[i, j, : dims[j], : dims[j]] = self.input_costs[i][j]
+        self._same_basis = all(np.array_equal(b.exponents, self.bases[0].exponents) for b in self.bases)
 
-    # -- couplings G_j = g_j R_jj^-1 g_j' and G_ij = g_j R_jj^-1 R_ij R_jj^-1 g_j' (eq. HJBCL*) --
-    def _gains(self, points: np.ndarray):
-        g = self.model.input_matrices(points)
-        return g, [g[j] @ self._input_cost_inv[j] for j in range(self.num_players)]
+    def point_terms(self, points: np.ndarray) -> "PointTerms":
+        """f, g_i, sigma_i' and G_j at a batch of points (M, n), each evaluated once."""
+        M, N, m = points.shape[0], self.num_players, self.max_input_dim
+        if M == 1 and hasattr(self.model, "at_point"):
+            drift, inputs = self.model.at_point(points[0])
+            drift = drift[None]
+            inputs = [g[None] for g in inputs]
+        else:
+            drift = self.model.drift(points)
+            inputs = self.model.input_matrices(points)
+        g = np.zeros((M, N, self.state_dim, m))
+        for j, gj in enumerate(inputs):
+            g[:, j, :, : gj.shape[-1]] = gj
+        if self._same_basis:
+            jac = self.bases[0].jacobian(points)
+            jacobians = np.broadcast_to(jac[:, None], (M, N) + jac.shape[1:])
+        else:
+            jacobians = np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
+        return PointTerms(points, drift, g, jacobians, g @ self.input_cost_inv_padded)
 
-    def control_coupling(self, points: np.ndarray) -> np.ndarray:
-        """G_j at each point: (M, N, n, n)."""
-        g, gr = self._gains(points)
-        return np.stack([gr[j] @ np.swapaxes(g[j], 1, 2) for j in range(self.num_players)], axis=1)
+    def policy(self, terms: "PointTerms", actor_weights: np.ndarray) -> np.ndarray:
+        """u_i = -1/2 R_ii^-1 g_i' sigma_i'^T W_ai (eq. Vu) for all players at the first point: (N, m_max)."""
+        sigma_g_rinv = terms.jacobians[0] @ terms.g_rinv[0]  # sigma_i' g_i R_ii^-1, (N, p, m)
+        return -0.5 * (actor_weights[:, None, :] @ sigma_g_rinv)[:, 0]
 
-    def cost_coupling(self, points: np.ndarray, player: int) -> np.ndarray:
-        """G_ij for player i at each point: (M, N, n, n)."""
-        _, gr = self._gains(points)
-        return np.stack(
-            [gr[j] @ self.input_costs[player][j] @ np.swapaxes(gr[j], 1, 2) for j in range(self.num_players)], axis=1
-        )
+    def controls(self, state: np.ndarray, actor_weights: np.ndarray) -> list[np.ndarray]:
+        """The players' inputs at one state, each of its own length m_i."""
+        padded = self.policy(self.point_terms(np.asarray(state, dtype=float)[None, :]), actor_weights)
+        return [padded[i, :m] for i, m in enumerate(self.input_dims)]
 
-    def controls(self, state: np.ndarray, actor_weights: np.ndarray, players=None) -> list[np.ndarray]:
-        """u_i = -1/2 R_ii^-1 g_i' sigma_i'' W_ai (eq. Vu) at one state; actor_weights is (N, p)."""
-        point = np.asarray(state, dtype=float)[None, :]
-        g = self.model.input_matrices(point)
-        players = range(self.num_players) if players is None else players
-        out = []
-        for i in players:
-            grad = self.bases[i].jacobian(point)[0].T @ actor_weights[i]  # sigma_i'^T W_ai, (n,)
-            out.append(-0.5 * self._input_cost_inv[i] @ (g[i][0].T @ grad))
-        return out
+    def state_derivative(self, terms: "PointTerms", padded_controls: np.ndarray) -> np.ndarray:
+        """x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics) at the first point."""
+        return terms.drift[0] + (terms.g[0] @ padded_controls[:, :, None]).sum(axis=0)[:, 0]
 
-    def state_derivative(self, state: np.ndarray, controls: list[np.ndarray]) -> np.ndarray:
-        """x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics)."""
-        point = np.asarray(state, dtype=float)[None, :]
-        g = self.model.input_matrices(point)
-        xdot = self.model.drift(point)[0].copy()
-        for gi, ui in zip(g, controls):
-            xdot += gi[0] @ ui
-        return xdot
+    def pad_controls(self, controls) -> np.ndarray:
+        padded = np.zeros((self.num_players, self.max_input_dim))
+        for i, u in enumerate(controls):
+            padded[i, : len(u)] = u
+        return padded
 
     def values(self, points: np.ndarray, weights: np.ndarray) -> np.ndarray:
         """V_i = W_i' sigma_i at each point for every player: (M, N)."""
         return np.stack([self.bases[i].values(points) @ weights[i] for i in range(self.num_players)], axis=1)
+
+
+@dataclass
+class PointTerms:
+    points: np.ndarray  # (M, n)
+    drift: np.ndarray  # f, (M, n)
+    g: np.ndarray  # g_j padded, (M, N, n, m)
+    jacobians: np.ndarray  # sigma_j', (M, N, p, n)
+    g_rinv: np.ndarray  # g_j R_jj^-1, (M, N, n, m)

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import ConfigError
-from .game import Game
+from .game import Game, PointTerms
 
 
 @dataclass(frozen=True)
@@ -81,7 +81,6 @@ class Learner:
             points = np.asarray(points, dtype=float).reshape(-1, n) if len(points) else np.zeros((0, n))
             if not np.all(np.isfinite(points)):
                 raise ConfigError(f"player_{self.players[k] + 1}.learner.extrapolation", "has non-finite points")
-        self._same_basis = all(np.array_equal(b.exponents, game.bases[0].exponents) for b in game.bases)
         self.eta_c1 = np.array([g.eta_c1 for g in gains])
         self.eta_a1 = np.array([g.eta_a1 for g in gains])[:, None]
         self.eta_a2 = np.array([g.eta_a2 for g in gains])[:, None]
@@ -92,90 +91,94 @@ class Learner:
         self.slot_weights = np.zeros((P, slots))
         self.slot_weights[:, 0] = self.eta_c1
         self.drift_term = np.zeros((P, slots, p))  # sigma_i' f
-        self.coupling = np.zeros((P, slots, p, N * p))  # [sigma_i' G_j sigma_j'^T]_j
-        self.cost_coupling = np.zeros((P, slots, N, p, p))  # sigma_j' G_ij sigma_j'^T
+        self.coupling = np.zeros((P, slots, p, N * p))  # -1/2 [sigma_i' G_j sigma_j'^T]_j
+        self.cost_coupling = np.zeros((P, slots, N * p * p))  # 1/4 sigma_j' G_ij sigma_j'^T, flattened over (j, a, b)
         self.state_cost = np.zeros((P, slots))  # x' Q_i x
+        self._input_costs = game.input_cost_padded[self.players]  # R_ij of the local players
+        self._state_costs = np.stack([game.state_costs[i] for i in self.players])
         for k, points in enumerate(extrapolation_points):
             m = int(self.num_points[k])
             if m == 0:
                 continue
             points = np.asarray(points, dtype=float).reshape(m, n)
             self.slot_weights[k, 1 : 1 + m] = gains[k].eta_c2 / m
-            terms = self.regressor_terms(points, [self.players[k]])
+            terms = self.regressor_terms(game.point_terms(points), [k])
             for array, value in zip(
                 (self.drift_term, self.coupling, self.cost_coupling, self.state_cost), terms
             ):
-                array[k, 1 : 1 + m] = value[0]
+                array[k, 1 : 1 + m] = value[:, 0]
         self.point_mask = np.zeros((P, slots), dtype=bool)
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
-        self._state_costs = np.stack([game.state_costs[i] for i in self.players])
 
-    def regressor_terms(self, points: np.ndarray, players=None):
-        """The point-only factors of omega_i and delta_i (eq. deltaiHat) for ``players`` at ``points``.
+    def regressor_terms(self, terms: PointTerms, local=None):
+        """The point-only factors of omega_i and delta_i (eq. deltaiHat) at ``terms.points``
+        for the local players ``local`` (positions in ``self.players``; all by default).
 
-        Returns sigma_i' f (P, M, p), [sigma_i' G_j sigma_j'^T]_j (P, M, p, N p),
-        sigma_j' G_ij sigma_j'^T (P, M, N, p, p) and x' Q_i x (P, M).
+        Returns, each (M, P, ...): sigma_i' f (p), -1/2 [sigma_i' G_j sigma_j'^T]_j (p, N p),
+        1/4 sigma_j' G_ij sigma_j'^T (N, p, p) and x' Q_i x. With G_j = (g_j R_jj^-1) g_j' and
+        G_ij = (g_j R_jj^-1) R_ij (g_j R_jj^-1)', both factor through sigma' g, so no n x n product is formed.
         """
-        game = self.game
-        players = self.players if players is None else players
-        if self._same_basis:
-            jac = game.bases[0].jacobian(points)  # (M, p, n)
-            jac_all = np.broadcast_to(jac[:, None], (len(points), game.num_players) + jac.shape[1:])
-        else:
-            jac_all = np.stack([basis.jacobian(points) for basis in game.bases], axis=1)  # (M, N, p, n)
-        jac_all_t = np.swapaxes(jac_all, -1, -2)  # (M, N, n, p)
-        drift = game.model.drift(points)  # (M, n)
-        control_coupling = game.control_coupling(points)  # (M, N, n, n)
-        g_sigma = control_coupling @ jac_all_t  # G_j sigma_j'^T, (M, N, n, p)
-        drift_terms, couplings, cost_couplings, state_costs = [], [], [], []
-        for i in players:
-            jac_i = jac_all[:, i]  # (M, p, n)
-            drift_terms.append(np.einsum("man,mn->ma", jac_i, drift))
-            coupling = np.einsum("man,mjnb->majb", jac_i, g_sigma)
-            couplings.append(coupling.reshape(coupling.shape[0], coupling.shape[1], -1))
-            cost_couplings.append(jac_all @ game.cost_coupling(points, i) @ jac_all_t)
-            state_costs.append(np.einsum("mn,nl,ml->m", points, game.state_costs[i], points))
-        return tuple(np.stack(t) for t in (drift_terms, couplings, cost_couplings, state_costs))
+        local = slice(None) if local is None else list(local)
+        players = np.asarray(self.players)[local]
+        jac_local = terms.jacobians[:, players]  # (M, P, p, n)
+        sigma_g = np.swapaxes(terms.jacobians @ terms.g, -1, -2)  # (sigma_j' g_j)', (M, N, m, p)
+        sigma_g_rinv = terms.jacobians @ terms.g_rinv  # sigma_j' g_j R_jj^-1, (M, N, p, m)
+        drift_term = (jac_local @ terms.drift[:, None, :, None])[..., 0]
+        coupling = (jac_local[:, :, None] @ terms.g_rinv[:, None]) @ sigma_g[:, None]  # [m, i, j, a, b]
+        M, P, N, p = coupling.shape[:4]
+        coupling = -0.5 * np.swapaxes(coupling, 2, 3).reshape(M, P, p, N * p)
+        cost_coupling = 0.25 * (
+            sigma_g_rinv[:, None] @ self._input_costs[local] @ np.swapaxes(sigma_g_rinv, -1, -2)[:, None]
+        ).reshape(M, P, -1)
+        state_cost = np.einsum("mn,inl,ml->mi", terms.points, self._state_costs[local], terms.points)
+        return drift_term, coupling, cost_coupling, state_cost
 
-    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray) -> Evaluation:
+    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None) -> Evaluation:
         """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
 
         ``all_actor`` (N, p) holds every player's actor weights W_aj (the coordinator's bundle);
-        the rows of the local players must equal ``learner_state.actor``.
+        the rows of the local players must equal ``learner_state.actor``. ``terms`` are the
+        game's point terms at ``state`` when the caller has them already.
         """
-        terms = self.regressor_terms(np.asarray(state, dtype=float)[None, :])
-        self.drift_term[:, 0] = terms[0][:, 0]
-        self.coupling[:, 0] = terms[1][:, 0]
-        self.cost_coupling[:, 0] = terms[2][:, 0]
-        self.state_cost[:, 0] = terms[3][:, 0]
+        if terms is None:
+            terms = self.game.point_terms(np.asarray(state, dtype=float)[None, :])
+        drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(terms)
+        self.drift_term[:, 0] = drift_term[0]
+        self.coupling[:, 0] = coupling[0]
+        self.cost_coupling[:, 0] = cost_coupling[0]
+        self.state_cost[:, 0] = state_cost[0]
 
         critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
+        P, p = actor.shape
+        actor_flat = all_actor.reshape(-1)
         # omega_i = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj  (eq. deltaiHat)
-        omega = self.drift_term - 0.5 * (self.coupling @ all_actor.reshape(-1))
-        # sigma_j' G_ij sigma_j'^T W_aj, shared by delta_i and the actor law
-        cost_weighted = (self.cost_coupling @ all_actor[:, :, None])[..., 0]  # (P, K, N, p)
-        critic_term = np.einsum("pka,pa->pk", omega, critic)
-        # delta_i = omega_i^T W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat)
-        delta = critic_term + self.state_cost + 0.25 * np.einsum("pkja,ja->pk", cost_weighted, all_actor)
-        gamma_omega = omega @ gamma  # (Gamma_i omega_i)^T, Gamma_i symmetric
-        rho = 1.0 + self.nu * np.einsum("pka,pka->pk", omega, gamma_omega)  # rho_i = 1 + nu_i omega' Gamma omega
+        omega = self.drift_term + self.coupling @ actor_flat  # (P, K, p)
+        critic_term = (omega @ critic[:, :, None])[..., 0]  # omega' W_ci, (P, K)
+        # delta_i = omega_i' W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat);
+        # the quadratic term is the flattened 1/4 sigma_j' G_ij sigma_j'^T against vec(W_aj W_aj').
+        actor_outer = (all_actor[:, :, None] * all_actor[:, None, :]).reshape(-1)
+        delta = critic_term + self.state_cost + self.cost_coupling @ actor_outer
+        gamma_omega = omega @ gamma  # (Gamma_i omega)', Gamma_i symmetric
+        # rho_i = 1 + nu_i omega' Gamma_i omega
+        rho = 1.0 + self.nu * (omega[..., None, :] @ gamma_omega[..., :, None])[..., 0, 0]
+        normalised = self.slot_weights / rho
         # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
-        critic_rate = -np.einsum("pka,pk->pa", gamma_omega, self.slot_weights * delta / rho)
+        critic_rate = -((normalised * delta)[:, None, :] @ gamma_omega)[:, 0]
         # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
         trajectory = gamma_omega[:, 0] / rho[:, 0, None]
-        gamma_rate = self.beta * gamma - self.eta_c1[:, None, None] * trajectory[:, :, None] * trajectory[:, None, :]
+        gamma_rate = self.beta * gamma - self.eta_c1[:, None, None] * (trajectory[:, :, None] * trajectory[:, None, :])
         gamma_rate *= self._below_saturation(gamma)[:, None, None]
         # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
-        #   + 1/4 sum_k w_k sum_j sigma_j' G_ij sigma_j'^T W_aj omega_k' W_ci / rho_k
+        #   + 1/4 sum_j [sum_k w_k (omega_k' W_ci / rho_k) sigma_j' G_ij sigma_j'^T] W_aj
         actor_rate = -self.eta_a1 * (actor - critic) - self.eta_a2 * actor
-        actor_rate += 0.25 * np.einsum("pkja,pk->pa", cost_weighted, self.slot_weights * critic_term / rho)
+        weighted_coupling = ((normalised * critic_term)[:, None, :] @ self.cost_coupling).reshape(P, -1, p, p)
+        actor_rate += (weighted_coupling @ all_actor[None, :, :, None]).sum(axis=1)[..., 0]
         return Evaluation(LearnerState(critic_rate, gamma_rate, actor_rate), omega, rho, delta)
 
     def _below_saturation(self, gamma: np.ndarray) -> np.ndarray:
         """1{||Gamma_i||_2 <= Gamma_bar_i}; the Frobenius norm bounds the spectral one, so eigvalsh only near the bound."""
-        frobenius = np.sqrt(np.einsum("pab,pab->p", gamma, gamma))
-        below = frobenius <= self.gamma_max
+        below = (gamma * gamma).sum(axis=(1, 2)) <= self.gamma_max ** 2
         if not below.all():
             near = ~below
             below[near] = np.linalg.eigvalsh(gamma[near])[:, -1] <= self.gamma_max[near]

@@ -7,6 +7,7 @@ from the ``game`` parameters; ``module.path:factory`` loads a user model.
 from __future__ import annotations
 
 import importlib
+import math
 
 import numpy as np
 
@@ -26,6 +27,14 @@ class VamvoudakisLewis2011:
         return np.stack(
             [x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 ** 2 + 0.25 * x2 * g2 ** 2], axis=1
         )
+
+    def at_point(self, x: np.ndarray):
+        """f and g_i at one state with scalar math: the per-step trajectory path."""
+        x1, x2 = float(x[0]), float(x[1])
+        g1 = math.cos(2.0 * x1) + 2.0
+        g2 = math.sin(4.0 * x1 * x1) + 2.0
+        drift = np.array([x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 * g1 + 0.25 * x2 * g2 * g2])
+        return drift, [np.array([[0.0], [g1]]), np.array([[0.0], [g2]])]
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]

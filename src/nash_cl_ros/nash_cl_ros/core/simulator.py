@@ -64,15 +64,16 @@ class Simulator:
         self.learner = build_learner(config, self.game)
         self.probing = [s.probing for s in config.players]
 
-    def applied_controls(self, t: float, state: np.ndarray, actor: np.ndarray) -> list[np.ndarray]:
-        controls = self.game.controls(state, actor)
-        return [u + probe.signal(t, u.size) for u, probe in zip(controls, self.probing)]
+        self._probed = any(probe.amplitude > 0 for probe in self.probing)
 
     def derivatives(self, t: float, state: np.ndarray, learner_state: LearnerState):
         """x' (eq. Dynamics) and the learners' rates (eqs. CriticUpdate, ActorUpdate) at one instant."""
-        controls = self.applied_controls(t, state, learner_state.actor)
-        evaluation = self.learner.evaluate(state, learner_state, learner_state.actor)
-        return self.game.state_derivative(state, controls), evaluation, controls
+        terms = self.game.point_terms(state[None, :])
+        controls = self.game.policy(terms, learner_state.actor)  # padded (N, m_max)
+        if self._probed:
+            controls = controls + np.stack([probe.signal(t, controls.shape[1]) for probe in self.probing])
+        evaluation = self.learner.evaluate(state, learner_state, learner_state.actor, terms)
+        return self.game.state_derivative(terms, controls), evaluation, controls
 
     def run(self, duration: float | None = None, record_every: int | None = None) -> Trajectory:
         run = self.config.run
@@ -91,7 +92,7 @@ class Simulator:
             if k % every == 0 or k == steps:
                 cx, rank = self.learner.assumption1(evaluation)
                 for key, value in (
-                    ("time", t), ("state", state.copy()), ("controls", np.concatenate(controls)),
+                    ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :m] for i, m in enumerate(self.game.input_dims)])),
                     ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
                     ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
                     ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
@@ -104,7 +105,7 @@ class Simulator:
                 learner_state = learner_state.axpy(h, evaluation.rate)
             else:
                 state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
-            if not (np.all(np.isfinite(state)) and np.all(np.isfinite(learner_state.critic)) and np.all(np.isfinite(learner_state.actor))):
+            if k % 100 == 99 and not (np.all(np.isfinite(state)) and np.all(np.isfinite(learner_state.critic)) and np.all(np.isfinite(learner_state.actor))):
                 raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
         wall = time.perf_counter() - started
         stacked = {key: np.array(value) for key, value in samples.items()}

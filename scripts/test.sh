@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Run the tests: set the workspace up / rebuild (fast when nothing changed), then pytest.
+# Extra arguments go to pytest; if one of them is a path, it replaces the default test/.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$ROOT"
+bash scripts/setup.sh
+set +u; . scripts/env.sh; set -u   # ROS/colcon setup files are not nounset-clean
+
+paths=(test/)
+for a in "$@"; do [ -e "${a%%::*}" ] && { paths=(); break; }; done
+rc=0
+python -m pytest "${paths[@]}" -q "$@" || rc=$?
+[ "$rc" -ne 5 ] || echo "test.sh: pytest collected no tests (exit 5), counted as a failure" >&2
+exit "$rc"

@@ -1,0 +1,17 @@
+# Status of the game as seen by the coordinator node.
+# header.stamp: ROS time when published; header.frame_id: the game name.
+std_msgs/Header header
+# Current control step k.
+uint64 step
+# Simulated time t_k = k * time_step, in seconds.
+float64 time
+# Synchronisation mode: "lockstep" (every step waits for all players) or "realtime".
+string mode
+# "waiting" (for players to appear), "running" or "finished".
+string state
+# Number of players N in the game.
+uint32 num_players
+# Numbers (1..N) of players never heard from.
+uint32[] missing_players
+# Numbers (1..N) of players with no weights within the staleness limit.
+uint32[] stale_players

@@ -1,0 +1,29 @@
+# Learning state of one player after `step` learning updates (concurrent-learning
+# actor-critic). Published by the player node for monitoring and recording.
+# header.stamp: ROS time when published; header.frame_id: the game name.
+std_msgs/Header header
+# Player number i, 1..N (as in the paper and the params-file sections player_i).
+uint32 player
+# Learning state after `step` updates.
+uint64 step
+# Critic weights W_ci, length p.
+float64[] critic_weights
+# Actor weights W_ai, length p.
+float64[] actor_weights
+# Least-squares gain Gamma_i, row-major p x p.
+float64[] gamma
+# Approximate Bellman error delta_i on the trajectory (at the current state).
+float64 bellman_error
+# RMS of the Bellman errors delta_i^k over the extrapolation points.
+float64 bellman_error_extrapolation_rms
+# cx = lambda_min(sum_k omega_k omega_k^T / rho_k) / M_xi over the extrapolation points
+# (excitation level required by Assumption 1; > 0 means the condition holds).
+float64 cx
+# Rank of that matrix (full rank = p).
+uint32 rank
+# Spectral norm of Gamma_i.
+float64 gamma_norm
+# Realtime mode: number of steps computed with missing or stale inputs.
+uint64 late_steps
+# Number of messages detected as lost (gaps in received steps).
+uint64 lost_messages

@@ -1,0 +1,10 @@
+# State of the simulated plant at one control step of the nash_cl differential game.
+# Published by the plant node once per step; players compute their controls from it.
+# header.stamp: ROS time when the message was published; header.frame_id: the game name.
+std_msgs/Header header
+# Control step k (0 = initial condition).
+uint64 step
+# Simulated time t_k = k * time_step, in seconds.
+float64 time
+# State vector x(t_k), length n.
+float64[] x

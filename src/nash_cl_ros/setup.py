@@ -1,0 +1,29 @@
+from setuptools import find_packages, setup
+
+package_name = "nash_cl_ros"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="nash_cl",
+    maintainer_email="nash_cl@example.com",
+    description="Online learning of Nash policies for N-player differential games as a ROS 2 node graph.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "plant = nash_cl_ros.plant_node:main",
+            "player = nash_cl_ros.player_node:main",
+            "coordinator = nash_cl_ros.coordinator_node:main",
+            "robot_bridge = nash_cl_ros.robot_bridge_node:main",
+            "recorder = nash_cl_ros.recorder_node:main",
+            "replay = nash_cl_ros.replay_node:main",
+        ],
+    },
+)

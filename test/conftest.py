@@ -1,0 +1,39 @@
+"""Fixtures for tests that run a real ROS 2 graph.
+
+rclpy is imported inside the fixtures only, so the pure-numpy tests (test/core/) run
+without ROS. Each test that uses ``ros_domain`` gets its own ROS_DOMAIN_ID and keeps
+discovery on this host; ``ros_context`` adds its own rclpy context on that domain.
+"""
+import itertools
+import os
+import zlib
+
+import pytest
+
+_counter = itertools.count()
+_PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
+
+
+@pytest.fixture
+def ros_domain(monkeypatch):
+    """A ROS_DOMAIN_ID in 1..100, distinct for each test of this run; also set in os.environ
+    (with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) for nodes started as subprocesses."""
+    domain_id = 1 + (_PID_OFFSET + next(_counter)) % 100
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    return domain_id
+
+
+@pytest.fixture
+def ros_context(ros_domain):
+    """An initialised rclpy Context of its own on the test's domain; shut down afterwards.
+    (On Jazzy `with rclpy.init()` does not work, hence init/try_shutdown.)"""
+    import rclpy
+    from rclpy.context import Context
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    try:
+        yield ctx
+    finally:
+        rclpy.try_shutdown(context=ctx)

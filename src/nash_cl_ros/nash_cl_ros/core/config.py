@@ -7,7 +7,7 @@ that the nodes build from their declared ROS parameters.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
 
@@ -287,6 +287,10 @@ class GameConfig:
             players.append(PlayerSettings.from_params(section, game.basis_size, game.state_dim, f"{node}.learner"))
         return cls(game, run, tuple(players), source)
 
+    def without_extrapolation(self) -> "GameConfig":
+        """The same game with no extrapolation points: the baseline of Vamvoudakis & Lewis."""
+        return replace(self, players=tuple(replace(p, extrapolation=ExtrapolationSpec()) for p in self.players))
+
 
 def read_params_file(path) -> tuple[dict, dict]:
     """Split a ROS 2 params file into the shared ``/**`` tree and the per-node trees."""
@@ -316,3 +320,4 @@ def load_params_file(path, overrides: Optional[dict] = None) -> GameConfig:
     if overrides:
         shared = {**shared, "run": {**shared.get("run", {}), **overrides}}
     return GameConfig.from_sections(shared, nodes, source=str(path))
+

@@ -94,6 +94,11 @@ class Game:
             jacobians = np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
         return PointTerms(points, drift, g, jacobians, g @ self.input_cost_inv_padded)
 
+    def cost_coupling(self, terms: "PointTerms", players) -> np.ndarray:
+        """G_ij = g_j R_jj^-1 R_ij R_jj^-1 g_j' for players i: (M, P, N, n, n) (eq. HJBCL*)."""
+        g_rinv = terms.g_rinv[:, None]  # (M, 1, N, n, m)
+        return g_rinv @ self.input_cost_padded[list(players)][None] @ np.swapaxes(g_rinv, -1, -2)
+
     def policy(self, terms: "PointTerms", actor_weights: np.ndarray) -> np.ndarray:
         """u_i = -1/2 R_ii^-1 g_i' sigma_i'^T W_ai (eq. Vu) for all players at the first point: (N, m_max)."""
         sigma_g_rinv = terms.jacobians[0] @ terms.g_rinv[0]  # sigma_i' g_i R_ii^-1, (N, p, m)

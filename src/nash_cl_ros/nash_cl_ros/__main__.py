@@ -1,0 +1,43 @@
+"""python -m nash_cl_ros COMMAND ...  (see --help)."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .core.errors import ConfigError
+
+# command -> (module that defines add_arguments(parser) and run(args) -> int, help)
+COMMANDS = {
+    "simulate": ("nash_cl_ros.cli_simulate", "run the monolithic simulator on a params file"),
+    "bench": ("nash_cl_ros.bench", "benchmarks: core, graph, recorder"),
+    "info": ("nash_cl_ros.cli_info", "describe a recorded run (like ros2 bag info)"),
+    "replay": ("nash_cl_ros.cli_replay", "republish a recorded run on its original topics"),
+    "relearn": ("nash_cl_ros.cli_relearn", "re-run a player's learner on a recording"),
+    "report": ("nash_cl_ros.cli_report", "write PNG plots and the summary of a recording"),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m nash_cl_ros", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    modules = {}
+    requested = (argv if argv is not None else sys.argv[1:])[:1]
+    for name, (module_name, help_text) in COMMANDS.items():
+        command = sub.add_parser(name, help=help_text)
+        if name in requested:  # import only what runs: most commands need no ROS
+            modules[name] = importlib.import_module(module_name)
+            modules[name].add_arguments(command)
+    args = parser.parse_args(argv)
+    try:
+        return int(modules[args.command].run(args) or 0)
+    except ConfigError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except FloatingPointError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 3
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""The graph's topic contract: names (relative to the node namespace), types and QoS.
+
+Any plant, robot or tool that honours this contract can take part in a game.
+Names are relative, so ``--ros-args -r __ns:=/my_game`` moves a whole graph.
+"""
+from __future__ import annotations
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, Control, GameStatus, LearningDiagnostics, State
+from rosgraph_msgs.msg import Clock
+
+# Lockstep traffic: reliable, and transient-local so that start-up order does not matter
+# (a node that joins late still gets the last samples). The depth gives a recorder that
+# falls behind for a moment room to catch up without the writer dropping samples.
+LOCKSTEP_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# Monitoring traffic: reliable, volatile.
+MONITOR_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+# The coordinator's latched last learning state of every player, for a restarted player.
+CHECKPOINT_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=64,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.VOLATILE,
+)
+
+STATE = "state"  # plant -> players: x_k
+CONTROL = "control"  # players -> plant: u_i(x_k)
+ACTOR_WEIGHTS = "actor_weights"  # players -> coordinator: W_ai after k updates
+BUNDLE = "actor_weights_bundle"  # coordinator -> players: all W_aj of step k
+DIAGNOSTICS = "diagnostics"  # players -> anyone: learning state and Bellman errors
+STATUS = "status"  # coordinator -> anyone: run state, missing and stale players
+CHECKPOINTS = "checkpoints"  # coordinator -> restarted players: last learning state per player
+CLOCK = "/clock"  # plant: simulated time
+
+# name -> (type, QoS): what the recorder subscribes to and what replay republishes.
+GRAPH_TOPICS = {
+    STATE: (State, LOCKSTEP_QOS),
+    CONTROL: (Control, LOCKSTEP_QOS),
+    ACTOR_WEIGHTS: (ActorWeights, LOCKSTEP_QOS),
+    BUNDLE: (ActorWeightsBundle, LOCKSTEP_QOS),
+    DIAGNOSTICS: (LearningDiagnostics, MONITOR_QOS),
+    STATUS: (GameStatus, MONITOR_QOS),
+    CLOCK: (Clock, CLOCK_QOS),
+}

@@ -274,14 +274,22 @@ class GameConfig:
     source: Optional[str] = None
 
     @classmethod
-    def from_sections(cls, shared: dict, nodes: dict, source: Optional[str] = None) -> "GameConfig":
-        """``shared`` is the ``/**`` parameter tree, ``nodes`` maps node names to theirs."""
+    def from_sections(cls, shared: dict, nodes: dict, source: Optional[str] = None, players_required=None) -> "GameConfig":
+        """``shared`` is the ``/**`` parameter tree, ``nodes`` maps node names to theirs.
+
+        ``players_required`` (0-based indices, default all) must have a ``learner`` section;
+        the settings of any other absent player are None (a player node knows only its own).
+        """
         game = GameSpec.from_params(shared.get("game", {}))
         run = RunSettings.from_params(shared.get("run", {}), game.state_dim)
+        required = range(game.num_players) if players_required is None else players_required
         players = []
         for i in range(game.num_players):
             node = f"player_{i + 1}"
             section = nodes.get(node, {}).get("learner")
+            if section is None and i not in required:
+                players.append(None)
+                continue
             if section is None:
                 raise ConfigError(f"{node}.learner", "is required (this player's gains and initial weights)")
             players.append(PlayerSettings.from_params(section, game.basis_size, game.state_dim, f"{node}.learner"))

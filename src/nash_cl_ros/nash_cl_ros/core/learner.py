@@ -111,6 +111,20 @@ class Learner:
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
 
+    def set_gains(self, local: int, gains: LearnerGains) -> None:
+        """Replace one local player's gains, all or nothing (validated first)."""
+        gains.validate(f"player_{self.players[local] + 1}.learner")
+        m = int(self.num_points[local])
+        self.eta_c1[local] = gains.eta_c1
+        self.slot_weights[local, 0] = gains.eta_c1
+        if m:
+            self.slot_weights[local, 1 : 1 + m] = gains.eta_c2 / m
+        self.eta_a1[local, 0] = gains.eta_a1
+        self.eta_a2[local, 0] = gains.eta_a2
+        self.beta[local, 0, 0] = gains.beta
+        self.nu[local, 0] = gains.nu
+        self.gamma_max[local] = gains.gamma_max
+
     def regressor_terms(self, terms: PointTerms, local=None):
         """The point-only factors of omega_i and delta_i (eq. deltaiHat) at ``terms.points``
         for the local players ``local`` (positions in ``self.players``; all by default).

@@ -1,6 +1,7 @@
 # Two-player example of Vamvoudakis & Lewis (2011) with the gains of the
 # authors' own simulation (Kamalapurkar, Klotz & Dixon). ROS 2 params-file
-# format: `/**` is read by every node, `player_N` by that player's node only.
+# format: `/**` is read by every node, `/**/player_N` by that player's node only
+# (in any namespace, e.g. the graph's default /nash_cl).
 /**:
   ros__parameters:
     game:
@@ -25,7 +26,7 @@
       mode: lockstep
       initial_state: [1.0, 1.0]
       record_every: 10
-player_1:
+/**/player_1:
   ros__parameters:
     learner:
       eta_c1: 1.0
@@ -43,7 +44,7 @@ player_1:
         low: [-2.0, -2.0]
         high: [2.0, 2.0]
         counts: [5, 5]
-player_2:
+/**/player_2:
   ros__parameters:
     learner:
       eta_c1: 1.0

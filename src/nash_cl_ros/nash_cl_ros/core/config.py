@@ -184,9 +184,11 @@ class RunSettings:
     mode: str
     initial_state: tuple
     record_every: int = 1
+    control_rate: Optional[float] = None  # realtime mode, Hz; None means 1 / time_step
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
+        rate = params.get("control_rate")
         return cls(
             time_step=_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
             duration=_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
@@ -194,7 +196,13 @@ class RunSettings:
             mode=_choice(params, "mode", f"{prefix}.mode", MODES, "lockstep"),
             initial_state=tuple(_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
             record_every=_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
+            control_rate=None if rate in (None, 0, 0.0) else _number(params, "control_rate", f"{prefix}.control_rate", positive=True),
         )
+
+    @property
+    def rate(self) -> float:
+        """Realtime control rate in Hz (run.control_rate, default 1 / run.time_step)."""
+        return self.control_rate if self.control_rate is not None else 1.0 / self.time_step
 
     @property
     def num_steps(self) -> int:
@@ -319,7 +327,9 @@ def read_params_file(path) -> tuple[dict, dict]:
         if node_name in ("/**", "**"):
             shared = parameters
         else:
-            nodes[str(node_name).lstrip("/")] = parameters
+            # "player_1", "/player_1", "/**/player_1" (any namespace) and "/ns/player_1"
+            # all select the node named player_1.
+            nodes[str(node_name).rsplit("/", 1)[-1]] = parameters
     return shared, nodes
 
 

@@ -195,6 +195,8 @@ class Learner:
         below = (gamma * gamma).sum(axis=(1, 2)) <= self.gamma_max ** 2
         if not below.all():
             near = ~below
+            if not np.all(np.isfinite(gamma[near])):
+                raise FloatingPointError("the least-squares gain Gamma became non-finite; reduce run.time_step or the gains")
             below[near] = np.linalg.eigvalsh(gamma[near])[:, -1] <= self.gamma_max[near]
         return below
 

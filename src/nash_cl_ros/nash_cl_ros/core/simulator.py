@@ -6,6 +6,7 @@ RK4 integrates the joint ODE (plant and learners together) as a reference.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 
@@ -105,7 +106,8 @@ class Simulator:
                 learner_state = learner_state.axpy(h, evaluation.rate)
             else:
                 state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
-            if k % 100 == 99 and not (np.all(np.isfinite(state)) and np.all(np.isfinite(learner_state.critic)) and np.all(np.isfinite(learner_state.actor))):
+            # One sum propagates any inf or NaN: cheaper than isfinite on every array each step.
+            if not math.isfinite(state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()):
                 raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
         wall = time.perf_counter() - started
         stacked = {key: np.array(value) for key, value in samples.items()}

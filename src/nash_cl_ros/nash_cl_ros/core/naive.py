@@ -1,0 +1,66 @@
+"""The update laws written the straightforward way: a Python loop per player and per point.
+
+An independent second implementation of eqs. deltaiHat, CriticUpdate and ActorUpdate,
+term by term as printed in the paper, with G_j and G_ij formed explicitly. The tests
+check ``Learner`` against it and ``bench core`` measures what vectorisation buys.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def _point(game, x):
+    x = np.asarray(x, float)[None, :]
+    f = game.model.drift(x)[0]
+    g = [gi[0] for gi in game.model.input_matrices(x)]
+    jac = [basis.jacobian(x)[0] for basis in game.bases]  # sigma_j', (p, n)
+    return f, g, jac
+
+
+def _couplings(game, g, i):
+    N = game.num_players
+    r_inv = [np.linalg.inv(game.input_costs[j][j]) for j in range(N)]
+    G = [g[j] @ r_inv[j] @ g[j].T for j in range(N)]
+    G_cost = [g[j] @ r_inv[j] @ game.input_costs[i][j] @ r_inv[j] @ g[j].T for j in range(N)]
+    return G, G_cost
+
+
+def _omega_delta(game, i, x, critic_i, actor):
+    f, g, jac = _point(game, x)
+    G, G_cost = _couplings(game, g, i)
+    omega = jac[i] @ f
+    for j in range(game.num_players):
+        omega = omega - 0.5 * jac[i] @ G[j] @ jac[j].T @ actor[j]
+    delta = omega @ critic_i + x @ game.state_costs[i] @ x
+    actor_terms = []
+    for j in range(game.num_players):
+        coupling = jac[j] @ G_cost[j] @ jac[j].T
+        delta += 0.25 * actor[j] @ coupling @ actor[j]
+        actor_terms.append(coupling @ actor[j])
+    return omega, delta, actor_terms
+
+
+def rates(game, gains, points, x, critic, gamma, actor):
+    """(dW_c, dGamma, dW_a) of every player, looping over players j and points k."""
+    N = game.num_players
+    d_critic, d_gamma, d_actor = np.zeros_like(critic), np.zeros_like(gamma), np.zeros_like(actor)
+    x = np.asarray(x, float)
+    for i in range(N):
+        gi = gains[i]
+        omega, delta, actor_terms = _omega_delta(game, i, x, critic[i], actor)
+        rho = 1.0 + gi.nu * omega @ gamma[i] @ omega
+        d_critic[i] = -gi.eta_c1 * gamma[i] @ omega / rho * delta
+        saturated = np.linalg.norm(gamma[i], 2) > gi.gamma_max
+        if not saturated:
+            d_gamma[i] = gi.beta * gamma[i] - gi.eta_c1 * gamma[i] @ np.outer(omega, omega) @ gamma[i] / rho ** 2
+        d_actor[i] = -gi.eta_a1 * (actor[i] - critic[i]) - gi.eta_a2 * actor[i]
+        for term in actor_terms:
+            d_actor[i] += 0.25 * gi.eta_c1 * term * (omega @ critic[i]) / rho
+        M = len(points[i])
+        for point in points[i]:
+            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor)
+            rho_k = 1.0 + gi.nu * omega_k @ gamma[i] @ omega_k
+            d_critic[i] -= gi.eta_c2 / M * gamma[i] @ omega_k / rho_k * delta_k
+            for term in actor_terms_k:
+                d_actor[i] += 0.25 * gi.eta_c2 / M * term * (omega_k @ critic[i]) / rho_k
+    return d_critic, d_gamma, d_actor

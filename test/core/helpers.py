@@ -1,0 +1,5 @@
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+TWO_PLAYER = ROOT / "config" / "two_player.yaml"
+THREE_PLAYER_LQ = ROOT / "config" / "three_player_lq.yaml"

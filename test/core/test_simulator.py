@@ -1,0 +1,101 @@
+"""The default game's claims, the baseline without extrapolation, the LQ game, and a second integrator."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.learner import LearnerState
+from nash_cl_ros.core.references import ideal_weights
+from nash_cl_ros.core.simulator import Simulator, initial_learner_state
+
+from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+
+W_STAR = np.array([[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]])  # Vamvoudakis & Lewis (2011)
+
+
+@pytest.fixture(scope="module")
+def default_run():
+    return Simulator(load_params_file(TWO_PLAYER)).run(record_every=10)
+
+
+def _error_at(trajectory, weights, t):
+    index = int(np.argmin(np.abs(trajectory.time - t)))
+    assert trajectory.time[index] == pytest.approx(t)
+    return np.abs(weights[index] - W_STAR).max()
+
+
+def test_default_game_learns_the_nash_weights_without_exploration(default_run):
+    assert default_run.steps == 10_000
+    assert np.abs(default_run.final_learner.critic - W_STAR).max() < 1e-3
+    assert np.abs(default_run.final_learner.actor - W_STAR).max() < 3e-2
+    assert _error_at(default_run, default_run.critic, 1.5) < 1e-2
+    # Assumption 1 holds along the run: full rank, c_x bounded away from zero.
+    assert np.all(default_run.rank == 3)
+    assert default_run.cx.min() > 1e-4
+    assert np.abs(default_run.final_state).max() < 1e-6
+
+
+def test_without_extrapolation_the_same_run_does_not_get_there(default_run):
+    baseline = Simulator(load_params_file(TWO_PLAYER).without_extrapolation()).run(record_every=10)
+    assert np.abs(baseline.final_learner.critic - W_STAR).max() > 1e-2
+    assert _error_at(baseline, baseline.critic, 1.5) > 1e-2
+    assert np.all(baseline.cx == 0.0)
+
+
+def test_three_player_lq_critics_match_the_riccati_solution():
+    config = load_params_file(THREE_PLAYER_LQ)
+    simulator = Simulator(config)
+    trajectory = simulator.run(record_every=1000)
+    ideal = ideal_weights(config.game, simulator.game)
+    for i in range(3):
+        error = np.linalg.norm(trajectory.final_learner.critic[i] - ideal[i]) / np.linalg.norm(ideal[i])
+        assert error <= 1e-2, f"player {i + 1}: relative critic error {error:.3g}"
+
+
+def test_rk4_agrees_with_an_adaptive_scipy_integrator_of_the_joint_ode():
+    """Before Gamma saturates the joint ODE is smooth: RK4 at 1 ms must match solve_ivp tightly."""
+    config = load_params_file(TWO_PLAYER, {"integrator": "rk4"})
+    simulator = Simulator(config)
+    duration = 0.2
+    trajectory = simulator.run(duration=duration, record_every=1)
+    assert trajectory.gamma_norm.max() < config.players[0].gains.gamma_max  # no switching in this window
+    N, p, n = 2, 3, 2
+    initial = initial_learner_state(config)
+
+    def pack(x, s):
+        return np.concatenate([x, s.critic.ravel(), s.gamma.ravel(), s.actor.ravel()])
+
+    def unpack(z):
+        x, rest = z[:n], z[n:]
+        critic, rest = rest[: N * p].reshape(N, p), rest[N * p :]
+        gamma, actor = rest[: N * p * p].reshape(N, p, p), rest[N * p * p :].reshape(N, p)
+        return x, LearnerState(critic, gamma, actor)
+
+    def rhs(t, z):
+        x, s = unpack(z)
+        xdot, evaluation, _ = simulator.derivatives(t, x, s)
+        return pack(xdot, evaluation.rate)
+
+    reference = solve_ivp(rhs, (0.0, duration), pack(np.array(config.run.initial_state), initial), method="DOP853", rtol=1e-12, atol=1e-12)
+    x_ref, s_ref = unpack(reference.y[:, -1])
+    np.testing.assert_allclose(trajectory.final_state, x_ref, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(trajectory.final_learner.critic, s_ref.critic, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(trajectory.final_learner.actor, s_ref.actor, rtol=1e-6, atol=1e-9)
+    # Euler at the same step is first order: visibly further away, but converging to the same solution.
+    euler = Simulator(load_params_file(TWO_PLAYER)).run(duration=duration)
+    euler_error = np.abs(euler.final_learner.critic - s_ref.critic).max()
+    rk4_error = np.abs(trajectory.final_learner.critic - s_ref.critic).max()
+    assert rk4_error < 1e-3 * euler_error
+
+
+def test_simulation_is_deterministic():
+    config = load_params_file(TWO_PLAYER, {"duration": 0.3})
+    a, b = Simulator(config).run(), Simulator(config).run()
+    np.testing.assert_array_equal(a.final_learner.critic, b.final_learner.critic)
+    np.testing.assert_array_equal(a.final_state, b.final_state)
+
+
+def test_divergence_is_reported_not_returned_as_nan():
+    config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0})
+    with pytest.raises(FloatingPointError, match="diverged"):
+        Simulator(config).run()

@@ -1,0 +1,36 @@
+import json
+import subprocess
+import sys
+
+from helpers import ROOT, TWO_PLAYER
+
+ENV_PATH = str(ROOT / "src" / "nash_cl_ros")
+
+
+def _run(*args):
+    import os
+
+    env = {**os.environ, "PYTHONPATH": ENV_PATH + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.run([sys.executable, "-m", "nash_cl_ros", *args], capture_output=True, text=True, env=env, cwd=ROOT)
+
+
+def test_simulate_prints_the_table_and_writes_the_json(tmp_path):
+    out = tmp_path / "result.json"
+    result = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "1.5", "--json", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "critic" in result.stdout and "ideal" in result.stdout
+    summary = json.loads(out.read_text())
+    assert summary["steps"] == 1500 and summary["t_final"] == 1.5
+    assert len(summary["x_final"]) == 2 and summary["wall_time_s"] > 0
+    players = summary["players"]
+    assert [p["ideal_weights"] for p in players] == [[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]]
+    for p in players:
+        assert max(abs(a - b) for a, b in zip(p["critic_weights"], p["ideal_weights"])) < 1e-2
+
+
+def test_a_bad_config_is_one_line_on_stderr(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(TWO_PLAYER.read_text().replace("eta_a1: 10.0", "eta_a1: -10.0", 1))
+    result = _run("simulate", "--config", str(bad))
+    assert result.returncode == 2
+    assert result.stderr.strip() == "error: player_1.learner.eta_a1: must be positive, got -10.0"

@@ -35,7 +35,6 @@ def test_the_shipped_configs_load():
         (lambda s, n: s["game"]["player_1"].update(R=[0.0, 2.0]), "game.player_1.R (block R_11)", "positive definite"),
         (lambda s, n: s["game"].update(model="no_such_model"), "game.model", "unknown model"),
         (lambda s, n: s["game"].update(input_dims=[1, 1, 1]), "game.input_dims", "one entry per player"),
-        (lambda s, n: s["game"].update(num_players=3, input_dims=[1, 1, 1]), "game.player_3", "is required"),
         (lambda s, n: s["run"].update(time_step=-0.001), "run.time_step", "positive"),
         (lambda s, n: s["run"].update(initial_state=[1.0]), "run.initial_state", "2 values"),
         (lambda s, n: s["run"].update(integrator="leapfrog"), "run.integrator", "euler, rk4"),

@@ -35,10 +35,24 @@ class PolynomialBasis:
         self.state_dim = state_dim
         self.degrees = degrees
         self.exponents = monomial_exponents(state_dim, degrees)  # (p, n)
-        # d/dx_l of x^e = e_l x^(e - 1_l): precompute exponents and coefficients once.
-        shifted = self.exponents[None, :, :] - np.eye(state_dim, dtype=int)[:, None, :]  # (n, p, n)
-        self._jac_coeff = self.exponents.T.astype(float)  # (n, p)
-        self._jac_exponents = np.clip(shifted, 0, None)  # (n, p, n)
+        # d/dx_l of x^e = e_l x^(e - 1_l): every Jacobian entry is a coefficient times a monomial
+        # of one degree lower, so sigma' = T @ (those lower monomials), with T fixed here.
+        lower = {}
+        rows = []
+        for exponent in self.exponents:
+            for l in range(state_dim):
+                if exponent[l] == 0:
+                    rows.append((None, 0.0))
+                    continue
+                key = tuple(exponent - np.eye(state_dim, dtype=int)[l])
+                rows.append((lower.setdefault(key, len(lower)), float(exponent[l])))
+        self._lower_exponents = np.array(list(lower), dtype=int).reshape(len(lower), state_dim)
+        self._jacobian_map = np.zeros((self.size * state_dim, len(lower)))
+        for row, (column, coefficient) in enumerate(rows):
+            if column is not None:
+                self._jacobian_map[row, column] = coefficient
+        # For a quadratic basis the lower monomials are x itself: no powers at all.
+        self._lower_is_identity = np.array_equal(self._lower_exponents, np.eye(state_dim, dtype=int))
 
     @property
     def size(self) -> int:
@@ -57,5 +71,8 @@ class PolynomialBasis:
 
     def jacobian(self, points: np.ndarray) -> np.ndarray:
         """sigma' at each point: (M, n) -> (M, p, n), entry [k, a, l] = d sigma_a / d x_l."""
-        powers = np.prod(points[:, None, None, :] ** self._jac_exponents[None], axis=-1)  # (M, n, p)
-        return np.transpose(powers * self._jac_coeff[None], (0, 2, 1))
+        if self._lower_is_identity:
+            lower = points
+        else:
+            lower = np.prod(points[:, None, :] ** self._lower_exponents[None], axis=-1)
+        return (lower @ self._jacobian_map.T).reshape(points.shape[0], self.size, self.state_dim)

@@ -66,43 +66,46 @@ class Game:
         m = self.max_input_dim
         N = self.num_players
         self._input_cost_inv = [np.linalg.inv(self.input_costs[j][j]) for j in range(N)]
-        self.input_cost_inv_padded = np.zeros((N, m, m))
+        # -1/2 R_jj^-1, padded. With h_j = -1/2 g_j R_jj^-1 every coupling of the paper factors
+        # through sigma_j' h_j: G_j = -2 h_j g_j', G_ij = 4 h_j R_ij h_j', u_j = (sigma_j' h_j)' W_aj.
+        self.half_input_cost_inv = np.zeros((N, m, m))
         self.input_cost_padded = np.zeros((N, N, m, m))
         for j in range(N):
-            self.input_cost_inv_padded[j, : dims[j], : dims[j]] = self._input_cost_inv[j]
+            self.half_input_cost_inv[j, : dims[j], : dims[j]] = -0.5 * self._input_cost_inv[j]
             for i in range(N):
                 self.input_cost_padded[i, j, : dims[j], : dims[j]] = self.input_costs[i][j]
         self._same_basis = all(np.array_equal(b.exponents, self.bases[0].exponents) for b in self.bases)
 
     def point_terms(self, points: np.ndarray) -> "PointTerms":
-        """f, g_i, sigma_i' and G_j at a batch of points (M, n), each evaluated once."""
+        """f, g_j, sigma_j' and their products at a batch of points (M, n), each evaluated once."""
         M, N, m = points.shape[0], self.num_players, self.max_input_dim
         if M == 1 and hasattr(self.model, "at_point"):
-            drift, inputs = self.model.at_point(points[0])
-            drift = drift[None]
-            inputs = [g[None] for g in inputs]
+            drift, g = self.model.at_point(points[0])  # scalar fast path: f (n,), g stacked (N, n, m)
+            drift, g = drift[None], g[None]
         else:
             drift = self.model.drift(points)
-            inputs = self.model.input_matrices(points)
-        g = np.zeros((M, N, self.state_dim, m))
-        for j, gj in enumerate(inputs):
-            g[:, j, :, : gj.shape[-1]] = gj
+            g = np.zeros((M, N, self.state_dim, m))
+            for j, gj in enumerate(self.model.input_matrices(points)):
+                g[:, j, :, : gj.shape[-1]] = gj
         if self._same_basis:
-            jac = self.bases[0].jacobian(points)
-            jacobians = np.broadcast_to(jac[:, None], (M, N) + jac.shape[1:])
+            jacobians = self.bases[0].jacobian(points)[:, None]  # (M, 1, p, n), broadcasts over players
         else:
             jacobians = np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
-        return PointTerms(points, drift, g, jacobians, g @ self.input_cost_inv_padded)
+        half_gain = g @ self.half_input_cost_inv  # h_j = -1/2 g_j R_jj^-1
+        return PointTerms(points, drift, g, jacobians, half_gain, jacobians @ half_gain, jacobians @ g)
 
     def cost_coupling(self, terms: "PointTerms", players) -> np.ndarray:
-        """G_ij = g_j R_jj^-1 R_ij R_jj^-1 g_j' for players i: (M, P, N, n, n) (eq. HJBCL*)."""
-        g_rinv = terms.g_rinv[:, None]  # (M, 1, N, n, m)
-        return g_rinv @ self.input_cost_padded[list(players)][None] @ np.swapaxes(g_rinv, -1, -2)
+        """G_ij = g_j R_jj^-1 R_ij R_jj^-1 g_j' = 4 h_j R_ij h_j' for players i: (M, P, N, n, n) (eq. HJBCL*)."""
+        h = terms.half_gain[:, None]  # (M, 1, N, n, m)
+        return 4.0 * (h @ self.input_cost_padded[list(players)][None] @ np.swapaxes(h, -1, -2))
+
+    def control_coupling(self, terms: "PointTerms") -> np.ndarray:
+        """G_j = g_j R_jj^-1 g_j' = -2 h_j g_j': (M, N, n, n) (eq. HJBCL*)."""
+        return -2.0 * terms.half_gain @ np.swapaxes(terms.g, -1, -2)
 
     def policy(self, terms: "PointTerms", actor_weights: np.ndarray) -> np.ndarray:
-        """u_i = -1/2 R_ii^-1 g_i' sigma_i'^T W_ai (eq. Vu) for all players at the first point: (N, m_max)."""
-        sigma_g_rinv = terms.jacobians[0] @ terms.g_rinv[0]  # sigma_i' g_i R_ii^-1, (N, p, m)
-        return -0.5 * (actor_weights[:, None, :] @ sigma_g_rinv)[:, 0]
+        """u_i = -1/2 R_ii^-1 g_i' sigma_i'^T W_ai = (sigma_i' h_i)' W_ai (eq. Vu), all players, first point: (N, m_max)."""
+        return (actor_weights[:, None, :] @ terms.policy_gain[0])[:, 0]
 
     def controls(self, state: np.ndarray, actor_weights: np.ndarray) -> list[np.ndarray]:
         """The players' inputs at one state, each of its own length m_i."""
@@ -129,5 +132,7 @@ class PointTerms:
     points: np.ndarray  # (M, n)
     drift: np.ndarray  # f, (M, n)
     g: np.ndarray  # g_j padded, (M, N, n, m)
-    jacobians: np.ndarray  # sigma_j', (M, N, p, n)
-    g_rinv: np.ndarray  # g_j R_jj^-1, (M, N, n, m)
+    jacobians: np.ndarray  # sigma_j', (M, N, p, n), or (M, 1, p, n) when all players share one basis
+    half_gain: np.ndarray  # h_j = -1/2 g_j R_jj^-1, (M, N, n, m)
+    policy_gain: np.ndarray  # sigma_j' h_j, (M, N or 1, p, m): u_j = policy_gain' W_aj
+    sigma_g: np.ndarray  # sigma_j' g_j, (M, N or 1, p, m)

@@ -83,7 +83,8 @@ class Learner:
                 raise ConfigError(f"player_{self.players[k] + 1}.learner.extrapolation", "has non-finite points")
         self.eta_c1 = np.array([g.eta_c1 for g in gains])
         self.eta_a1 = np.array([g.eta_a1 for g in gains])[:, None]
-        self.eta_a2 = np.array([g.eta_a2 for g in gains])[:, None]
+        self.eta_a12 = np.array([g.eta_a1 + g.eta_a2 for g in gains])[:, None]  # eta_a1 + eta_a2
+        self.sqrt_eta_c1 = np.sqrt(self.eta_c1)[:, None]
         self.beta = np.array([g.beta for g in gains])[:, None, None]
         self.nu = np.array([g.nu for g in gains])[:, None]
         self.gamma_max = np.array([g.gamma_max for g in gains])
@@ -92,9 +93,11 @@ class Learner:
         self.slot_weights[:, 0] = self.eta_c1
         self.drift_term = np.zeros((P, slots, p))  # sigma_i' f
         self.coupling = np.zeros((P, slots, p, N * p))  # -1/2 [sigma_i' G_j sigma_j'^T]_j
-        self.cost_coupling = np.zeros((P, slots, N * p * p))  # 1/4 sigma_j' G_ij sigma_j'^T, flattened over (j, a, b)
+        # 1/4 sigma_j' G_ij sigma_j'^T flattened in the order (a, j, b), so that contracting b
+        # with W_aj is a single matrix-vector product against the flat bundle.
+        self.cost_coupling = np.zeros((P, slots, p * N * p))
         self.state_cost = np.zeros((P, slots))  # x' Q_i x
-        self._input_costs = game.input_cost_padded[self.players]  # R_ij of the local players
+        self._input_costs = game.input_cost_padded[self.players]  # R_ij of the local players, (P, N, m, m)
         self._state_costs = np.stack([game.state_costs[i] for i in self.players])
         for k, points in enumerate(extrapolation_points):
             m = int(self.num_points[k])
@@ -106,7 +109,12 @@ class Learner:
             for array, value in zip(
                 (self.drift_term, self.coupling, self.cost_coupling, self.state_cost), terms
             ):
-                array[k, 1 : 1 + m] = value[:, 0]
+                array[k, 1 : 1 + m] = value[:, 0]  # value is (M, 1, ...) for the one player k
+        # Views of slot 0 shaped for direct writes, and 2-D views for single BLAS calls.
+        self._slot_drift = self.drift_term[:, 0]
+        self._slot_coupling = self.coupling[:, 0].reshape(P, p, N, p)
+        self._slot_cost = self.cost_coupling[:, 0].reshape(P, p, N, p)
+        self._coupling_2d = self.coupling.reshape(-1, N * p)
         self.point_mask = np.zeros((P, slots), dtype=bool)
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
@@ -119,8 +127,9 @@ class Learner:
         self.slot_weights[local, 0] = gains.eta_c1
         if m:
             self.slot_weights[local, 1 : 1 + m] = gains.eta_c2 / m
+        self.sqrt_eta_c1[local, 0] = np.sqrt(gains.eta_c1)
         self.eta_a1[local, 0] = gains.eta_a1
-        self.eta_a2[local, 0] = gains.eta_a2
+        self.eta_a12[local, 0] = gains.eta_a1 + gains.eta_a2
         self.beta[local, 0, 0] = gains.beta
         self.nu[local, 0] = gains.nu
         self.gamma_max[local] = gains.gamma_max
@@ -129,24 +138,36 @@ class Learner:
         """The point-only factors of omega_i and delta_i (eq. deltaiHat) at ``terms.points``
         for the local players ``local`` (positions in ``self.players``; all by default).
 
-        Returns, each (M, P, ...): sigma_i' f (p), -1/2 [sigma_i' G_j sigma_j'^T]_j (p, N p),
-        1/4 sigma_j' G_ij sigma_j'^T (N, p, p) and x' Q_i x. With G_j = (g_j R_jj^-1) g_j' and
-        G_ij = (g_j R_jj^-1) R_ij (g_j R_jj^-1)', both factor through sigma' g, so no n x n product is formed.
+        Returns, each (M, P or 1, ...): sigma_i' f (p), -1/2 [sigma_i' G_j sigma_j'^T]_j (p, N p),
+        1/4 sigma_j' G_ij sigma_j'^T flattened (N p p) and x' Q_i x. With h_j = -1/2 g_j R_jj^-1,
+        -1/2 sigma_i' G_j sigma_j'^T = (sigma_i' h_j)(sigma_j' g_j)' and
+        1/4 sigma_j' G_ij sigma_j'^T = (sigma_j' h_j) R_ij (sigma_j' h_j)', so no n x n product is formed.
         """
         local = slice(None) if local is None else list(local)
-        players = np.asarray(self.players)[local]
-        jac_local = terms.jacobians[:, players]  # (M, P, p, n)
-        sigma_g = np.swapaxes(terms.jacobians @ terms.g, -1, -2)  # (sigma_j' g_j)', (M, N, m, p)
-        sigma_g_rinv = terms.jacobians @ terms.g_rinv  # sigma_j' g_j R_jj^-1, (M, N, p, m)
+        jacobians = terms.jacobians
+        jac_local = jacobians if jacobians.shape[1] == 1 else jacobians[:, np.asarray(self.players)[local]]
         drift_term = (jac_local @ terms.drift[:, None, :, None])[..., 0]
-        coupling = (jac_local[:, :, None] @ terms.g_rinv[:, None]) @ sigma_g[:, None]  # [m, i, j, a, b]
-        M, P, N, p = coupling.shape[:4]
-        coupling = -0.5 * np.swapaxes(coupling, 2, 3).reshape(M, P, p, N * p)
-        cost_coupling = 0.25 * (
-            sigma_g_rinv[:, None] @ self._input_costs[local] @ np.swapaxes(sigma_g_rinv, -1, -2)[:, None]
-        ).reshape(M, P, -1)
+        coupling = (jac_local[:, :, None] @ terms.half_gain[:, None]) @ np.swapaxes(terms.sigma_g, -1, -2)[:, None]
+        M, P, N, p = coupling.shape[:4]  # [m, i, j, a, b] -> [m, i, a, (j, b)]
+        coupling = np.swapaxes(coupling, 2, 3).reshape(M, P, p, N * p)
+        gain = terms.policy_gain[:, None]
+        cost_coupling = gain @ self._input_costs[local] @ np.swapaxes(gain, -1, -2)  # [m, i, j, a, b]
+        cost_coupling = np.swapaxes(cost_coupling, 2, 3).reshape(M, -1, p * N * p)
         state_cost = np.einsum("mn,inl,ml->mi", terms.points, self._state_costs[local], terms.points)
         return drift_term, coupling, cost_coupling, state_cost
+
+    def _write_trajectory_slot(self, terms: PointTerms) -> None:
+        """Slot 0 is the trajectory point, the only one whose factors change with x(t): the same
+        products as ``regressor_terms`` for one point, written straight into the slot."""
+        jac = terms.jacobians[0] if terms.jacobians.shape[1] == 1 else terms.jacobians[0, self.players]
+        P, N, p = self._slot_coupling.shape[0], self.game.num_players, self.game.basis_size
+        np.matmul(jac, terms.drift[0], out=self._slot_drift)
+        coupling = (jac[..., None, :, :] @ terms.half_gain[0]) @ np.swapaxes(terms.sigma_g[0], -1, -2)  # [i, j, a, b]
+        self._slot_coupling[...] = np.swapaxes(coupling, -3, -2)
+        gain = terms.policy_gain[0]
+        self._slot_cost[...] = np.swapaxes(gain @ self._input_costs @ np.swapaxes(gain, -1, -2), 1, 2)
+        x = terms.points[0]
+        self.state_cost[:, 0] = (self._state_costs @ x) @ x
 
     def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None) -> Evaluation:
         """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
@@ -157,42 +178,39 @@ class Learner:
         """
         if terms is None:
             terms = self.game.point_terms(np.asarray(state, dtype=float)[None, :])
-        drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(terms)
-        self.drift_term[:, 0] = drift_term[0]
-        self.coupling[:, 0] = coupling[0]
-        self.cost_coupling[:, 0] = cost_coupling[0]
-        self.state_cost[:, 0] = state_cost[0]
+        self._write_trajectory_slot(terms)
 
         critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
         P, p = actor.shape
         actor_flat = all_actor.reshape(-1)
         # omega_i = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj  (eq. deltaiHat)
-        omega = self.drift_term + self.coupling @ actor_flat  # (P, K, p)
+        omega = self.drift_term + (self._coupling_2d @ actor_flat).reshape(self.drift_term.shape)  # (P, K, p)
         critic_term = (omega @ critic[:, :, None])[..., 0]  # omega' W_ci, (P, K)
         # delta_i = omega_i' W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat);
         # the quadratic term is the flattened 1/4 sigma_j' G_ij sigma_j'^T against vec(W_aj W_aj').
-        actor_outer = (all_actor[:, :, None] * all_actor[:, None, :]).reshape(-1)
+        actor_outer = (all_actor.T[:, :, None] * all_actor[None]).reshape(-1)  # [a, j, b] = W_aj[a] W_aj[b]
         delta = critic_term + self.state_cost + self.cost_coupling @ actor_outer
         gamma_omega = omega @ gamma  # (Gamma_i omega)', Gamma_i symmetric
         # rho_i = 1 + nu_i omega' Gamma_i omega
-        rho = 1.0 + self.nu * (omega[..., None, :] @ gamma_omega[..., :, None])[..., 0, 0]
+        rho = 1.0 + self.nu * np.einsum("pka,pka->pk", omega, gamma_omega)
         normalised = self.slot_weights / rho
         # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
         critic_rate = -((normalised * delta)[:, None, :] @ gamma_omega)[:, 0]
         # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
-        trajectory = gamma_omega[:, 0] / rho[:, 0, None]
-        gamma_rate = self.beta * gamma - self.eta_c1[:, None, None] * (trajectory[:, :, None] * trajectory[:, None, :])
-        gamma_rate *= self._below_saturation(gamma)[:, None, None]
+        trajectory = gamma_omega[:, 0] * (self.sqrt_eta_c1 / rho[:, :1])  # sqrt(eta_c1) Gamma omega / rho
+        gamma_rate = self.beta * gamma - trajectory[:, :, None] * trajectory[:, None, :]
+        below = self._below_saturation(gamma)
+        if not below.all():
+            gamma_rate *= below[:, None, None]
         # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
         #   + 1/4 sum_j [sum_k w_k (omega_k' W_ci / rho_k) sigma_j' G_ij sigma_j'^T] W_aj
-        actor_rate = -self.eta_a1 * (actor - critic) - self.eta_a2 * actor
-        weighted_coupling = ((normalised * critic_term)[:, None, :] @ self.cost_coupling).reshape(P, -1, p, p)
-        actor_rate += (weighted_coupling @ all_actor[None, :, :, None]).sum(axis=1)[..., 0]
+        weighted_coupling = ((normalised * critic_term)[:, None, :] @ self.cost_coupling).reshape(P, p, -1)  # [i, a, (j, b)]
+        actor_rate = self.eta_a1 * critic - self.eta_a12 * actor + weighted_coupling @ actor_flat
         return Evaluation(LearnerState(critic_rate, gamma_rate, actor_rate), omega, rho, delta)
 
     def _below_saturation(self, gamma: np.ndarray) -> np.ndarray:
         """1{||Gamma_i||_2 <= Gamma_bar_i}; the Frobenius norm bounds the spectral one, so eigvalsh only near the bound."""
-        below = (gamma * gamma).sum(axis=(1, 2)) <= self.gamma_max ** 2
+        below = np.einsum("pab,pab->p", gamma, gamma) <= self.gamma_max ** 2
         if not below.all():
             near = ~below
             if not np.all(np.isfinite(gamma[near])):

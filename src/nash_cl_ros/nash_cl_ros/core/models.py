@@ -1,7 +1,8 @@
 """Plant models x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics), vectorised over points.
 
 A model exposes ``state_dim``, ``input_dims``, ``drift(X) -> (M, n)`` and
-``input_matrices(X) -> list of (M, n, m_i)``. ``make_model`` builds one by name
+``input_matrices(X) -> list of (M, n, m_i)``; optionally ``at_point(x) -> (f (n,),
+g (N, n, m_max) zero-padded)``, a faster path for the one trajectory point per step. ``make_model`` builds one by name
 from the ``game`` parameters; ``module.path:factory`` loads a user model.
 """
 from __future__ import annotations
@@ -34,7 +35,7 @@ class VamvoudakisLewis2011:
         g1 = math.cos(2.0 * x1) + 2.0
         g2 = math.sin(4.0 * x1 * x1) + 2.0
         drift = np.array([x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 * g1 + 0.25 * x2 * g2 * g2])
-        return drift, [np.array([[0.0], [g1]]), np.array([[0.0], [g2]])]
+        return drift, np.array([[[0.0], [g1]], [[0.0], [g2]]])
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]

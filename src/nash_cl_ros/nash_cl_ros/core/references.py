@@ -101,8 +101,9 @@ def hj_residual(game: Game, weights: np.ndarray, points: np.ndarray) -> np.ndarr
     """Left side of eq. HJBCL* for V_i = W_i' sigma_i at each point: (M, N); zero for the exact solution."""
     points = np.atleast_2d(np.asarray(points, float))
     terms = game.point_terms(points)
-    grad = np.einsum("mjan,ja->mjn", terms.jacobians, weights)  # (nabla V_j)', (M, N, n)
-    control_coupling = terms.g_rinv @ np.swapaxes(terms.g, -1, -2)  # G_j, (M, N, n, n)
+    jacobians = np.broadcast_to(terms.jacobians, (len(points), game.num_players) + terms.jacobians.shape[2:])
+    grad = np.einsum("mjan,ja->mjn", jacobians, weights)  # (nabla V_j)', (M, N, n)
+    control_coupling = game.control_coupling(terms)  # G_j, (M, N, n, n)
     residual = np.empty((len(points), game.num_players))
     total_push = np.einsum("mjnl,mjl->mn", control_coupling, grad)  # sum_j G_j nabla V_j'
     for i in range(game.num_players):

@@ -110,6 +110,7 @@ class Learner:
                 (self.drift_term, self.coupling, self.cost_coupling, self.state_cost), terms
             ):
                 array[k, 1 : 1 + m] = value[:, 0]  # value is (M, 1, ...) for the one player k
+        self._saturation_cache = None
         # Views of slot 0 shaped for direct writes, and 2-D views for single BLAS calls.
         self._slot_drift = self.drift_term[:, 0]
         self._slot_coupling = self.coupling[:, 0].reshape(P, p, N, p)
@@ -133,6 +134,7 @@ class Learner:
         self.beta[local, 0, 0] = gains.beta
         self.nu[local, 0] = gains.nu
         self.gamma_max[local] = gains.gamma_max
+        self._saturation_cache = None
 
     def regressor_terms(self, terms: PointTerms, local=None):
         """The point-only factors of omega_i and delta_i (eq. deltaiHat) at ``terms.points``
@@ -209,13 +211,20 @@ class Learner:
         return Evaluation(LearnerState(critic_rate, gamma_rate, actor_rate), omega, rho, delta)
 
     def _below_saturation(self, gamma: np.ndarray) -> np.ndarray:
-        """1{||Gamma_i||_2 <= Gamma_bar_i}; the Frobenius norm bounds the spectral one, so eigvalsh only near the bound."""
+        """1{||Gamma_i||_2 <= Gamma_bar_i}. The Frobenius norm bounds the spectral one, so eigvalsh
+        runs only near the bound; a saturated Gamma is frozen (its rate is zero), so the answer
+        for an unchanged Gamma is remembered rather than recomputed every step."""
         below = np.einsum("pab,pab->p", gamma, gamma) <= self.gamma_max ** 2
         if not below.all():
             near = ~below
+            cached = self._saturation_cache
+            if cached is not None and np.array_equal(cached[0], near) and np.array_equal(cached[1], gamma[near]):
+                below[near] = cached[2]
+                return below
             if not np.all(np.isfinite(gamma[near])):
                 raise FloatingPointError("the least-squares gain Gamma became non-finite; reduce run.time_step or the gains")
             below[near] = np.linalg.eigvalsh(gamma[near])[:, -1] <= self.gamma_max[near]
+            self._saturation_cache = (near, gamma[near].copy(), below[near].copy())
         return below
 
     def assumption1(self, evaluation: Evaluation):

@@ -34,3 +34,11 @@ def test_a_bad_config_is_one_line_on_stderr(tmp_path):
     result = _run("simulate", "--config", str(bad))
     assert result.returncode == 2
     assert result.stderr.strip() == "error: player_1.learner.eta_a1: must be positive, got -10.0"
+
+
+def test_compare_baseline_shows_what_the_extrapolation_buys():
+    result = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "2", "--compare-baseline")
+    assert result.returncode == 0, result.stderr
+    row = next(line for line in result.stdout.splitlines() if line.strip().startswith("2.00"))
+    cl_1, base_1, cl_2, base_2 = (float(v) for v in row.split("|", 1)[1].replace("|", " ").split())
+    assert cl_1 < 1e-3 < base_1 and cl_2 < 1e-3 < base_2

@@ -127,19 +127,22 @@ class ExtrapolationSpec:
 
 @dataclass(frozen=True)
 class ProbingSettings:
-    """Exploration signal a * sum_k sin(w_k t) added to the applied control (baseline only)."""
+    """Exploration signal a * sum_k sin(w_k t) added to the applied control for t < duration
+    (duration 0: always), as the PE-based baseline of Vamvoudakis & Lewis needs."""
 
     amplitude: float = 0.0
     frequencies: tuple = (1.0,)
+    duration: float = 0.0
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "ProbingSettings":
         amplitude = _number(params, "amplitude", f"{prefix}.amplitude", default=0.0, nonnegative=True)
         frequencies = _vector(params, "frequencies", f"{prefix}.frequencies", default=[1.0])
-        return cls(amplitude, tuple(frequencies))
+        duration = _number(params, "duration", f"{prefix}.duration", default=0.0, nonnegative=True)
+        return cls(amplitude, tuple(frequencies), duration)
 
     def signal(self, t: float, size: int) -> np.ndarray:
-        if self.amplitude == 0.0:
+        if self.amplitude == 0.0 or (self.duration > 0.0 and t >= self.duration):
             return np.zeros(size)
         return np.full(size, self.amplitude * float(np.sum(np.sin(np.asarray(self.frequencies) * t))))
 
@@ -303,9 +306,15 @@ class GameConfig:
             players.append(PlayerSettings.from_params(section, game.basis_size, game.state_dim, f"{node}.learner"))
         return cls(game, run, tuple(players), source)
 
-    def without_extrapolation(self) -> "GameConfig":
-        """The same game with no extrapolation points: the baseline of Vamvoudakis & Lewis."""
-        return replace(self, players=tuple(replace(p, extrapolation=ExtrapolationSpec()) for p in self.players))
+    def without_extrapolation(self, probing: Optional[ProbingSettings] = None) -> "GameConfig":
+        """The same game with no extrapolation points (and optionally a probing signal on every
+        input): the baseline in the style of Vamvoudakis & Lewis."""
+        return replace(
+            self,
+            players=tuple(
+                replace(p, extrapolation=ExtrapolationSpec(), probing=probing or p.probing) for p in self.players
+            ),
+        )
 
 
 def read_params_file(path) -> tuple[dict, dict]:

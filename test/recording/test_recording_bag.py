@@ -3,10 +3,11 @@ import collections
 
 import yaml
 
+from nash_cl_ros.report import PLOTS
 from recording_helpers import NAMESPACE, STEPS, cli
 
 N = 2  # players of config/two_player.yaml
-COMMANDS = ("info",)  # the commands that read a recording
+COMMANDS = ("info", "report", "relearn")  # the commands that read a recording
 
 
 def expected_counts(steps):
@@ -159,3 +160,11 @@ def test_a_truncated_file_gives_every_earlier_message_with_a_warning(recorded_ru
         assert f"Messages:          {before}" in out
         assert "warning:" in err and "cut off" in err and "Traceback" not in err
         assert "Topic: /nash_cl/state |" in out
+    code, out, err = cli("report", cut.parent)
+    assert code == 0, err
+    assert "warning:" in err and "cut off" in err and "Traceback" not in err
+    assert f"{before} messages (cut off)" in out and "critic" in out
+    assert all((cut.parent / "report" / f"{name}.png").stat().st_size > 5000 for name in PLOTS)
+    # What is there is still exactly what the learner computed.
+    code, out, err = cli("relearn", cut.parent, "--player", "2")
+    assert code == 0 and "reproduced exactly" in out, out + err

@@ -13,7 +13,7 @@ def add_arguments(parser) -> None:
 
 def _time(ns: int) -> str:
     stamp = datetime.datetime.fromtimestamp(ns / 1e9, datetime.timezone.utc)
-    return f"{stamp.strftime('%b %d %Y %H:%M:%S')}.{ns % 10**9:09d} UTC ({ns / 1e9:.9f})"
+    return f"{stamp.strftime('%b %d %Y %H:%M:%S')}.{ns % 10**9:09d} UTC ({ns // 10**9}.{ns % 10**9:09d})"
 
 
 def _size(num_bytes: int) -> str:

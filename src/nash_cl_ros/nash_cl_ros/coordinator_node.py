@@ -1,0 +1,199 @@
+"""coordinator: gathers every player's actor weights W_aj and shares them as one bundle.
+
+lockstep: publishes Bundle k as soon as ActorWeights k of all N players are in; the run is
+finished when the plant's State num_steps and every player's weights of step num_steps
+have arrived. realtime: a timer at run.control_rate publishes the latest weights of each
+player (``present``, ``source_steps`` say what each row is); the run is finished
+run.duration seconds of ROS time after the first state.
+
+Either way it reports missing players (never heard from) and stale ones (silent for more
+than ``stale_timeout`` seconds while the game runs) in GameStatus, and keeps the last
+LearningDiagnostics of every player, republished on ``checkpoints`` (transient local) so
+a restarted player can resume from it.
+"""
+from __future__ import annotations
+
+import sys
+from array import array
+
+import numpy as np
+from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, GameStatus, LearningDiagnostics, State
+from rclpy.node import Node
+
+from . import topics
+from .node_util import Finisher, doubles
+from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+
+
+class CoordinatorNode(Node):
+    def __init__(self):
+        super().__init__("coordinator")
+        self.config = declare_game_config(self)
+        self.stale_timeout = declare_node_parameter(
+            self, "stale_timeout", 1.0, "Seconds without weights after which a player is reported stale.", 0.0, 3600.0)
+        self.status_period = declare_node_parameter(
+            self, "status_period", 0.2, "Seconds between GameStatus messages (wall clock).", 0.001, 60.0)
+        game, run = self.config.game, self.config.run
+        self.N, self.p = game.num_players, game.basis_size
+        self.frame_id = game.name
+        self.mode = run.mode
+        self.realtime = run.mode == "realtime"
+        self.h = run.time_step
+        self.num_steps = run.num_steps
+        self.duration_ns = int(run.duration * 1e9)
+        self.state = "waiting"
+        self.step = 0  # newest plant step seen
+        self.last_state_step = -1
+        self.started_ns = None
+        # Per player: newest weights, their step, when heard (ns, ROS clock), ever heard.
+        self.latest = np.zeros((self.N, self.p))
+        self.latest_step = np.zeros(self.N, dtype=np.uint64)
+        self.heard_ns = [None] * self.N
+        self.present = [False] * self.N
+        self.pending: dict = {}  # lockstep: step -> [weights or None] * N, count
+        self.next_bundle = 0
+        self.checkpoints: dict = {}
+        self.checkpoint_dirty = set()
+        self.finisher = Finisher(self)
+
+        self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.LOCKSTEP_QOS)
+        self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
+        self.checkpoint_pub = self.create_publisher(LearningDiagnostics, topics.CHECKPOINTS, topics.CHECKPOINT_QOS)
+        self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights, topics.LOCKSTEP_QOS)
+        self.create_subscription(State, topics.STATE, self._on_state,
+                                 topics.MONITOR_QOS if self.realtime else topics.LOCKSTEP_QOS)
+        self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
+        self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
+        self.bundle_msg.header.frame_id = self.frame_id
+        self.create_timer(self.status_period, self._on_status_timer)
+        self.create_timer(0.5, self._publish_checkpoints)
+        if self.realtime:
+            self.create_timer(1.0 / run.rate, self._on_tick)
+        warn_unused_overrides(self)
+        self.get_logger().info(f"{self.mode} coordinator of {self.N} players, {self.num_steps} steps")
+
+    def _now(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _on_weights(self, msg: ActorWeights):
+        i = msg.player - 1
+        if not 0 <= i < self.N or len(msg.actor_weights) != self.p:
+            self.get_logger().warning(f"ignoring weights from player {msg.player} with {len(msg.actor_weights)} values")
+            return
+        self.heard_ns[i] = self._now()
+        if not self.present[i]:
+            self.present[i] = True
+            if all(self.present) and self.state == "waiting":
+                self.state = "running"
+                self._publish_status()
+        if msg.step >= self.latest_step[i]:
+            self.latest[i] = np.frombuffer(msg.actor_weights, dtype=float)
+            self.latest_step[i] = msg.step
+        if self.realtime or msg.step < self.next_bundle:
+            return
+        entry = self.pending.get(msg.step)
+        if entry is None:
+            entry = self.pending[msg.step] = [[None] * self.N, 0]
+        if entry[0][i] is None:
+            entry[1] += 1
+        entry[0][i] = msg.actor_weights
+        while self.next_bundle in self.pending and self.pending[self.next_bundle][1] == self.N:
+            rows = self.pending.pop(self.next_bundle)[0]
+            weights = array("d")
+            for row in rows:
+                weights.extend(row)
+            self._publish_bundle(self.next_bundle, weights, [self.next_bundle] * self.N)
+            self.next_bundle += 1
+        self._check_finished()
+
+    def _publish_bundle(self, step: int, weights: array, source_steps):
+        msg = self.bundle_msg
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.step = step
+        msg.actor_weights = weights
+        msg.source_steps = [int(s) for s in source_steps]
+        msg.present = list(self.present)
+        self.bundle_pub.publish(msg)
+
+    def _on_tick(self):
+        # realtime: the latest weights of everyone, whatever their age.
+        if not any(self.present):
+            return
+        self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
+        self.next_bundle += 1
+        if self.started_ns is not None and self._now() - self.started_ns >= self.duration_ns:
+            self._finish()
+
+    def _on_state(self, msg: State):
+        if msg.step >= self.step:
+            self.step = msg.step
+        if self.started_ns is None:
+            self.started_ns = self._now()
+        self.last_state_step = max(self.last_state_step, msg.step)
+        if not self.realtime:
+            self._check_finished()
+
+    def _check_finished(self):
+        if self.next_bundle > self.num_steps and self.last_state_step >= self.num_steps:
+            self._finish()
+
+    def _finish(self):
+        if self.state == "finished":
+            return
+        self.state = "finished"
+        self._publish_checkpoints()
+        self._publish_status()
+        self.get_logger().info(f"finished at step {self.step}")
+        self.finisher.finish(0, [self.status_pub, self.bundle_pub, self.checkpoint_pub])
+
+    def _on_diagnostics(self, msg: LearningDiagnostics):
+        i = msg.player - 1
+        if 0 <= i < self.N:
+            old = self.checkpoints.get(i)
+            if old is None or msg.step >= old.step:
+                self.checkpoints[i] = msg
+                self.checkpoint_dirty.add(i)
+            self.heard_ns[i] = self._now()
+
+    def _publish_checkpoints(self):
+        for i in sorted(self.checkpoint_dirty):
+            self.checkpoint_pub.publish(self.checkpoints[i])
+        self.checkpoint_dirty.clear()
+
+    def _stale(self) -> list:
+        if self.state != "running":
+            return []
+        now, limit = self._now(), int(self.stale_timeout * 1e9)
+        newest = int(self.latest_step.max()) if self.N else 0
+        stale = []
+        for i in range(self.N):
+            if not self.present[i] or now - self.heard_ns[i] <= limit:
+                continue
+            # In lockstep everyone waits for the slowest: only the ones behind are stale.
+            if self.realtime or int(self.latest_step[i]) < newest or newest < self.next_bundle:
+                stale.append(i + 1)
+        return stale
+
+    def _publish_status(self):
+        msg = GameStatus(mode=self.mode, state=self.state, num_players=self.N, step=int(self.step))
+        msg.header.stamp = self.get_clock().now().to_msg()
+        msg.header.frame_id = self.frame_id
+        msg.time = float(self.step * self.h)
+        msg.missing_players = [i + 1 for i in range(self.N) if not self.present[i]]
+        msg.stale_players = self._stale()
+        self.status_pub.publish(msg)
+
+    def _on_status_timer(self):
+        if self.state != "finished":
+            self._publish_status()
+
+    def run(self) -> int:
+        return self.finisher.spin()
+
+
+def main(args=None):
+    sys.exit(run_node(CoordinatorNode, args, "coordinator"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,325 @@
+"""run_game: start the whole graph, one process per node, as a user would; show progress;
+stop everything cleanly; print the same per-player table as ``simulate``.
+
+    python -m nash_cl_ros.launch_game [CONFIG] [--duration S] [--mode lockstep|realtime]
+                                      [--out DIR] [--no-record] [--json FILE]
+
+``scripts/run_game.sh`` is this after a first-use setup. ROS 2's ``launch`` is not
+available as wheels, so this is a plain process supervisor: each node is the installed
+executable (``ros2 run nash_cl_ros <exe>`` where the ROS 2 command line exists), started
+with ``--ros-args --params-file CONFIG`` in the graph's namespace. The launcher itself is
+a small rclpy node that watches ``status``, ``diagnostics`` and ``state``.
+"""
+from __future__ import annotations
+
+import argparse
+import datetime
+import importlib.util
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .core.config import load_params_file
+from .core.errors import ConfigError
+from .core.references import ideal_weights
+from .summary import format_table, summarize, write_json
+
+STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("config", nargs="?", default="config/two_player.yaml", help="ROS 2 params file (default %(default)s)")
+    parser.add_argument("--duration", type=float, help="simulated seconds (default: run.duration)")
+    parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override run.mode")
+    parser.add_argument("--control-rate", type=float, help="realtime: timer rate in Hz (default: run.control_rate)")
+    parser.add_argument("--out", metavar="DIR", help="recording directory to create (default runs/<UTC timestamp>/)")
+    parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (the schema of simulate --json)")
+    parser.add_argument("--namespace", default="/nash_cl", help="ROS namespace of the graph (default %(default)s)")
+    parser.add_argument("--timeout", type=float, help="give up after this many wall seconds (default: none)")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def executable(name: str) -> list[str]:
+    """How to start node executable ``name``: ``ros2 run`` if there is a ROS 2 CLI, else the
+    same installed file that ``ros2 run`` would start."""
+    if shutil.which("ros2"):
+        return ["ros2", "run", "nash_cl_ros", name]
+    from ament_index_python.packages import get_package_prefix
+
+    return [os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)]
+
+
+class Child:
+    def __init__(self, name: str, command: list[str], log_dir: Path):
+        self.name = name
+        self.log_path = log_dir / f"{name}.log"
+        self.log = open(self.log_path, "wb")
+        # Own session: a Ctrl-C in the terminal reaches the launcher only, which then
+        # stops the nodes in order (the recorder last, so that it records the end).
+        self.process = subprocess.Popen(command, stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def poll(self):
+        return self.process.poll()
+
+    def tail(self, lines: int = 15) -> str:
+        if not self.log.closed:
+            self.log.flush()
+        text = self.log_path.read_text(errors="replace").splitlines()
+        return "\n".join(f"  {self.name}| {line}" for line in text[-lines:])
+
+    def stop(self, timeout: float = STOP_TIMEOUT_S) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL, each after ``timeout`` seconds."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.process.poll() is not None:
+                break
+            try:
+                os.killpg(self.process.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.process.wait(timeout)
+            except subprocess.TimeoutExpired:
+                continue
+        code = self.process.wait()
+        self.log.close()
+        return code
+
+
+class Monitor:
+    """The launcher's view of the graph: latest status, diagnostics per player, state."""
+
+    def __init__(self, context, namespace: str, num_players: int, realtime: bool):
+        from nash_cl_msgs.msg import GameStatus, LearningDiagnostics, State
+        from rclpy.node import Node
+        from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+        from . import topics
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.node = Node("run_game", namespace=namespace, context=context, start_parameter_services=False)
+        self.status = None
+        self.diagnostics = [None] * num_players
+        self.state = None
+        self.first_stamp = None  # header stamp of State 0 (the plant's clock)
+        self.finished_wall = None
+        self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
+        # Only the newest state matters here; transient local so the last one is not missed.
+        latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL if not realtime else DurabilityPolicy.VOLATILE)
+        self.node.create_subscription(State, topics.STATE, self._on_state, latest)
+        # Not the EventsExecutor: with spin_once(timeout) in a loop it stops dispatching here.
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_status(self, msg):
+        self.status = msg
+        if msg.state == "finished" and self.finished_wall is None:
+            self.finished_wall = time.perf_counter()
+
+    def _on_diag(self, msg):
+        i = msg.player - 1
+        if 0 <= i < len(self.diagnostics) and (self.diagnostics[i] is None or msg.step >= self.diagnostics[i].step):
+            self.diagnostics[i] = msg
+
+    def _on_state(self, msg):
+        if msg.step == 0 and self.first_stamp is None:
+            self.first_stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        if self.state is None or msg.step >= self.state.step:
+            self.state = msg
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.perf_counter() + seconds
+        while True:
+            left = end - time.perf_counter()
+            if left <= 0:
+                return
+            self.executor.spin_once(timeout_sec=left)
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        if hasattr(self.executor, "shutdown"):
+            self.executor.shutdown()
+        self.node.destroy_node()
+
+
+def progress_line(monitor: Monitor, ideal, duration: float) -> str:
+    status, state = monitor.status, monitor.state
+    t = state.time if state is not None else (status.time if status is not None else 0.0)
+    parts = [f"t = {t:7.3f} / {duration:g} s"]
+    if status is not None:
+        parts.append(status.state)
+        if status.missing_players:
+            parts.append(f"missing {list(status.missing_players)}")
+        if status.stale_players:
+            parts.append(f"stale {list(status.stale_players)}")
+    for i, diag in enumerate(monitor.diagnostics):
+        if diag is None:
+            continue
+        text = f"P{i + 1}: delta {diag.bellman_error: .2e}"
+        if ideal[i] is not None:
+            text += f" |Wc-W*| {np.abs(np.asarray(diag.critic_weights) - ideal[i]).max():.2e}"
+        if diag.late_steps or diag.lost_messages:
+            text += f" late {diag.late_steps} lost {diag.lost_messages}"
+        parts.append(text)
+    return "  ".join(parts)
+
+
+def run(args) -> int:
+    overrides = {}
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.mode:
+        overrides["mode"] = args.mode
+    if args.control_rate is not None:
+        overrides["control_rate"] = args.control_rate
+    config_path = os.path.abspath(args.config)
+    try:
+        config = load_params_file(config_path, overrides)  # fail fast, before any process
+        game = config.game.build()
+    except ConfigError as exc:
+        print(f"run_game: error: {exc}", file=sys.stderr)
+        return 2
+    N, run_settings = config.game.num_players, config.run
+    realtime = run_settings.mode == "realtime"
+    namespace = "/" + args.namespace.strip("/") if args.namespace.strip("/") else "/"
+
+    record = not args.no_record
+    if record and importlib.util.find_spec("nash_cl_ros.recorder_node") is None:
+        print("run_game: warning: no recorder (nash_cl_ros.recorder_node) installed; not recording", file=sys.stderr)
+        record = False
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out_dir = os.path.abspath(args.out or os.path.join("runs", stamp))
+    if record and os.path.exists(out_dir) and os.listdir(out_dir):
+        print(f"run_game: error: --out {out_dir} exists and is not empty", file=sys.stderr)
+        return 2
+    log_dir = Path("log") / "graph" / f"{stamp}-{os.getpid()}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+    ros_args = ["--ros-args", "-r", f"__ns:={namespace}", "--params-file", config_path]
+    for key, value in overrides.items():
+        ros_args += ["-p", f"run.{key}:={value}"]
+    nodes = []  # (name, command) in start order: consumers first, the plant last
+    if record:
+        Path(out_dir).parent.mkdir(parents=True, exist_ok=True)
+        nodes.append(("recorder", executable("recorder") + ["--ros-args", "-r", f"__ns:={namespace}",
+                      "-p", f"output_dir:={out_dir}", "-p", f"params_file:={config_path}"]))
+    for i in range(1, N + 1):
+        nodes.append((f"player_{i}", executable("player") + ros_args + ["-r", f"__node:=player_{i}", "-p", f"player_index:={i}"]))
+    nodes.append(("coordinator", executable("coordinator") + ros_args))
+    # Subscribers of `state` the plant waits for: players, coordinator, recorder, and this
+    # launcher (so that its wall time starts at step 0).
+    nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={N + 2 + int(record)}"]))
+
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    interrupted = []
+
+    def on_signal(signum, frame):
+        interrupted.append(signum)
+
+    context = Context()
+    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    monitor = Monitor(context, namespace, N, realtime)
+    ideal = ideal_weights(config.game, game)
+    children: list[Child] = []
+    failed = []
+    started = time.perf_counter()
+    print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
+          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/")
+    try:
+        for name, command in nodes:
+            children.append(Child(name, command, log_dir))
+        last_line = 0.0
+        while not interrupted:
+            monitor.spin_for(0.05)
+            for child in children:
+                code = child.poll()
+                if code is not None and child.name != "recorder" and code != 0 and child not in failed:
+                    failed.append(child)
+                elif code is not None and child.name == "recorder" and code != 0 and child not in failed:
+                    failed.append(child)
+            if failed:
+                break
+            graph = [c for c in children if c.name != "recorder"]
+            if monitor.finished_wall is not None and all(c.poll() is not None for c in graph):
+                break
+            now = time.perf_counter()
+            if not args.quiet and now - last_line >= 0.5:
+                last_line = now
+                print(progress_line(monitor, ideal, run_settings.duration), flush=True)
+            if args.timeout is not None and now - started > args.timeout:
+                print(f"run_game: timeout after {args.timeout:g} s", file=sys.stderr)
+                failed.append(None)
+                break
+        if monitor.finished_wall is not None:
+            monitor.spin_for(0.05)  # what is still on its way (the last diagnostics)
+    finally:
+        # Graph nodes first (they have finished or are told to), the recorder last.
+        codes = {}
+        for child in sorted(children, key=lambda c: c.name == "recorder"):
+            codes[child.name] = child.stop()
+        monitor.close()
+        rclpy.try_shutdown(context=context)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+    for child in failed:
+        if child is not None:
+            print(f"run_game: node {child.name} failed (exit code {codes.get(child.name)}); end of {child.log_path}:\n{child.tail()}",
+                  file=sys.stderr)
+    if record:
+        print(f"run_game: recorded to {out_dir}")
+    diagnostics, state = monitor.diagnostics, monitor.state
+    if any(d is None for d in diagnostics) or state is None:
+        print("run_game: no result (the graph did not run)", file=sys.stderr)
+        return 130 if interrupted else 1
+    p = config.game.basis_size
+    critic = np.array([np.asarray(d.critic_weights) for d in diagnostics]).reshape(N, p)
+    actor = np.array([np.asarray(d.actor_weights) for d in diagnostics]).reshape(N, p)
+    # Wall time of the run on the plant's clock: State 0 to the last state.
+    last_stamp = state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec
+    wall = last_stamp - monitor.first_stamp if monitor.first_stamp is not None else 0.0
+    summary = summarize(
+        config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
+        cx=[d.cx for d in diagnostics],
+        extra={
+            "mode": run_settings.mode,
+            "integrator": "euler",
+            "namespace": namespace,
+            "recording": out_dir if record else None,
+            "finished": monitor.finished_wall is not None,
+            "learning_steps": [int(d.step) for d in diagnostics],
+            "late_steps": [int(d.late_steps) for d in diagnostics],
+            "lost_messages": [int(d.lost_messages) for d in diagnostics],
+        },
+    )
+    print(format_table(summary))
+    if realtime:
+        print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step}" for i, d in enumerate(diagnostics))
+              + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
+    if args.json:
+        write_json(summary, args.json)
+    if interrupted:
+        return 130
+    return 1 if failed or any(code not in (0, None) for name, code in codes.items() if name != "recorder") else 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="run_game.sh", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,72 @@
+"""Small helpers the graph's nodes share: array fields, executor, clean finish."""
+from __future__ import annotations
+
+import os
+from array import array
+
+import numpy as np
+from rclpy.duration import Duration
+
+
+def doubles(values) -> array:
+    """numpy -> the array('d') a float64[] field holds (no per-element Python checks)."""
+    out = array("d")
+    out.frombytes(np.ascontiguousarray(values, dtype=float).tobytes())
+    return out
+
+
+def make_executor(context=None):
+    """The executor the nodes spin in.
+
+    The default is rclpy's C++ EventsExecutor (``rclpy.experimental``): it dispatches a
+    message without rebuilding a wait set in Python, which cuts the lockstep cycle
+    several-fold. NASH_CL_EXECUTOR=single selects the SingleThreadedExecutor instead.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    if os.environ.get("NASH_CL_EXECUTOR", "events") == "single":
+        return SingleThreadedExecutor(context=context)
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:  # older rclpy
+        return SingleThreadedExecutor(context=context)
+    return EventsExecutor(context=context)
+
+
+class Finisher:
+    """A future that ends ``spin_until_future_complete`` once the node is done.
+
+    Before it completes, every publisher is given ``ack_timeout`` seconds to have its
+    samples acknowledged, so the last state / weights / diagnostics reach the other nodes
+    (and a recorder) even though this process exits right after.
+    """
+
+    def __init__(self, node, ack_timeout: float = 3.0):
+        self.node = node
+        self.done = False
+        self.ack_timeout = ack_timeout
+        self.code = 0
+
+    def finish(self, code: int = 0, publishers=()) -> None:
+        if self.done:
+            return
+        for publisher in publishers:
+            publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
+        self.code = code
+        self.done = True
+
+    def spin(self) -> int:
+        executor = make_executor(self.node.context)
+        executor.add_node(self.node)
+        context = self.node.context
+        try:
+            # A spin_once loop, not spin_until_future_complete: the EventsExecutor of Jazzy
+            # does not wake for an rclpy Future and spins hot. The timeout only bounds how
+            # late `done` or a shutdown (SIGINT/SIGTERM) is noticed; messages dispatch at once.
+            while not self.done and context.ok():
+                executor.spin_once(timeout_sec=0.2)
+        finally:
+            executor.remove_node(self.node)
+            if hasattr(executor, "shutdown"):
+                executor.shutdown()
+        return self.code

@@ -90,3 +90,15 @@ def cli(*args, cwd=None):
     proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *map(str, args)], capture_output=True, text=True,
                           cwd=cwd, timeout=300)
     return proc.returncode, proc.stdout, proc.stderr
+
+
+def decoded(topic: str, payloads) -> list:
+    """Messages of a graph topic from their CDR bytes. Compare these, not bytes: padding bytes
+    differ between serialize_message (unset) and the wire (zeros)."""
+    from rclpy.serialization import deserialize_message
+
+    from nash_cl_ros.topics import GRAPH_TOPICS
+
+    types = {name.lstrip("/"): msg_type for name, (msg_type, _) in GRAPH_TOPICS.items()}
+    msg_type = types["clock" if topic == "/clock" else topic.rsplit("/", 1)[-1]]
+    return [deserialize_message(bytes(d), msg_type) for d in payloads]

@@ -4,7 +4,7 @@ import collections
 import yaml
 
 from nash_cl_ros.report import PLOTS
-from recording_helpers import NAMESPACE, STEPS, cli
+from recording_helpers import NAMESPACE, STEPS, cli, decoded
 
 N = 2  # players of config/two_player.yaml
 COMMANDS = ("info", "report", "relearn")  # the commands that read a recording
@@ -26,11 +26,6 @@ def expected_counts(steps):
 def test_counts_content_and_schemas_read_back_with_mcap(recorded_run):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
-    from rclpy.serialization import deserialize_message
-
-    from nash_cl_ros.topics import GRAPH_TOPICS
-
-    TYPES = {name.lstrip("/"): msg_type for name, (msg_type, _) in GRAPH_TOPICS.items()}
     bag_dir, published, _ = recorded_run
     (mcap_file,) = bag_dir.glob("*.mcap")
     with open(mcap_file, "rb") as handle:
@@ -39,7 +34,7 @@ def test_counts_content_and_schemas_read_back_with_mcap(recorded_run):
         summary = reader.get_summary()
         recorded = collections.defaultdict(list)
         decoded_types = set()
-        for schema, channel, message, decoded in reader.iter_decoded_messages():
+        for schema, channel, message, _decoded in reader.iter_decoded_messages():
             recorded[channel.topic].append(message.data)
             decoded_types.add(schema.name)
             assert message.log_time > 0 and message.publish_time > 0
@@ -61,9 +56,7 @@ def test_counts_content_and_schemas_read_back_with_mcap(recorded_run):
     for topic, data in published:
         by_topic[topic].append(data)
     for topic, sent in by_topic.items():
-        msg_type = TYPES[topic.rsplit("/", 1)[-1]]
-        assert [deserialize_message(d, msg_type) for d in recorded[topic]] == \
-            [deserialize_message(d, msg_type) for d in sent], topic
+        assert decoded(topic, recorded[topic]) == decoded(topic, sent), topic
 
 
 def test_metadata_yaml_has_the_fields_rosbag2_reads(recorded_run):

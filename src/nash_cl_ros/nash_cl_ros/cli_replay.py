@@ -1,0 +1,44 @@
+"""replay RUN: republish a recording on its original topics (runs the replay node in-process)."""
+from __future__ import annotations
+
+import sys
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("run", help="recording: a bag directory or its .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0,
+                        help="time scale of the recorded timing (default 1; 0 = as fast as possible)")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC",
+                        help="replay only these topics (absolute, or relative such as state)")
+    parser.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    parser.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                        help="start once N subscriptions are matched on every replayed topic")
+
+
+def run(args) -> int:
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from .replay_node import ReplayNode
+
+    overrides = [
+        Parameter("bag", value=str(args.run)),
+        Parameter("rate", value=float(args.rate)),
+        Parameter("loop", value=bool(args.loop)),
+        Parameter("wait_for_subscribers", value=int(args.wait_for_subscribers)),
+    ]
+    if args.topics:
+        overrides.append(Parameter("topics", value=list(args.topics)))
+    rclpy.init()
+    node = None
+    try:
+        node = ReplayNode(parameter_overrides=overrides)
+        count = node.play(stop=lambda: not rclpy.ok())
+        print(f"replay: published {count} messages from {node.reader.path}", file=sys.stderr)
+        return 0
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

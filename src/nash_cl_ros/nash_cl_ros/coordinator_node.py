@@ -21,7 +21,7 @@ from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, GameStatus, Learn
 from rclpy.node import Node
 
 from . import topics
-from .node_util import Finisher, doubles
+from .node_util import Finisher, doubles, stamp
 from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -55,6 +55,7 @@ class CoordinatorNode(Node):
         self.checkpoints: dict = {}
         self.checkpoint_dirty = set()
         self.finisher = Finisher(self)
+        self.clock = self.get_clock()
 
         self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.LOCKSTEP_QOS)
         self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
@@ -108,7 +109,7 @@ class CoordinatorNode(Node):
 
     def _publish_bundle(self, step: int, weights: array, source_steps):
         msg = self.bundle_msg
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.step = step
         msg.actor_weights = weights
         msg.source_steps = [int(s) for s in source_steps]
@@ -176,7 +177,7 @@ class CoordinatorNode(Node):
 
     def _publish_status(self):
         msg = GameStatus(mode=self.mode, state=self.state, num_players=self.N, step=int(self.step))
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.header.frame_id = self.frame_id
         msg.time = float(self.step * self.h)
         msg.missing_players = [i + 1 for i in range(self.N) if not self.present[i]]

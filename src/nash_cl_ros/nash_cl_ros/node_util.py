@@ -15,6 +15,16 @@ def doubles(values) -> array:
     return out
 
 
+def stamp(header, clock) -> None:
+    """header.stamp = now on ``clock`` (system time unless use_sim_time), set in place.
+
+    Filling the existing Time avoids building two Python objects per message, which is
+    measurable at thousands of messages a second.
+    """
+    ns = clock.now().nanoseconds
+    header.stamp.sec, header.stamp.nanosec = divmod(ns, 1000000000)
+
+
 def make_executor(context=None):
     """The executor the nodes spin in.
 
@@ -63,8 +73,17 @@ class Finisher:
             # A spin_once loop, not spin_until_future_complete: the EventsExecutor of Jazzy
             # does not wake for an rclpy Future and spins hot. The timeout only bounds how
             # late `done` or a shutdown (SIGINT/SIGTERM) is noticed; messages dispatch at once.
+            profile = os.environ.get("NASH_CL_PROFILE")
+            if profile:  # development aid: NASH_CL_PROFILE=DIR writes DIR/<node>.prof
+                import cProfile
+
+                profiler = cProfile.Profile()
+                profiler.enable()
             while not self.done and context.ok():
                 executor.spin_once(timeout_sec=0.2)
+            if profile:
+                profiler.disable()
+                profiler.dump_stats(os.path.join(profile, self.node.get_name() + ".prof"))
         finally:
             executor.remove_node(self.node)
             if hasattr(executor, "shutdown"):

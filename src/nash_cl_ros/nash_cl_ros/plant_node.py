@@ -12,6 +12,7 @@ Leave the plant out when a real robot (or robot_bridge) publishes ``state``.
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -21,7 +22,7 @@ from rosgraph_msgs.msg import Clock
 
 from . import topics
 from .core.agents import PlantAgent
-from .node_util import Finisher, doubles
+from .node_util import Finisher, doubles, stamp
 from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -45,6 +46,7 @@ class PlantNode(Node):
         self.received = 0
         self.lost_controls = 0
         self.finisher = Finisher(self)
+        self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
         self.create_subscription(Control, topics.CONTROL, self._on_control, topics.LOCKSTEP_QOS)
@@ -64,6 +66,7 @@ class PlantNode(Node):
         self._wait_timer.cancel()
         self.destroy_timer(self._wait_timer)
         self.started = True
+        self.started_wall = time.perf_counter()
         self._publish_state()
         if self.realtime:
             self.controls = [np.zeros(m) for m in self.input_dims]
@@ -72,7 +75,7 @@ class PlantNode(Node):
     def _publish_state(self):
         t = self.plant.time
         msg = State()
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.header.frame_id = self.frame_id
         msg.step = self.plant.step
         msg.time = t
@@ -108,7 +111,13 @@ class PlantNode(Node):
 
     def _on_status(self, msg: GameStatus):
         if msg.state == "finished":
-            self.get_logger().info(f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}")
+            if self.finisher.done:
+                return
+            wall = time.perf_counter() - self.started_wall if self.started else 0.0
+            self.get_logger().info(
+                f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
+                f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
+            )
             self.finisher.finish(0, [self.state_pub])
 
     def run(self) -> int:

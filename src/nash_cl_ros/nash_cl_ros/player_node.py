@@ -29,7 +29,7 @@ from rclpy.node import Node
 from . import topics
 from .core.agents import PlayerAgent
 from .core.errors import ConfigError
-from .node_util import Finisher, doubles
+from .node_util import Finisher, doubles, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -55,10 +55,10 @@ class PlayerNode(Node):
         self.realtime = run.mode == "realtime"
         self.states: dict = {}
         self.bundles: dict = {}
-        self.last_diag = None
         self.late_steps = 0
         self.lost_messages = 0
         self.finisher = Finisher(self)
+        self.clock = self.get_clock()
 
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
         self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
@@ -116,29 +116,27 @@ class PlayerNode(Node):
         # The control first: the plant advances while this player updates its weights.
         u = self.agent.control(x, t, bundle)
         msg = self.control_msg
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.step = k
         msg.u = doubles(u)
         self.control_pub.publish(msg)
-        diag = self.agent.update(x, bundle, self.h)
+        step = k + 1
+        publish = step % self.record_every == 0 or step >= self.num_steps
+        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
         self._publish_weights()
-        step = self.agent.step
-        if step % self.record_every == 0 or step >= self.num_steps:
+        if publish:
             self._publish_diagnostics(diag)
-        else:
-            self.last_diag = diag
 
     def _publish_weights(self):
         msg = self.weights_msg
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.step = self.agent.step
         msg.actor_weights = doubles(self.agent.actor_weights)
         self.weights_pub.publish(msg)
 
     def _publish_diagnostics(self, diag):
-        self.last_diag = diag
         msg = LearningDiagnostics(player=self.index, step=self.agent.step)
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.header.frame_id = self.frame_id
         msg.critic_weights = doubles(diag.critic_weights)
         msg.actor_weights = doubles(diag.actor_weights)
@@ -207,21 +205,20 @@ class PlayerNode(Node):
         self.used_state_step, self.used_bundle_step = state_step, bundle_step
         u = self.agent.control(x, t, bundle)
         msg = self.control_msg
-        msg.header.stamp = self.get_clock().now().to_msg()
+        stamp(msg.header, self.clock)
         msg.step = state_step
         msg.u = doubles(u)
         self.control_pub.publish(msg)
-        diag = self.agent.update(x, bundle, self.h)
+        publish = (self.agent.step + 1) % self.record_every == 0
+        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
         self._publish_weights()
-        if self.agent.step % self.record_every == 0:
+        if publish:
             self._publish_diagnostics(diag)
 
     # -- both -----------------------------------------------------------------------------
     def _on_status(self, msg: GameStatus):
         self.game_state = msg.state
         if msg.state == "finished":
-            if self.realtime and self.last_diag is not None:
-                self._publish_diagnostics(self.last_diag)
             self.finisher.finish(0, [self.control_pub, self.weights_pub, self.diag_pub])
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:

@@ -67,16 +67,23 @@ class PlayerAgent:
         u = self.game.policy(terms, self._checked_bundle(all_actor))[self.player, : self.game.input_dims[self.player]]
         return u + self.probing.signal(time, u.size)
 
-    def update(self, state, all_actor, time_step: float) -> PlayerDiagnostics:
-        """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k and the bundle of step k."""
+    def update(self, state, all_actor, time_step: float, diagnostics: bool = True):
+        """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k and the bundle of step k.
+
+        Returns the PlayerDiagnostics, or None with ``diagnostics=False`` (a node that
+        publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
+        """
         state = np.asarray(state, dtype=float)
         evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor))
-        cx, rank = self.learner.assumption1(evaluation)
-        rms = self.learner.extrapolation_rms(evaluation)
+        if diagnostics:
+            cx, rank = self.learner.assumption1(evaluation)
+            rms = self.learner.extrapolation_rms(evaluation)
         self.learning = self.learning.axpy(time_step, evaluation.rate)
         self.step += 1
         if not (np.all(np.isfinite(self.learning.critic)) and np.all(np.isfinite(self.learning.actor))):
             raise FloatingPointError(f"player {self.player + 1}: weights became non-finite at step {self.step}")
+        if not diagnostics:
+            return None
         gamma = self.learning.gamma[0]
         return PlayerDiagnostics(
             critic_weights=self.learning.critic[0].copy(),

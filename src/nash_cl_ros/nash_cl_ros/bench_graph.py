@@ -1,0 +1,216 @@
+"""bench graph: the node graph's speed over real DDS, beside the floor it cannot beat.
+
+1. Loopback round trip between two rclpy processes (Float64MultiArray of 8, publish ->
+   echo -> receive), median and p99: the cost of one exchange between processes.
+2. Lockstep cycle (wall time per control step) for 2, 4 and 8 players: plant, coordinator
+   and N player processes on a generated N-player LQ game; the plant reports its wall time
+   from State 0 to the last state. Each is printed as a ratio to the round trip.
+3. Realtime: the highest control rate (a ladder of rates) at which every player has under
+   1 % late steps.
+
+Each part runs on its own ROS_DOMAIN_ID with localhost discovery. Numbers, not a test.
+"""
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+ECHO = r"""
+import sys, rclpy
+from rclpy.node import Node
+from std_msgs.msg import Float64MultiArray
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = Node("bench_echo")
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+pub = node.create_publisher(Float64MultiArray, "bench_pong", qos)
+node.create_subscription(Float64MultiArray, "bench_ping", pub.publish, qos)
+try:
+    while rclpy.ok():
+        rclpy.spin_once(node, timeout_sec=0.5)
+except (KeyboardInterrupt, Exception):
+    pass
+"""
+
+
+def _domain(offset: int) -> str:
+    # Away from the test fixtures' 1..100 so a concurrent test run is not disturbed.
+    return str(150 + (os.getpid() + offset) % 80)
+
+
+def round_trip(samples: int) -> tuple[float, float]:
+    """Median and p99 round trip in microseconds (spin_once loop, as in the notes)."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+
+    env = dict(os.environ, ROS_DOMAIN_ID=_domain(0), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env)
+    context = Context()
+    rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
+    try:
+        node = Node("bench_ping", context=context)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        got = []
+        pub = node.create_publisher(Float64MultiArray, "bench_ping", qos)
+        node.create_subscription(Float64MultiArray, "bench_pong", got.append, qos)
+        from rclpy.executors import SingleThreadedExecutor
+
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        deadline = time.monotonic() + 60
+        msg = Float64MultiArray(data=[float(i) for i in range(8)])
+        while not got:  # until the echo is matched both ways
+            if time.monotonic() > deadline:
+                raise RuntimeError("the echo process never answered")
+            pub.publish(msg)
+            executor.spin_once(timeout_sec=0.1)
+        times = []
+        for i in range(samples + 50):
+            got.clear()
+            start = time.perf_counter()
+            pub.publish(msg)
+            while not got:
+                executor.spin_once(timeout_sec=1.0)
+            if i >= 50:  # warm-up
+                times.append(time.perf_counter() - start)
+        executor.remove_node(node)
+        node.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+        echo.terminate()
+        echo.wait(10)
+    times = np.array(times) * 1e6
+    return float(np.median(times)), float(np.percentile(times, 99))
+
+
+def lq_params(num_players: int, duration: float, mode: str = "lockstep", rate: float | None = None) -> dict:
+    """A stable N-player LQ game (n = 2, m_i = 1) in the params-file layout."""
+    n = 2
+    A = [-1.0, 0.5, 0.0, -2.0]
+    game = {"name": f"lq_{num_players}", "model": "linear", "num_players": num_players, "state_dim": n,
+            "input_dims": [1] * num_players, "basis_degrees": [2], "A": A}
+    nodes = {}
+    for j in range(1, num_players + 1):
+        b = [0.0, 1.0] if j % 2 else [1.0, 0.0]
+        game[f"player_{j}"] = {"Q": [1.0, 0.0, 0.0, 1.0], "R": [1.0 if k == j else 0.5 for k in range(1, num_players + 1)], "B": b}
+        nodes[f"/**/player_{j}"] = {"ros__parameters": {"learner": {
+            "eta_c1": 1.0, "eta_c2": 1.0, "eta_a1": 5.0, "eta_a2": 0.1, "beta": 1.0, "nu": 0.005,
+            "gamma_max": 1000.0, "gamma_initial": 10.0, "critic_initial": [1.0, 0.0, 1.0], "actor_initial": [1.0, 0.0, 1.0],
+            "extrapolation": {"kind": "grid", "low": [-1.0, -1.0], "high": [1.0, 1.0], "counts": [3, 3]},
+        }}}
+    run = {"time_step": 0.001, "duration": duration, "mode": mode, "initial_state": [1.0, -1.0], "record_every": 10}
+    if rate:
+        run["control_rate"] = rate
+    return {"/**": {"ros__parameters": {"game": game, "run": run}}, **nodes}
+
+
+def _exe(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
+
+
+def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=()) -> dict:
+    """Start coordinator, players and plant; wait for them to finish; parse their logs."""
+    env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    common = ["--ros-args", "-r", "__ns:=/bench", "--params-file", str(params_file), *extra]
+    commands = [("coordinator", [_exe("coordinator"), *common])]
+    commands += [(f"player_{i}", [_exe("player"), *common, "-r", f"__node:=player_{i}", "-p", f"player_index:={i}"])
+                 for i in range(1, num_players + 1)]
+    commands.append(("plant", [_exe("plant"), *common, "-p", f"expected_subscribers:={num_players + 1}"]))
+    logs = {}
+    processes = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, command in commands:
+            log = open(Path(tmp) / f"{name}.log", "w+")
+            processes.append((name, subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT), log))
+        deadline = time.monotonic() + timeout
+        try:
+            for name, process, log in processes:
+                process.wait(max(1.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+        finally:
+            for name, process, log in processes:
+                if process.poll() is None:
+                    process.terminate()
+                    try:
+                        process.wait(5)
+                    except subprocess.TimeoutExpired:
+                        process.kill()
+                        process.wait()
+                log.seek(0)
+                logs[name] = log.read()
+                log.close()
+    return logs
+
+
+def lockstep_cycle(num_players: int, steps: int) -> float | None:
+    """Wall microseconds per lockstep step, as the plant measured it."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "lq.yaml"
+        path.write_text(yaml.safe_dump(lq_params(num_players, steps * 0.001)))
+        logs = run_graph(path, num_players, _domain(num_players), timeout=60 + steps * 0.02)
+    match = re.search(r"([0-9.]+) us/step", logs["plant"])
+    if not match:
+        print(f"  lockstep N={num_players}: no result; plant log:\n{logs['plant'][-800:]}", file=sys.stderr)
+        return None
+    return float(match.group(1))
+
+
+def realtime_late_fraction(num_players: int, rate: float, seconds: float) -> float | None:
+    """Largest fraction of late steps over the players at ``rate`` Hz."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "lq.yaml"
+        path.write_text(yaml.safe_dump(lq_params(num_players, seconds, "realtime", rate)))
+        # Diagnostics once per 1/10 s, so the log has the counts near the end.
+        logs = run_graph(path, num_players, _domain(100 + int(rate) % 50), timeout=30 + 3 * seconds,
+                         extra=["-p", f"run.record_every:={max(1, int(rate / 10))}"])
+    fractions = []
+    for i in range(1, num_players + 1):
+        match = re.findall(r"late (\d+)/(\d+)", logs[f"player_{i}"])
+        if not match:
+            return None
+        late, total = map(int, match[-1])
+        fractions.append(late / max(total, 1))
+    return max(fractions)
+
+
+def run(args) -> int:
+    quick = getattr(args, "quick", False)
+    samples = 300 if quick else 2000
+    print("graph benchmark (real rclpy over DDS, localhost; one process per node)")
+    median, p99 = round_trip(samples)
+    print(f"loopback round trip, two rclpy processes: median {median:.0f} us, p99 {p99:.0f} us ({samples} samples)")
+    steps = 500 if quick else 3000
+    print(f"\nlockstep cycle ({steps} steps of a generated N-player LQ game, 9 extrapolation points per player)")
+    print(f"{'players':>8} {'us/step':>10} {'x round trip':>13} {'steps/s':>9}")
+    for n in ((2, 4) if quick else (2, 4, 8)):
+        cycle = lockstep_cycle(n, steps)
+        if cycle is None:
+            continue
+        print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
+    print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
+    seconds = 2.0 if quick else 5.0
+    best = None
+    for rate in ((100, 500) if quick else (100, 200, 500, 1000, 2000)):
+        late = realtime_late_fraction(2, rate, seconds)
+        if late is None:
+            print(f"{rate:>8} Hz  no result")
+            continue
+        print(f"{rate:>8} Hz  {100 * late:6.2f} % late", flush=True)
+        if late < 0.01:
+            best = rate
+    print(f"highest realtime rate with < 1 % late steps: {best if best else 'none of those tried'} Hz")
+    return 0

@@ -14,6 +14,6 @@ def recorded_run(ros_context, tmp_path_factory):
         base = tmp_path_factory.mktemp("recorded")
         params = short_params_file(base, duration=STEPS * 0.001)
         out = base / "run"
-        published, _ = run_synthetic(ros_context, out, STEPS, params, chunk_size=CHUNK_SIZE)
+        published, _ = run_synthetic(ros_context, out, STEPS, params, chunk_size=CHUNK_SIZE, **{"run.duration": STEPS * 0.001})
         _CACHE["run"] = (out, published, params)
     return _CACHE["run"]

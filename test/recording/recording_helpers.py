@@ -8,7 +8,8 @@ from pathlib import Path
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
-NAMESPACE = "/nash_cl"
+# A namespace of this test run: another graph sharing the ROS domain cannot mix in (but /clock).
+NAMESPACE = f"/nash_cl_rec{os.getpid()}"
 STEPS = 120  # < the lockstep QoS depth (1000): nothing can be overwritten before it is taken
 CHUNK_SIZE = 8192  # small chunks: a short run still spans many of them
 

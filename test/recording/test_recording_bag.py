@@ -94,6 +94,7 @@ def test_run_metadata_is_in_the_mcap_file(recorded_run):
     assert run["params_file"] == str(params.resolve())
     assert run["version"] == nash_cl_ros.__version__
     assert run["start_time"].startswith("20") and run["namespace"] == NAMESPACE
+    assert yaml.safe_load(run["run_overrides"]) == {"duration": STEPS * 0.001}  # -p run.duration:=...
     assert int(metadata["nash_cl_recorder"]["received"]) == sum(expected_counts(STEPS).values())
 
 
@@ -152,7 +153,7 @@ def test_a_truncated_file_gives_every_earlier_message_with_a_warning(recorded_ru
         assert code == 0, err
         assert f"Messages:          {before}" in out
         assert "warning:" in err and "cut off" in err and "Traceback" not in err
-        assert "Topic: /nash_cl/state |" in out
+        assert f"Topic: {NAMESPACE}/state |" in out
     code, out, err = cli("report", cut.parent)
     assert code == 0, err
     assert "warning:" in err and "cut off" in err and "Traceback" not in err

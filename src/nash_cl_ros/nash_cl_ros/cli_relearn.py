@@ -30,7 +30,7 @@ def relearn(rec: recording.Recording, player: int) -> dict:
     agent = PlayerAgent(config, player - 1)
     diagnostics = rec.diagnostics.get(player, {})
     weights = rec.actor_weights.get(player, {})
-    if diagnostics and min(diagnostics) > 1:
+    if not (0 in rec.states and 0 in rec.bundles) and diagnostics:
         # The recording starts later (recorder started late, or the player was restarted):
         # begin from the first recorded learning state.
         first = min(diagnostics)
@@ -40,7 +40,10 @@ def relearn(rec: recording.Recording, player: int) -> dict:
     worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0}
     compared = {"diagnostics": 0, "actor_weights": 0}
     h = config.run.time_step
-    while agent.step in rec.states and agent.step in rec.bundles:
+    # Learning updates stop where the recording does, and at the last learning state recorded
+    # (the graph also publishes the final State and Bundle of step num_steps, not learned from).
+    last = max(max(diagnostics, default=0), max(weights, default=0))
+    while agent.step < last and agent.step in rec.states and agent.step in rec.bundles:
         k = agent.step
         result = agent.update(rec.states[k][1], rec.bundles[k], h)
         recorded = diagnostics.get(k + 1)

@@ -3,7 +3,9 @@
 ROS parameters: ``output_dir`` (bag directory to create; default runs/<UTC timestamp>/),
 ``params_file`` (the run's params file, stored in the recording), ``chunk_size`` (bytes),
 ``flush_interval`` (s: a chunk is closed at least this often, bounding what a crash loses),
-``compression`` (zstd | lz4 | none).
+``compression`` (zstd | lz4 | none). Any ``run.*`` parameter given (``-p run.duration:=0.5``,
+as the launcher gives the other nodes on top of the params file) is stored with the params
+file as ``run_overrides``, so that the recording says how the run was really configured.
 
 Callbacks only queue the serialized bytes; a writer thread packs, compresses and writes, so
 taking messages off the wire never waits for the disk. SIGINT/SIGTERM end the recording:
@@ -24,6 +26,7 @@ import time
 from pathlib import Path
 
 import rclpy
+import yaml
 from rclpy.node import Node
 
 from . import __version__
@@ -46,14 +49,17 @@ def default_output_dir(now: datetime.datetime | None = None) -> str:
 
 class RecorderNode(Node):
     def __init__(self, **kwargs):
+        kwargs.setdefault("allow_undeclared_parameters", True)
+        kwargs.setdefault("automatically_declare_parameters_from_overrides", True)  # run.* overrides
         super().__init__("recorder", **kwargs)
         started = datetime.datetime.now(datetime.timezone.utc)
         self.started_ns = time.time_ns()
-        output_dir = self.declare_parameter("output_dir", "").value or default_output_dir(started)
-        params_file = self.declare_parameter("params_file", "").value
-        chunk_size = int(self.declare_parameter("chunk_size", 1 << 20).value)
-        flush_interval = float(self.declare_parameter("flush_interval", 1.0).value)
-        compression = self.declare_parameter("compression", "zstd").value
+        output_dir = self._param("output_dir", "") or default_output_dir(started)
+        params_file = self._param("params_file", "")
+        chunk_size = int(self._param("chunk_size", 1 << 20))
+        flush_interval = float(self._param("flush_interval", 1.0))
+        compression = str(self._param("compression", "zstd"))
+        overrides = {name: parameter.value for name, parameter in self.get_parameters_by_prefix("run").items()}
         params_text = ""
         if params_file:
             try:
@@ -66,6 +72,7 @@ class RecorderNode(Node):
         self.run_info = {
             "params_file": str(Path(params_file).resolve()) if params_file else "",
             "params": params_text,
+            "run_overrides": yaml.safe_dump(overrides, default_flow_style=True).strip() if overrides else "",
             "version": __version__,
             "start_time": started.isoformat(),
             "start_time_ns": str(self.started_ns),
@@ -99,6 +106,11 @@ class RecorderNode(Node):
             self._raw_subscriptions.append(self.create_subscription(
                 msg_type, name, self._make_callback(self._resolved[name]), request, raw=True))
         self.get_logger().info(f"recording {len(GRAPH_TOPICS)} topics into {output_dir}")
+
+    def _param(self, name: str, default):
+        if self.has_parameter(name):  # given on the command line (declared automatically)
+            return self.get_parameter(name).value
+        return self.declare_parameter(name, default).value
 
     def _make_callback(self, topic: str):
         append, clock = self.queue.append, time.time_ns

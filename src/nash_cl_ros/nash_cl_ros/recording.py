@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import numpy as np
+import yaml
 
 from .bag import BagError, BagReader, Decoder
 
@@ -54,6 +55,9 @@ class Recording:
             shared, nodes = read_params_file(name)
         finally:
             os.unlink(name)
+        overrides = yaml.safe_load(self.run_info.get("run_overrides") or "{}") or {}
+        if overrides:  # the launcher's --duration, --mode, ... on top of the params file
+            shared = {**shared, "run": {**shared.get("run", {}), **overrides}}
         return GameConfig.from_sections(shared, nodes, source=self.run_info.get("params_file") or None,
                                         players_required=players_required)
 

@@ -135,7 +135,11 @@ class CoordinatorNode(Node):
             self._check_finished()
 
     def _check_finished(self):
-        if self.next_bundle > self.num_steps and self.last_state_step >= self.num_steps:
+        # The last state, the last bundle and every player's final learning state (which
+        # then goes out on `checkpoints`, transient local, for whoever reports the result).
+        if self.next_bundle > self.num_steps and self.last_state_step >= self.num_steps and all(
+            i in self.checkpoints and self.checkpoints[i].step >= self.num_steps for i in range(self.N)
+        ):
             self._finish()
 
     def _finish(self):
@@ -155,6 +159,8 @@ class CoordinatorNode(Node):
                 self.checkpoints[i] = msg
                 self.checkpoint_dirty.add(i)
             self.heard_ns[i] = self._now()
+            if not self.realtime and msg.step >= self.num_steps:
+                self._check_finished()
 
     def _publish_checkpoints(self):
         for i in sorted(self.checkpoint_dirty):

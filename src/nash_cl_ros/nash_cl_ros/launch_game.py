@@ -107,31 +107,50 @@ class Monitor:
         self.status = None
         self.diagnostics = [None] * num_players
         self.state = None
-        self.first_stamp = None  # header stamp of State 0 (the plant's clock)
+        self.first_state = None  # (step, stamp) of the first state seen, on the plant's clock
+        self.received = 0
         self.finished_wall = None
         self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
-        # Only the newest state matters here; transient local so the last one is not missed.
-        latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL if not realtime else DurabilityPolicy.VOLATILE)
-        self.node.create_subscription(State, topics.STATE, self._on_state, latest)
+        # The result: the coordinator's latched last learning state of each player (transient
+        # local, so it arrives even if diagnostics from a player were matched late).
+        self.final = [None] * num_players
+        self.node.create_subscription(LearningDiagnostics, topics.CHECKPOINTS, self._on_checkpoint, topics.CHECKPOINT_QOS)
         # Not the EventsExecutor: with spin_once(timeout) in a loop it stops dispatching here.
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
+        # The state comes once per control step; only the newest matters here. It has a node
+        # and executor of its own that is looked at a few times a second (depth 1: the
+        # middleware keeps the newest while this process is busy elsewhere), so watching
+        # costs the graph next to nothing. Status and diagnostics are taken as they come.
+        self.state_node = Node("run_game_state", namespace=namespace, context=context, start_parameter_services=False)
+        latest = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.VOLATILE if realtime else DurabilityPolicy.TRANSIENT_LOCAL)
+        self.state_node.create_subscription(State, topics.STATE, self._on_state, latest)
+        self.state_executor = SingleThreadedExecutor(context=context)
+        self.state_executor.add_node(self.state_node)
 
     def _on_status(self, msg):
+        self.received += 1
         self.status = msg
         if msg.state == "finished" and self.finished_wall is None:
             self.finished_wall = time.perf_counter()
 
     def _on_diag(self, msg):
+        self.received += 1
         i = msg.player - 1
         if 0 <= i < len(self.diagnostics) and (self.diagnostics[i] is None or msg.step >= self.diagnostics[i].step):
             self.diagnostics[i] = msg
 
+    def _on_checkpoint(self, msg):
+        i = msg.player - 1
+        if 0 <= i < len(self.final) and (self.final[i] is None or msg.step >= self.final[i].step):
+            self.final[i] = msg
+
     def _on_state(self, msg):
-        if msg.step == 0 and self.first_stamp is None:
-            self.first_stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        self.received += 1
+        if self.first_state is None:
+            self.first_state = (msg.step, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if self.state is None or msg.step >= self.state.step:
             self.state = msg
 
@@ -140,14 +159,19 @@ class Monitor:
         while True:
             left = end - time.perf_counter()
             if left <= 0:
-                return
+                break
             self.executor.spin_once(timeout_sec=left)
+        self.take_state()
+
+    def take_state(self) -> None:
+        for _ in range(10):  # depth 1: one sample at most, and a few wake-ups
+            self.state_executor.spin_once(timeout_sec=0.0)
 
     def close(self):
-        self.executor.remove_node(self.node)
-        if hasattr(self.executor, "shutdown"):
-            self.executor.shutdown()
-        self.node.destroy_node()
+        for executor, node in ((self.executor, self.node), (self.state_executor, self.state_node)):
+            executor.remove_node(node)
+            executor.shutdown()
+            node.destroy_node()
 
 
 def progress_line(monitor: Monitor, ideal, duration: float) -> str:
@@ -215,11 +239,13 @@ def run(args) -> int:
         nodes.append((f"player_{i}", executable("player") + ros_args + ["-r", f"__node:=player_{i}", "-p", f"player_index:={i}"]))
     nodes.append(("coordinator", executable("coordinator") + ros_args))
     # Subscribers of `state` the plant waits for: players, coordinator, recorder, and this
-    # launcher (so that its wall time starts at step 0).
+    # launcher (so that it is surely matched with the plant before the run can end).
     nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={N + 2 + int(record)}"]))
 
     import rclpy
     from rclpy.context import Context
+
+    from . import topics
     from rclpy.signals import SignalHandlerOptions
 
     interrupted = []
@@ -238,11 +264,25 @@ def run(args) -> int:
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
           f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/")
     try:
-        for name, command in nodes:
+        for name, command in nodes[:-1]:
             children.append(Child(name, command, log_dir))
-        last_line = 0.0
-        while not interrupted:
+        # The plant last, once this launcher has discovered every player's diagnostics and
+        # the coordinator's status and checkpoints: the plant itself only waits for the
+        # subscribers of `state`, and a short run could end before slow discovery here.
+        wanted = {topics.DIAGNOSTICS: N, topics.STATUS: 1, topics.CHECKPOINTS: 1}
+        while not interrupted and not all(
+            monitor.node.count_publishers(f"{namespace.rstrip('/')}/{topic}") >= count for topic, count in wanted.items()
+        ):
             monitor.spin_for(0.05)
+            dead = [c for c in children if c.poll() is not None]
+            if dead or (args.timeout is not None and time.perf_counter() - started > args.timeout):
+                failed.extend(dead or [None])
+                break
+        if not failed and not interrupted:
+            children.append(Child(nodes[-1][0], nodes[-1][1], log_dir))
+        last_line = 0.0
+        while not interrupted and not failed:
+            monitor.spin_for(0.1)
             for child in children:
                 code = child.poll()
                 if code is not None and child.name != "recorder" and code != 0 and child not in failed:
@@ -263,7 +303,7 @@ def run(args) -> int:
                 failed.append(None)
                 break
         if monitor.finished_wall is not None:
-            monitor.spin_for(0.05)  # what is still on its way (the last diagnostics)
+            monitor.spin_for(0.1)  # what is still on its way (the last diagnostics)
     finally:
         # Graph nodes first (they have finished or are told to), the recorder last.
         codes = {}
@@ -280,16 +320,19 @@ def run(args) -> int:
                   file=sys.stderr)
     if record:
         print(f"run_game: recorded to {out_dir}")
-    diagnostics, state = monitor.diagnostics, monitor.state
+    diagnostics = [f if f is not None else d for f, d in zip(monitor.final, monitor.diagnostics)]
+    state = monitor.state
     if any(d is None for d in diagnostics) or state is None:
         print("run_game: no result (the graph did not run)", file=sys.stderr)
         return 130 if interrupted else 1
     p = config.game.basis_size
     critic = np.array([np.asarray(d.critic_weights) for d in diagnostics]).reshape(N, p)
     actor = np.array([np.asarray(d.actor_weights) for d in diagnostics]).reshape(N, p)
-    # Wall time of the run on the plant's clock: State 0 to the last state.
+    # Wall time on the plant's clock (header stamps) from the first state this launcher saw
+    # to the last, scaled to all steps (it samples the state, it does not take every one).
     last_stamp = state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec
-    wall = last_stamp - monitor.first_stamp if monitor.first_stamp is not None else 0.0
+    first_step, first_stamp = monitor.first_state
+    wall = (last_stamp - first_stamp) * state.step / (state.step - first_step) if state.step > first_step else 0.0
     summary = summarize(
         config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],

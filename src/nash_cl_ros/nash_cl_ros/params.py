@@ -147,8 +147,8 @@ def _nest(tree: dict, dotted: str, value) -> None:
     tree[leaf] = value
 
 
-def _declare_group(node, group: str, specs: list[Spec], overrides: dict, tree: dict, extra_prefix: bool = False) -> None:
-    """Declare ``group.<spec>`` for every spec that has a value (override or default)."""
+def _collect_group(group: str, specs: list[Spec], overrides: dict, tree: dict, declarations: list, extra_prefix: bool = False) -> None:
+    """Values of ``group.<spec>`` (override or default) into ``tree`` and ``declarations``."""
     for spec in specs:
         full = f"{group}.{spec.name}"
         if full in overrides:
@@ -157,7 +157,7 @@ def _declare_group(node, group: str, specs: list[Spec], overrides: dict, tree: d
             value = spec.default
         else:
             continue  # optional and absent (e.g. game.A for a non-linear model)
-        node.declare_parameter(full, value, _descriptor(spec, full), ignore_override=True)
+        declarations.append((full, value, _descriptor(spec, full)))
         _nest(tree, full, value)
     if extra_prefix:
         # A user model (module.path:factory) may take parameters of its own under game.*.
@@ -165,8 +165,18 @@ def _declare_group(node, group: str, specs: list[Spec], overrides: dict, tree: d
         for full, parameter in overrides.items():
             if full.startswith(group + ".") and full not in known:
                 descriptor = ParameterDescriptor(name=full, description="Model parameter.", read_only=True, dynamic_typing=True)
-                node.declare_parameter(full, parameter.value, descriptor, ignore_override=True)
+                declarations.append((full, parameter.value, descriptor))
                 _nest(tree, full, parameter.value)
+
+
+def _declare(node, declarations) -> None:
+    from rclpy.exceptions import InvalidParameterValueException
+
+    for name, value, descriptor in declarations:
+        try:
+            node.declare_parameter(name, value, descriptor, ignore_override=True)
+        except InvalidParameterValueException as exc:  # a range: config.py checks first, this is the backstop
+            raise ConfigError(name, str(exc)) from None
 
 
 def _overrides(node) -> dict:
@@ -191,8 +201,9 @@ def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
     and parse them with core/config.py. Raises ConfigError naming the bad parameter."""
     overrides = _overrides(node)
     shared: dict = {}
-    _declare_group(node, "game", _game_specs(_num_players(overrides)), overrides, shared, extra_prefix=True)
-    _declare_group(node, "run", RUN_SPECS, overrides, shared)
+    declarations: list = []
+    _collect_group("game", _game_specs(_num_players(overrides)), overrides, shared, declarations, extra_prefix=True)
+    _collect_group("run", RUN_SPECS, overrides, shared, declarations)
     nodes: dict = {}
     if player is not None:
         section = f"player_{player + 1}"
@@ -203,11 +214,15 @@ def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
                 f"needs a section /**/{section} (matches in any namespace)",
             )
         learner: dict = {}
-        _declare_group(node, "learner", LEARNER_SPECS, overrides, learner)
+        _collect_group("learner", LEARNER_SPECS, overrides, learner, declarations)
         nodes = {section: learner}
+    # Validate everything first (config.py names the parameter), then declare: a node
+    # never ends up with half of a bad configuration declared.
     config = GameConfig.from_sections(shared, nodes, source=None, players_required=[] if player is None else [player])
+    config.game.build()  # the model, Q >= 0, R_ii > 0 and the like
     if player is not None and config.game.num_players <= player:
         raise ConfigError("player_index", f"must be 1..{config.game.num_players}, got {player + 1}")
+    _declare(node, declarations)
     return config
 
 

@@ -73,6 +73,7 @@ class PlayerNode(Node):
 
         if self.realtime:
             self.joined = False
+            self.checkpoint = None
             self.latest_state = None
             self.latest_bundle = None
             self.used_state_step = -1
@@ -165,21 +166,28 @@ class PlayerNode(Node):
             self.latest_bundle = (msg.step, weights)
 
     def _on_checkpoint(self, msg: LearningDiagnostics):
+        # The transient-local history comes oldest first: keep the newest, join on the next tick.
         if self.joined or msg.player != self.index:
             return
         p = self.basis_size
         if len(msg.critic_weights) != p or len(msg.actor_weights) != p or len(msg.gamma) != p * p:
             self.get_logger().warning("ignoring a checkpoint of the wrong size")
             return
-        self.agent.restore(msg.step, msg.critic_weights, msg.gamma, msg.actor_weights)
-        self.late_steps, self.lost_messages = msg.late_steps, msg.lost_messages
-        self.get_logger().info(f"rejoining from the checkpoint of step {msg.step}")
-        self._join()
+        if self.checkpoint is None or msg.step >= self.checkpoint.step:
+            self.checkpoint = msg
 
     def _try_join(self):
-        # A fresh game (coordinator still waiting, or no coordinator heard yet and the wait
-        # is over) starts from the initial weights; a running game waits for a checkpoint.
+        # A checkpoint of this player: a restart, resume from it. A fresh game (coordinator
+        # still waiting for players) starts from the initial weights; so does a running one
+        # if no checkpoint came within checkpoint_wait.
         if self.joined:
+            return
+        if self.checkpoint is not None:
+            msg = self.checkpoint
+            self.agent.restore(msg.step, msg.critic_weights, msg.gamma, msg.actor_weights)
+            self.late_steps, self.lost_messages = msg.late_steps, msg.lost_messages
+            self.get_logger().info(f"rejoining from the checkpoint of step {msg.step}")
+            self._join()
             return
         now = self.get_clock().now().nanoseconds
         if self.game_state == "waiting" or now >= self.join_deadline:

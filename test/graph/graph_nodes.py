@@ -1,0 +1,110 @@
+"""Helpers of the graph tests: node processes (the installed executables) and a probe node.
+
+Every wait is on a message, a future or a process exit, with a generous deadline; none is a
+sleep that hopes the other side is ready.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config" / "two_player.yaml"
+NAMESPACE = "/nash_cl"
+DEADLINE = 60.0  # s, for any single wait (a loaded 2-core machine starts Python slowly)
+
+
+def executable(name: str) -> str:
+    from ament_index_python.packages import get_package_prefix
+
+    return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
+
+
+def ros_args(config=CONFIG, params=()) -> list[str]:
+    args = ["--ros-args", "-r", f"__ns:={NAMESPACE}", "--params-file", str(config)]
+    for item in params:
+        args += ["-p", item]
+    return args
+
+
+class NodeProcess:
+    """One node as its own process; output kept for the assertion messages."""
+
+    def __init__(self, exe: str, args: list[str], log_dir: Path, name: str):
+        self.name = name
+        self.log_path = log_dir / f"{name}-{time.monotonic_ns()}.log"
+        self._log = open(self.log_path, "wb")
+        self.process = subprocess.Popen([executable(exe), *args], stdout=self._log, stderr=subprocess.STDOUT)
+
+    @classmethod
+    def player(cls, index: int, log_dir: Path, config=CONFIG, params=()):
+        args = ros_args(config, params) + ["-r", f"__node:=player_{index}", "-p", f"player_index:={index}"]
+        return cls("player", args, log_dir, f"player_{index}")
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout: float = DEADLINE) -> int:
+        try:
+            return self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{self.name} did not exit within {timeout} s; output:\n{self.output()}") from None
+
+    def stop(self, sig=signal.SIGINT) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(sig)
+            try:
+                self.process.wait(15)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+        code = self.process.wait()
+        self._log.close()
+        return code
+
+
+class Probe:
+    """A node of the test's own: collects status, diagnostics and state messages."""
+
+    def __init__(self, context):
+        from nash_cl_msgs.msg import GameStatus, LearningDiagnostics, State
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+
+        from nash_cl_ros import topics
+
+        self.node = Node("probe", namespace=NAMESPACE, context=context)
+        self.status = []
+        self.diagnostics = {}
+        self.states = []
+        self.node.create_subscription(GameStatus, topics.STATUS, self.status.append, topics.MONITOR_QOS)
+        self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
+        self.node.create_subscription(State, topics.STATE, self.states.append, topics.MONITOR_QOS)
+        self.executor = SingleThreadedExecutor(context=context)
+        self.executor.add_node(self.node)
+
+    def _on_diag(self, msg):
+        self.diagnostics.setdefault(msg.player, []).append(msg)
+
+    def until(self, condition, timeout: float = DEADLINE, what: str = "condition", processes=()):
+        """Spin until ``condition()`` holds; fail if it does not within ``timeout`` or if a
+        node process of ``processes`` exits meanwhile."""
+        end = time.monotonic() + timeout
+        while not condition():
+            for proc in processes:
+                if proc.process.poll() is not None:
+                    raise AssertionError(f"{proc.name} exited ({proc.process.returncode}) while waiting for {what}:\n{proc.output()}")
+            if time.monotonic() > end:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.1)
+
+    def last_step(self, player: int) -> int:
+        return self.diagnostics[player][-1].step if self.diagnostics.get(player) else -1
+
+    def close(self):
+        self.executor.remove_node(self.node)
+        self.executor.shutdown()
+        self.node.destroy_node()

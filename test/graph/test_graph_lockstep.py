@@ -1,0 +1,196 @@
+"""The node graph over real DDS: ament layout, start-up, a full lockstep run equal to the
+monolithic simulator, bad parameters, runtime parameter changes."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, NodeProcess, Probe, ros_args
+
+
+def test_ament_layout():
+    install = ROOT / "install"
+    for exe in ("plant", "player", "coordinator"):
+        path = install / "nash_cl_ros" / "lib" / "nash_cl_ros" / exe
+        assert path.is_file() and path.stat().st_mode & 0o111, f"{path} is not an executable (ros2 run looks there)"
+    assert (install / "nash_cl_ros" / "share" / "ament_index" / "resource_index" / "packages" / "nash_cl_ros").exists()
+    for msg in ("State", "Control", "ActorWeights", "ActorWeightsBundle", "LearningDiagnostics", "GameStatus"):
+        assert (install / "nash_cl_msgs" / "share" / "nash_cl_msgs" / "msg" / f"{msg}.msg").is_file()
+    from ament_index_python.packages import get_package_prefix
+
+    assert Path(get_package_prefix("nash_cl_ros")) == install / "nash_cl_ros"
+
+
+def _relative(a, b) -> float:
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
+
+
+def test_lockstep_run_equals_simulator(ros_domain, tmp_path):
+    """run_game.sh: every node its own process over DDS; the result equals Simulator (euler)."""
+    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.simulator import Simulator
+
+    duration = 0.3
+    out = tmp_path / "result.json"
+    result = subprocess.run(
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(CONFIG), "--duration", str(duration), "--no-record",
+         "--json", str(out), "--timeout", "150"],
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "critic" in result.stdout and "ideal" in result.stdout  # the simulate table
+    graph = json.loads(out.read_text())
+    trajectory = Simulator(load_params_file(CONFIG, {"duration": duration, "integrator": "euler"})).run()
+    assert graph["steps"] == trajectory.steps == 300
+    assert graph["mode"] == "lockstep"
+    assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
+    for i, player in enumerate(graph["players"]):
+        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < 1e-9
+        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < 1e-9
+    # the same schema as simulate --json
+    for key in ("game", "config", "t_final", "x_final", "steps", "wall_time_s", "basis", "players"):
+        assert key in graph
+
+
+def test_startup_reports_missing_player_then_runs(ros_context, tmp_path):
+    """The coordinator reports a player that is not there; the plant holds step 0 until every
+    expected subscriber is matched; once the player comes, the run goes to the end."""
+    probe = Probe(ros_context)
+    short = ["run.duration:=0.05"]
+    nodes = []
+    try:
+        nodes.append(NodeProcess("coordinator", ros_args(params=short), tmp_path, "coordinator"))
+        nodes.append(NodeProcess.player(1, tmp_path, params=short))
+        # 2 players + coordinator + this probe
+        nodes.append(NodeProcess("plant", ros_args(params=short + ["expected_subscribers:=4"]), tmp_path, "plant"))
+        probe.until(lambda: any(s.state == "waiting" and list(s.missing_players) == [2] for s in probe.status),
+                    what="status: waiting, player 2 missing", processes=nodes)
+        assert not probe.states, "the plant must hold step 0 until every expected subscriber is matched"
+        nodes.append(NodeProcess.player(2, tmp_path, params=short))
+        probe.until(lambda: any(s.state == "finished" for s in probe.status), what="status finished", processes=[])
+        probe.until(lambda: any(s.step == 50 for s in probe.states), what="the last state, step 50")
+        for node in nodes:
+            assert node.wait() == 0, node.output()
+        assert sorted(s.step for s in probe.states) == list(range(51))
+    finally:
+        for node in nodes:
+            node.stop()
+        probe.close()
+
+
+def _bad_learner(params):
+    params["/**/player_1"]["ros__parameters"]["learner"]["eta_c1"] = -1.0
+
+
+def _bad_model(params):
+    params["/**"]["ros__parameters"]["game"]["model"] = "no_such_model"
+
+
+def _short_q(params):
+    params["/**"]["ros__parameters"]["game"]["player_1"]["Q"] = [1.0, 0.0, 0.0]
+
+
+def _indefinite_q(params):
+    params["/**"]["ros__parameters"]["game"]["player_2"]["Q"] = [1.0, 0.0, 0.0, -4.0]
+
+
+@pytest.mark.parametrize(
+    "exe, change, parameter",
+    [
+        ("player", _bad_learner, "learner.eta_c1"),
+        ("plant", _bad_model, "game.model"),
+        ("coordinator", _short_q, "game.player_1.Q"),
+        ("player", _indefinite_q, "game.player_2.Q"),
+    ],
+)
+def test_bad_parameter_stops_node(ros_domain, tmp_path, exe, change, parameter):
+    """A bad value in the params file stops the node at start: exit code 2, one line that
+    names the parameter, no traceback."""
+    import yaml
+
+    params = yaml.safe_load(CONFIG.read_text())
+    change(params)
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(params))
+    args = ros_args(bad)
+    if exe == "player":
+        args += ["-r", "__node:=player_1", "-p", "player_index:=1"]
+    node = NodeProcess(exe, args, tmp_path, exe)
+    code = node.wait()
+    output = node.output()
+    assert code == 2, output
+    assert parameter in output and "Traceback" not in output, output
+
+
+def test_bad_command_line_parameter_stops_node(ros_domain, tmp_path):
+    node = NodeProcess("plant", ros_args(params=["run.time_step:=-0.001"]), tmp_path, "plant")
+    assert node.wait() == 2, node.output()
+    assert "run.time_step" in node.output()
+
+
+def _set(context, node, service, parameters, timeout=DEADLINE):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rclpy.executors import SingleThreadedExecutor
+
+    msgs = []
+    for name, value in parameters.items():
+        if isinstance(value, str):
+            pv = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=value)
+        else:
+            pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
+        msgs.append(Parameter(name=name, value=pv))
+    request = service.srv_type.Request(parameters=msgs)
+    future = service.call_async(request)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.spin_until_future_complete(future, timeout_sec=timeout)
+    executor.remove_node(node)
+    assert future.done(), "no answer from the parameter service"
+    return future.result()
+
+
+def test_runtime_gain_change_applied_or_refused(ros_context, tmp_path):
+    from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+    from rclpy.node import Node
+
+    player = NodeProcess.player(1, tmp_path)
+    client_node = Node("param_client", context=ros_context)
+    try:
+        base = f"{NAMESPACE}/player_1"
+        set_one = client_node.create_client(SetParameters, f"{base}/set_parameters")
+        set_all = client_node.create_client(SetParametersAtomically, f"{base}/set_parameters_atomically")
+        get = client_node.create_client(GetParameters, f"{base}/get_parameters")
+        assert set_one.wait_for_service(timeout_sec=DEADLINE), player.output()
+        assert set_all.wait_for_service(timeout_sec=DEADLINE) and get.wait_for_service(timeout_sec=DEADLINE)
+
+        ok = _set(ros_context, client_node, set_one, {"learner.eta_c1": 2.5}).results[0]
+        assert ok.successful, ok.reason
+        refused = _set(ros_context, client_node, set_one, {"learner.eta_c1": -1.0}).results[0]
+        assert not refused.successful and refused.reason
+        zero = _set(ros_context, client_node, set_one, {"learner.nu": 0.0}).results[0]
+        assert not zero.successful and "nu" in zero.reason
+        # all or nothing: one bad gain refuses the whole set
+        both = _set(ros_context, client_node, set_all, {"learner.eta_a1": 7.0, "learner.gamma_max": 0.0}).result
+        assert not both.successful and "gamma_max" in both.reason
+        structural = _set(ros_context, client_node, set_one, {"game.model": "linear", "learner.gamma_initial": 5.0}).results
+        assert not any(r.successful for r in structural)
+
+        from rclpy.executors import SingleThreadedExecutor
+
+        future = get.call_async(GetParameters.Request(names=["learner.eta_c1", "learner.eta_a1", "learner.nu", "game.model"]))
+        executor = SingleThreadedExecutor(context=ros_context)
+        executor.add_node(client_node)
+        executor.spin_until_future_complete(future, timeout_sec=DEADLINE)
+        executor.remove_node(client_node)
+        values = future.result().values
+        assert [values[0].double_value, values[1].double_value, values[2].double_value] == [2.5, 10.0, 0.005]
+        assert values[3].string_value == "vamvoudakis_lewis_2011"
+        assert "gains changed" in player.output()
+        assert player.process.poll() is None, player.output()
+    finally:
+        client_node.destroy_node()
+        assert player.stop() == 0, player.output()

@@ -79,8 +79,14 @@ class Finisher:
 
                 profiler = cProfile.Profile()
                 profiler.enable()
-            while not self.done and context.ok():
-                executor.spin_once(timeout_sec=0.2)
+            try:
+                while not self.done and context.ok():
+                    executor.spin_once(timeout_sec=0.2)
+            except Exception:
+                # SIGINT/SIGTERM shut the context down under a running callback or wait;
+                # whatever that raises is the end of a clean stop, not a failure.
+                if context.ok():
+                    raise
             if profile:
                 profiler.disable()
                 profiler.dump_stats(os.path.join(profile, self.node.get_name() + ".prof"))

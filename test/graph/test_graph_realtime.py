@@ -1,0 +1,52 @@
+"""Realtime mode over DDS: a player process is killed and restarted; it rejoins from its
+checkpoint (its weights continue, they do not restart from the initial ones) while the
+other player keeps learning. Synchronised on messages and process exit only."""
+import signal
+
+import numpy as np
+
+from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
+
+REALTIME = ["run.mode:=realtime", "run.control_rate:=200.0", "run.duration:=600.0", "run.record_every:=20"]
+
+
+def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
+    probe = Probe(ros_context)
+    nodes = {}
+    try:
+        nodes["coordinator"] = NodeProcess("coordinator", ros_args(params=REALTIME + ["stale_timeout:=0.5"]), tmp_path, "coordinator")
+        nodes["player_1"] = NodeProcess.player(1, tmp_path, params=REALTIME)
+        nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
+        nodes["plant"] = NodeProcess("plant", ros_args(params=REALTIME + ["expected_subscribers:=3"]), tmp_path, "plant")
+        alive = list(nodes.values())
+        probe.until(lambda: probe.last_step(2) >= 200 and probe.last_step(1) >= 200, what="both players learning",
+                    processes=alive)
+        before = probe.diagnostics[2][-1]
+        initial = np.array([3.0, 3.0, 3.0])  # critic_initial of the params file
+        assert np.abs(np.array(before.critic_weights) - initial).max() > 1e-3
+
+        nodes["player_2"].stop(signal.SIGKILL)
+        seen = len(probe.diagnostics[2])
+        others = [nodes[n] for n in ("coordinator", "player_1", "plant")]
+        probe.until(lambda: any(2 in s.stale_players for s in probe.status[-3:]), what="player 2 reported stale",
+                    processes=others)
+        p1_at_kill = probe.last_step(1)
+        probe.until(lambda: probe.last_step(1) >= p1_at_kill + 40, what="player 1 going on alone", processes=others)
+
+        nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
+        probe.until(lambda: len(probe.diagnostics[2]) > seen, what="diagnostics of the restarted player 2",
+                    processes=others + [nodes["player_2"]])
+        resumed = probe.diagnostics[2][seen]
+        # It continued from its checkpoint (no later than the last diagnostics before the kill).
+        assert resumed.step > 200, f"restarted at step {resumed.step}: not from the checkpoint"
+        assert resumed.step >= before.step
+        assert np.abs(np.array(resumed.critic_weights) - initial).max() > 1e-3
+        assert "rejoining from the checkpoint" in nodes["player_2"].output()
+        probe.until(lambda: 2 not in probe.status[-1].stale_players and probe.last_step(2) >= resumed.step + 40,
+                    what="player 2 back and learning", processes=list(nodes.values()))
+        assert probe.diagnostics[1][-1].step > p1_at_kill
+    finally:
+        codes = {name: node.stop() for name, node in nodes.items()}
+        probe.close()
+    assert all(code == 0 for code in codes.values()), "\n".join(
+        f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

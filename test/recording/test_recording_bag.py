@@ -3,6 +3,7 @@ import collections
 
 import yaml
 
+from nash_cl_ros import recording
 from nash_cl_ros.report import PLOTS
 from recording_helpers import NAMESPACE, STEPS, cli, decoded
 
@@ -123,9 +124,9 @@ def test_a_file_that_is_not_mcap_gives_a_one_line_error(tmp_path):
     assert code != 0 and len(err.strip().splitlines()) == 1 and "Traceback" not in err
 
 
-def cut_mid_chunk(bag_dir, out_dir, chunk_number):
-    """A copy of the recording cut in the middle of its chunk ``chunk_number`` (no metadata.yaml):
-    returns (path, number of messages in the chunks before the cut)."""
+def cut_mid_chunk(bag_dir, out_dir, chunk_number=None):
+    """A copy of the recording cut in the middle of its chunk ``chunk_number`` (default: the
+    middle chunk), without metadata.yaml: returns (path, number of messages before the cut)."""
     from mcap.reader import make_reader
     from mcap.stream_reader import StreamReader, breakup_chunk
     from mcap.records import Chunk, Message
@@ -134,6 +135,8 @@ def cut_mid_chunk(bag_dir, out_dir, chunk_number):
     data = mcap_file.read_bytes()
     with open(mcap_file, "rb") as handle:
         indexes = make_reader(handle).get_summary().chunk_indexes
+    if chunk_number is None:
+        chunk_number = len(indexes) // 2
     with open(mcap_file, "rb") as handle:
         chunks = [r for r in StreamReader(handle, emit_chunks=True).records if isinstance(r, Chunk)]
     before = sum(sum(isinstance(r, Message) for r in breakup_chunk(c)) for c in chunks[:chunk_number])
@@ -146,7 +149,7 @@ def cut_mid_chunk(bag_dir, out_dir, chunk_number):
 
 def test_a_truncated_file_gives_every_earlier_message_with_a_warning(recorded_run, tmp_path):
     bag_dir, _, _ = recorded_run
-    cut, before = cut_mid_chunk(bag_dir, tmp_path / "cut", chunk_number=3)
+    cut, before = cut_mid_chunk(bag_dir, tmp_path / "cut", chunk_number=None)
     assert before > 0
     for target in (cut.parent, cut):
         code, out, err = cli("info", target)
@@ -159,6 +162,10 @@ def test_a_truncated_file_gives_every_earlier_message_with_a_warning(recorded_ru
     assert "warning:" in err and "cut off" in err and "Traceback" not in err
     assert f"{before} messages (cut off)" in out and "critic" in out
     assert all((cut.parent / "report" / f"{name}.png").stat().st_size > 5000 for name in PLOTS)
-    # What is there is still exactly what the learner computed.
+    # What is there is still exactly what the learner computed (if the cut kept any learning
+    # state of the player: the recorder's interleaving of topics is the middleware's).
     code, out, err = cli("relearn", cut.parent, "--player", "2")
-    assert code == 0 and "reproduced exactly" in out, out + err
+    if recording.load(cut.parent).diagnostics.get(2):
+        assert code == 0 and "reproduced exactly" in out, out + err
+    else:
+        assert code == 1 and "nothing to compare" in out, out + err

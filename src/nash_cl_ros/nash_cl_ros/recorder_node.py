@@ -3,12 +3,16 @@
 ROS parameters: ``output_dir`` (bag directory to create; default runs/<UTC timestamp>/),
 ``params_file`` (the run's params file, stored in the recording), ``chunk_size`` (bytes),
 ``flush_interval`` (s: a chunk is closed at least this often, bounding what a crash loses),
-``compression`` (zstd | lz4 | none). Any ``run.*`` parameter given (``-p run.duration:=0.5``,
+``compression`` (zstd | lz4 | none), ``executor`` (events | single), ``writer`` (inline |
+thread: where the bag is written; inline, between spins, avoids the GIL hand-over a writer
+thread costs and records twice the rate), ``nice`` (priority decrease, default 10: the
+recorder yields the CPU to the lockstep loop). Any ``run.*`` parameter given (``-p run.duration:=0.5``,
 as the launcher gives the other nodes on top of the params file) is stored with the params
 file as ``run_overrides``, so that the recording says how the run was really configured.
 
-Callbacks only queue the serialized bytes; a writer thread packs, compresses and writes, so
-taking messages off the wire never waits for the disk. SIGINT/SIGTERM end the recording:
+Callbacks only queue the serialized bytes; the main loop writes the queue between spins
+(packing, compressing a chunk about every MiB), so a callback never waits for the disk and
+the middleware holds what arrives meanwhile (subscription depth >= 1000 per topic). SIGINT/SIGTERM end the recording:
 the recorder first takes what is still on its way (until the topics are quiet), then writes
 the footer and metadata.yaml.
 """
@@ -92,11 +96,17 @@ class RecorderNode(Node):
             self._resolved[name] = resolved
             type_name = f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
             self.bag.add_topic(resolved, type_name, [qos_dict(qos)])
+        # rclpy's EventsExecutor (experimental in Jazzy) takes messages about twice as fast as
+        # the SingleThreadedExecutor (bench recorder); the latter is the fallback.
+        self.executor_kind = str(self._param("executor", "events"))
+        self.threaded = str(self._param("writer", "inline")) == "thread"
         self._stop_writer = threading.Event()
         self._wake = threading.Event()
         self._writer_error = None
-        self._writer = threading.Thread(target=self._write_loop, name="bag_writer", daemon=True)
-        self._writer.start()
+        self._writer = None
+        if self.threaded:
+            self._writer = threading.Thread(target=self._write_loop, name="bag_writer", daemon=True)
+            self._writer.start()
         # The plant starts when every expected `state` subscriber is matched: subscribe to
         # everything else first, so that no step is missed on the other topics.
         self._raw_subscriptions = []
@@ -122,28 +132,48 @@ class RecorderNode(Node):
 
         return callback
 
-    def _write_loop(self) -> None:
+    def write_pending(self) -> None:
+        """Write what the callbacks queued; close the open chunk when it is due."""
         bag, queue = self.bag, self.queue
+        started = time.perf_counter()
+        while queue:
+            topic, data, received, stamped = queue.popleft()
+            bag.write(topic, data, received, header_stamp_ns(data) if stamped else received)
+        bag.maybe_flush()
+        self.writer_busy_s += time.perf_counter() - started
+
+    def _write_loop(self) -> None:
         try:
             while True:
                 self._wake.wait(0.05)
                 self._wake.clear()
-                started = time.perf_counter()
-                while queue:
-                    topic, data, received, stamped = queue.popleft()
-                    bag.write(topic, data, received, header_stamp_ns(data) if stamped else received)
-                bag.maybe_flush()
-                self.writer_busy_s += time.perf_counter() - started
-                if self._stop_writer.is_set() and not queue:
+                self.write_pending()
+                if self._stop_writer.is_set() and not self.queue:
                     return
         except Exception as exc:  # disk full, ...: say so at the end rather than die silently
             self._writer_error = exc
 
+    def make_executor(self):
+        if self.executor_kind == "events":
+            try:
+                from rclpy.experimental import EventsExecutor
+            except ImportError:
+                self.get_logger().warning("no rclpy.experimental.EventsExecutor here; using the SingleThreadedExecutor")
+            else:
+                return EventsExecutor(context=self.context)
+        return rclpy.executors.SingleThreadedExecutor(context=self.context)
+
     def finish(self) -> dict:
         """Write what is queued, then the footer and metadata.yaml."""
-        self._stop_writer.set()
-        self._wake.set()
-        self._writer.join()
+        if self._writer is not None:
+            self._stop_writer.set()
+            self._wake.set()
+            self._writer.join()
+        else:
+            try:
+                self.write_pending()
+            except Exception as exc:
+                self._writer_error = exc
         if self._writer_error is not None:
             raise BagError(f"writing {self.bag.path} failed: {self._writer_error}")
         counts = {t.name: t.count for t in self.bag.topics.values()}
@@ -184,15 +214,27 @@ def main(args=None) -> int:
     node = None
     try:
         node = RecorderNode()
-        executor = rclpy.executors.SingleThreadedExecutor()
+        # On a machine with fewer cores than graph processes the recorder competes with the
+        # lockstep loop for CPU; at a lower priority it runs in the loop's idle time instead
+        # and catches up from its subscription queues (bench recorder measures the effect).
+        niceness = int(node._param("nice", 10))
+        if niceness > 0:
+            try:
+                os.nice(niceness)
+            except OSError:
+                pass
+        executor = node.make_executor()
         executor.add_node(node)
+        pump = (lambda: None) if node.threaded else node.write_pending
         while not stop.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
+            executor.spin_once(timeout_sec=0.05)
+            pump()
         # Drain: the graph has stopped publishing; take what the middleware still holds.
         deadline = time.monotonic() + DRAIN_LIMIT_S
         quiet_since, seen = time.monotonic(), node.received
         while not stop.hurry and time.monotonic() < deadline and time.monotonic() - quiet_since < QUIET_S:
             executor.spin_once(timeout_sec=0.05)
+            pump()
             if node.received != seen:
                 quiet_since, seen = time.monotonic(), node.received
         meta = node.finish()

@@ -45,7 +45,10 @@ class NodeProcess:
         return cls("player", args, log_dir, f"player_{index}")
 
     def output(self) -> str:
-        self._log.flush()
+        """What the process wrote so far (complete once it has exited: a node's log lines
+        may sit in its stream buffer until then)."""
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors="replace")
 
     def wait(self, timeout: float = DEADLINE) -> int:

@@ -189,8 +189,8 @@ def test_runtime_gain_change_applied_or_refused(ros_context, tmp_path):
         values = future.result().values
         assert [values[0].double_value, values[1].double_value, values[2].double_value] == [2.5, 10.0, 0.005]
         assert values[3].string_value == "vamvoudakis_lewis_2011"
-        assert "gains changed" in player.output()
         assert player.process.poll() is None, player.output()
     finally:
         client_node.destroy_node()
         assert player.stop() == 0, player.output()
+    assert "gains changed" in player.output()

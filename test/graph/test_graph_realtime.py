@@ -41,12 +41,12 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         assert resumed.step > 200, f"restarted at step {resumed.step}: not from the checkpoint"
         assert resumed.step >= before.step
         assert np.abs(np.array(resumed.critic_weights) - initial).max() > 1e-3
-        assert "rejoining from the checkpoint" in nodes["player_2"].output()
         probe.until(lambda: 2 not in probe.status[-1].stale_players and probe.last_step(2) >= resumed.step + 40,
                     what="player 2 back and learning", processes=list(nodes.values()))
         assert probe.diagnostics[1][-1].step > p1_at_kill
     finally:
         codes = {name: node.stop() for name, node in nodes.items()}
         probe.close()
+    assert "rejoining from the checkpoint" in nodes["player_2"].output()
     assert all(code == 0 for code in codes.values()), "\n".join(
         f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

@@ -76,8 +76,7 @@ class PlayerNode(Node):
             self.checkpoint = None
             self.latest_state = None
             self.latest_bundle = None
-            self.used_state_step = -1
-            self.used_bundle_step = -1
+            self.late_ns = int(1.5e9 / run.rate)
             self.create_subscription(State, topics.STATE, self._on_state_rt, topics.MONITOR_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
             self.create_subscription(LearningDiagnostics, topics.CHECKPOINTS, self._on_checkpoint, topics.CHECKPOINT_QOS)
@@ -157,6 +156,7 @@ class PlayerNode(Node):
             self.lost_messages += msg.step - self.latest_state[0] - 1
         if self.latest_state is None or msg.step > self.latest_state[0]:
             self.latest_state = (msg.step, np.array(msg.x), msg.time)
+            self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_bundle_rt(self, msg: ActorWeightsBundle):
         if self.latest_bundle is not None and msg.step > self.latest_bundle[0] + 1:
@@ -164,6 +164,7 @@ class PlayerNode(Node):
         if self.latest_bundle is None or msg.step > self.latest_bundle[0]:
             weights = np.array(msg.actor_weights).reshape(self.num_players, self.basis_size)
             self.latest_bundle = (msg.step, weights)
+            self.latest_bundle_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_checkpoint(self, msg: LearningDiagnostics):
         # The transient-local history comes oldest first: keep the newest, join on the next tick.
@@ -208,9 +209,11 @@ class PlayerNode(Node):
             return  # nothing to act on yet (not a step)
         state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle
-        if state_step == self.used_state_step or bundle_step == self.used_bundle_step:
-            self.late_steps += 1  # acting on an input already used: it did not arrive in time
-        self.used_state_step, self.used_bundle_step = state_step, bundle_step
+        # Late: an input older than 1.5 control periods (the plant and the coordinator each
+        # publish once a period, so a fresh one is at most one period plus delivery old).
+        now = self.clock.now().nanoseconds
+        if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.late_ns:
+            self.late_steps += 1
         u = self.agent.control(x, t, bundle)
         msg = self.control_msg
         stamp(msg.header, self.clock)
@@ -227,6 +230,9 @@ class PlayerNode(Node):
     def _on_status(self, msg: GameStatus):
         self.game_state = msg.state
         if msg.state == "finished":
+            if not self.finisher.done:
+                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step}, "
+                                       f"lost messages {self.lost_messages}")
             self.finisher.finish(0, [self.control_pub, self.weights_pub, self.diag_pub])
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:

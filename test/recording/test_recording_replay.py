@@ -60,3 +60,38 @@ def test_replay_keeps_the_recorded_timing_scaled_by_rate(recorded_run, ros_conte
     assert proc.returncode == 0, proc.stderr
     assert f"published {len(times)} messages" in proc.stderr
     assert time.monotonic() - started >= 2 * span
+
+
+def test_replay_loop_runs_until_sigint_and_exits_cleanly(recorded_run, ros_context):
+    import signal
+
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
+
+    from nash_cl_msgs.msg import State
+
+    bag_dir, published, _ = recorded_run
+    per_loop = sum(topic.endswith("/state") for topic, _ in published)
+    node = Node("loop_listener", context=ros_context)
+    received = []
+    node.create_subscription(State, f"{NAMESPACE}/state", lambda data: received.append(data), QoSProfile(depth=5000),
+                             raw=True)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([sys.executable, "-m", "nash_cl_ros", "replay", str(bag_dir), "--rate", "0", "--loop",
+                             "--topics", "state", "--wait-for-subscribers", "1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(received) <= per_loop and time.monotonic() < deadline:  # into the second loop
+            executor.spin_once(timeout_sec=0.1)
+        assert len(received) > per_loop
+        proc.send_signal(signal.SIGINT)
+        output, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        executor.shutdown()
+        node.destroy_node()
+    assert proc.returncode == 0 and "(stopped)" in output and "Traceback" not in output, output

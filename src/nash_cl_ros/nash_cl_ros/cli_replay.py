@@ -1,8 +1,6 @@
 """replay RUN: republish a recording on its original topics (runs the replay node in-process)."""
 from __future__ import annotations
 
-import sys
-
 
 def add_arguments(parser) -> None:
     parser.add_argument("run", help="recording: a bag directory or its .mcap file")
@@ -16,10 +14,9 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
-    import rclpy
     from rclpy.parameter import Parameter
 
-    from .replay_node import ReplayNode
+    from .replay_node import ReplayNode, run_until_signal
 
     overrides = [
         Parameter("bag", value=str(args.run)),
@@ -29,16 +26,4 @@ def run(args) -> int:
     ]
     if args.topics:
         overrides.append(Parameter("topics", value=list(args.topics)))
-    rclpy.init()
-    node = None
-    try:
-        node = ReplayNode(parameter_overrides=overrides)
-        count = node.play(stop=lambda: not rclpy.ok())
-        print(f"replay: published {count} messages from {node.reader.path}", file=sys.stderr)
-        return 0
-    except KeyboardInterrupt:
-        return 130
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    return run_until_signal(lambda: ReplayNode(parameter_overrides=overrides))

@@ -106,9 +106,14 @@ class ReplayNode(Node):
             if first_log is None:
                 first_log = message.log_time
             if self.rate > 0:
-                delay = started + (message.log_time - first_log) / 1e9 / self.rate - time.monotonic()
-                if delay > 0:
-                    time.sleep(delay)
+                due = started + (message.log_time - first_log) / 1e9 / self.rate
+                while not stop():  # sleep in slices: stay responsive to a stop
+                    remaining = due - time.monotonic()
+                    if remaining <= 0:
+                        break
+                    time.sleep(min(0.1, remaining))
+                if stop():
+                    break
             if self.clock_publisher is not None:
                 ns = message.log_time
                 self.clock_publisher.publish(Clock(clock=Time(sec=ns // 10**9, nanosec=ns % 10**9)))
@@ -126,27 +131,42 @@ class ReplayNode(Node):
             self.play_once(stop)
             if not self.loop or stop():
                 break
-        self.wait_for_acks()
+        if not stop():  # deliver the end of the recording before the process goes
+            self.wait_for_acks()
         return self.published
 
 
-def main(args=None) -> int:
-    rclpy.init(args=args)
+def run_until_signal(make_node, args=None) -> int:
+    """Create the node, replay until done or SIGINT/SIGTERM, report; for main() and the CLI.
+    Signals only set a flag (rclpy's own handler would invalidate the publishers mid-publish)."""
+    import signal
+
+    from rclpy.signals import SignalHandlerOptions
+
+    stopped = []
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    previous = {sig: signal.signal(sig, lambda *_: stopped.append(True)) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:
-        node = ReplayNode()
-        count = node.play(stop=lambda: not rclpy.ok())
-        print(f"replay: published {count} messages from {node.reader.path}", file=sys.stderr)
-        return 0
-    except BagError as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
+        node = make_node()
+        count = node.play(stop=lambda: bool(stopped))
+        print(f"replay: published {count} messages from {node.reader.path}"
+              + (" (stopped)" if stopped else ""), file=sys.stderr)
         return 0
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def main(args=None) -> int:
+    try:
+        return run_until_signal(ReplayNode, args)
+    except BagError as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

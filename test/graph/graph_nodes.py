@@ -55,6 +55,7 @@ class NodeProcess:
         try:
             return self.process.wait(timeout)
         except subprocess.TimeoutExpired:
+            self.stop()  # leave no node behind
             raise AssertionError(f"{self.name} did not exit within {timeout} s; output:\n{self.output()}") from None
 
     def stop(self, sig=signal.SIGINT) -> int:

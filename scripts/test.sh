@@ -10,6 +10,10 @@ set +u; . scripts/env.sh; set -u   # ROS/colcon setup files are not nounset-clea
 paths=(test/)
 for a in "$@"; do [ -e "${a%%::*}" ] && { paths=(); break; }; done
 rc=0
-python -m pytest "${paths[@]}" -q "$@" || rc=$?
+# A temp base of our own: concurrent pytest runs would otherwise prune each other's
+# /tmp/pytest-of-$USER directories.
+basetemp="$(mktemp -d "${TMPDIR:-/tmp}/nash_cl_pytest.XXXXXX")"
+python -m pytest "${paths[@]}" -q --basetemp "$basetemp" "$@" || rc=$?
+rm -rf "$basetemp"
 [ "$rc" -ne 5 ] || echo "test.sh: pytest collected no tests (exit 5), counted as a failure" >&2
 exit "$rc"

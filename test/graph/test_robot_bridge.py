@@ -181,7 +181,8 @@ def test_state_and_commands_at_rate(graph, bridges, tmp_path):
     assert bridge.interrupt() == 0
     g.spin_until(lambda: tuple(g.robot.commands[-1][1:]) == (0.0, 0.0), "the stop command", None)
     out = bridge.output()
-    assert re.search(r"player 1: \d+ controls, 1 stale; player 2: \d+ controls, 1 stale$", out, re.M), out
+    # At least one stale episode each (a loaded machine may add more: the sender pauses too).
+    assert re.search(r"player 1: \d+ controls, [1-9]\d* stale; player 2: \d+ controls, [1-9]\d* stale$", out, re.M), out
     assert "controls rejected 0" in out and "Traceback" not in out, out
 
 

@@ -233,8 +233,10 @@ def run(args) -> int:
     nodes = []  # (name, command) in start order: consumers first, the plant last
     if record:
         Path(out_dir).parent.mkdir(parents=True, exist_ok=True)
-        nodes.append(("recorder", executable("recorder") + ["--ros-args", "-r", f"__ns:={namespace}",
-                      "-p", f"output_dir:={out_dir}", "-p", f"params_file:={config_path}"]))
+        # The same run.* overrides as the graph, so the recording says how this run was made.
+        recorder_args = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"output_dir:={out_dir}", "-p", f"params_file:={config_path}"]
+        recorder_args += [arg for key, value in overrides.items() for arg in ("-p", f"run.{key}:={value}")]
+        nodes.append(("recorder", executable("recorder") + recorder_args))
     for i in range(1, N + 1):
         nodes.append((f"player_{i}", executable("player") + ros_args + ["-r", f"__node:=player_{i}", "-p", f"player_index:={i}"]))
     nodes.append(("coordinator", executable("coordinator") + ros_args))

@@ -25,16 +25,20 @@ def stamp(header, clock) -> None:
     header.stamp.sec, header.stamp.nanosec = divmod(ns, 1000000000)
 
 
-def make_executor(context=None):
+def make_executor(context=None, events: bool = True):
     """The executor the nodes spin in.
 
-    The default is rclpy's C++ EventsExecutor (``rclpy.experimental``): it dispatches a
-    message without rebuilding a wait set in Python, which cuts the lockstep cycle
-    several-fold. NASH_CL_EXECUTOR=single selects the SingleThreadedExecutor instead.
+    Lockstep: rclpy's C++ EventsExecutor (``rclpy.experimental``), which dispatches a message
+    without rebuilding a wait set in Python and cuts the lockstep cycle several-fold.
+    Realtime (``events=False``): the SingleThreadedExecutor, because Jazzy's experimental
+    EventsExecutor was seen to raise from ``spin_once`` ("Unable to convert call argument")
+    in a timer-driven player while a peer was killed; realtime needs robustness, not speed.
+    NASH_CL_EXECUTOR=single|events overrides both.
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    if os.environ.get("NASH_CL_EXECUTOR", "events") == "single":
+    choice = os.environ.get("NASH_CL_EXECUTOR", "events" if events else "single")
+    if choice == "single":
         return SingleThreadedExecutor(context=context)
     try:
         from rclpy.experimental import EventsExecutor
@@ -51,8 +55,9 @@ class Finisher:
     (and a recorder) even though this process exits right after.
     """
 
-    def __init__(self, node, ack_timeout: float = 3.0):
+    def __init__(self, node, ack_timeout: float = 3.0, events_executor: bool = True):
         self.node = node
+        self.events_executor = events_executor
         self.done = False
         self.ack_timeout = ack_timeout
         self.code = 0
@@ -66,7 +71,7 @@ class Finisher:
         self.done = True
 
     def spin(self) -> int:
-        executor = make_executor(self.node.context)
+        executor = make_executor(self.node.context, self.events_executor)
         executor.add_node(self.node)
         context = self.node.context
         try:

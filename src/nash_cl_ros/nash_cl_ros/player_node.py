@@ -57,7 +57,7 @@ class PlayerNode(Node):
         self.bundles: dict = {}
         self.late_steps = 0
         self.lost_messages = 0
-        self.finisher = Finisher(self)
+        self.finisher = Finisher(self, events_executor=not self.realtime)
         self.clock = self.get_clock()
 
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)

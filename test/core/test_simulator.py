@@ -97,5 +97,5 @@ def test_simulation_is_deterministic():
 
 def test_divergence_is_reported_not_returned_as_nan():
     config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0})
-    with pytest.raises(FloatingPointError, match="diverged"):
+    with pytest.raises(FloatingPointError, match="non-finite"):
         Simulator(config).run()

@@ -106,8 +106,11 @@ class Simulator:
                 learner_state = learner_state.axpy(h, evaluation.rate)
             else:
                 state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
-            # One sum propagates any inf or NaN: cheaper than isfinite on every array each step.
-            if not math.isfinite(state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()):
+            # One sum propagates any inf or NaN, and a non-finite value never turns finite again,
+            # so a check every 64 steps and at the end catches every divergence (within 64 steps).
+            if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
+                state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()
+            ):
                 raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
         wall = time.perf_counter() - started
         stacked = {key: np.array(value) for key, value in samples.items()}

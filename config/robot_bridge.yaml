@@ -3,7 +3,7 @@
 # and player 2 linear.y. Use with the game file, which gives game.num_players/input_dims:
 #   scripts/robot_bridge.sh config/two_player.yaml --params-file config/robot_bridge.yaml
 # Every key is explained in docs/robot_bridge.md.
-robot_bridge:
+/**/robot_bridge:
   ros__parameters:
     state_topic: robot/odom_pose
     state_type: geometry_msgs/msg/PoseStamped

@@ -127,7 +127,7 @@ def _params(tmp_path, **overrides):
     """ros args: the game file, and config/robot_bridge.yaml with `overrides` in a file of its own
     (a node's own params-file section beats `-p`, so `-p` cannot override that example)."""
     bridge = yaml.safe_load(BRIDGE_PARAMS.read_text())
-    bridge["robot_bridge"]["ros__parameters"].update({"state_reliability": "reliable", **overrides})
+    bridge["/**/robot_bridge"]["ros__parameters"].update({"state_reliability": "reliable", **overrides})
     path = tmp_path / "robot_bridge.yaml"
     path.write_text(yaml.safe_dump(bridge))
     return ["--params-file", str(GAME), "--params-file", str(path)]

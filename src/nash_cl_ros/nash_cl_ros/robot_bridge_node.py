@@ -197,8 +197,14 @@ class RobotBridge(Node):
                 f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
 
 
+_stop_requested = False
+
+
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    # Only a flag: an exception raised from the handler can surface inside an executor
+    # callback, wrapped, as a failure instead of a stop.
+    global _stop_requested
+    _stop_requested = True
 
 
 def main(args=None) -> int:
@@ -211,8 +217,8 @@ def main(args=None) -> int:
         node = RobotBridge()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)  # returns often enough to see a signal
+        while rclpy.ok() and not _stop_requested:
+            executor.spin_once(timeout_sec=0.1)  # returns often enough to see the stop flag
     except ConfigError as exc:
         print(f"robot_bridge: error: {exc}", file=sys.stderr)
         return 2

@@ -30,6 +30,7 @@ from .core.errors import ConfigError
 from .core.references import ideal_weights
 from .summary import format_table, summarize, write_json
 
+FINISH_GRACE_S = 10.0  # wall seconds a node may take to exit by itself after "finished"
 STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
 
 
@@ -73,6 +74,14 @@ class Child:
             self.log.flush()
         text = self.log_path.read_text(errors="replace").splitlines()
         return "\n".join(f"  {self.name}| {line}" for line in text[-lines:])
+
+    def dump_stacks(self) -> None:
+        """Ask the node for its Python stacks (faulthandler on SIGUSR1, see params.run_node)."""
+        try:
+            os.kill(self.process.pid, signal.SIGUSR1)
+            time.sleep(0.2)
+        except ProcessLookupError:
+            pass
 
     def stop(self, timeout: float = STOP_TIMEOUT_S) -> int:
         """SIGINT, then SIGTERM, then SIGKILL, each after ``timeout`` seconds."""
@@ -262,6 +271,7 @@ def run(args) -> int:
     ideal = ideal_weights(config.game, game)
     children: list[Child] = []
     failed = []
+    lingering = []  # nodes stopped after the run had finished
     started = time.perf_counter()
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
           f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/")
@@ -283,6 +293,7 @@ def run(args) -> int:
         if not failed and not interrupted:
             children.append(Child(nodes[-1][0], nodes[-1][1], log_dir))
         last_line = 0.0
+        final_line_printed = False
         while not interrupted and not failed:
             monitor.spin_for(0.1)
             for child in children:
@@ -294,9 +305,25 @@ def run(args) -> int:
             if failed:
                 break
             graph = [c for c in children if c.name != "recorder"]
-            if monitor.finished_wall is not None and all(c.poll() is not None for c in graph):
-                break
             now = time.perf_counter()
+            if monitor.finished_wall is not None:
+                if not final_line_printed and not args.quiet:
+                    print(progress_line(monitor, ideal, run_settings.duration), flush=True)
+                final_line_printed = True
+                running = [c.name for c in graph if c.poll() is None]
+                if not running:
+                    break
+                # The result is complete once the coordinator says finished; a node that hangs
+                # in its own teardown afterwards is stopped, with a warning, not a failure.
+                if now - monitor.finished_wall > FINISH_GRACE_S:
+                    lingering.extend(running)
+                    for child in graph:
+                        if child.name in running:
+                            child.dump_stacks()
+                    print(f"run_game: warning: {', '.join(running)} still running {FINISH_GRACE_S:g} s after the "
+                          f"run finished; stopping them (their stacks are in {log_dir}/)", file=sys.stderr)
+                    break
+                continue  # finished: no more progress lines while the nodes exit
             if not args.quiet and now - last_line >= 0.5:
                 last_line = now
                 print(progress_line(monitor, ideal, run_settings.duration), flush=True)
@@ -357,7 +384,9 @@ def run(args) -> int:
         write_json(summary, args.json)
     if interrupted:
         return 130
-    return 1 if failed or any(code not in (0, None) for name, code in codes.items() if name != "recorder") else 0
+    return 1 if failed or any(
+        code not in (0, None) for name, code in codes.items() if name != "recorder" and name not in lingering
+    ) else 0
 
 
 def main(argv=None) -> int:

@@ -250,9 +250,15 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     A bad configuration ends the process with one line naming the parameter and no
     traceback: that is what a user reads when ``ros2 run`` refuses a params file.
     """
+    import faulthandler
+    import signal
+
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
+    # a node that does not exit after the run finished, before stopping it.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=sys.argv if args is None else args)
     node = None
     code = 0

@@ -162,7 +162,6 @@ class Learner:
         """Slot 0 is the trajectory point, the only one whose factors change with x(t): the same
         products as ``regressor_terms`` for one point, written straight into the slot."""
         jac = terms.jacobians[0] if terms.jacobians.shape[1] == 1 else terms.jacobians[0, self.players]
-        P, N, p = self._slot_coupling.shape[0], self.game.num_players, self.game.basis_size
         np.matmul(jac, terms.drift[0], out=self._slot_drift)
         coupling = (jac[..., None, :, :] @ terms.half_gain[0]) @ np.swapaxes(terms.sigma_g[0], -1, -2)  # [i, j, a, b]
         self._slot_coupling[...] = np.swapaxes(coupling, -3, -2)

@@ -1,5 +1,6 @@
 """The node graph over real DDS: ament layout, start-up, a full lockstep run equal to the
 monolithic simulator, bad parameters, runtime parameter changes."""
+import signal
 import json
 import subprocess
 import sys
@@ -76,6 +77,41 @@ def test_startup_reports_missing_player_then_runs(ros_context, tmp_path):
         for node in nodes:
             assert node.wait() == 0, node.output()
         assert sorted(s.step for s in probe.states) == list(range(51))
+    finally:
+        for node in nodes:
+            node.stop()
+        probe.close()
+
+
+def _stamp(status) -> float:
+    return status.header.stamp.sec + 1e-9 * status.header.stamp.nanosec
+
+
+def test_lockstep_staleness_names_only_the_player_that_holds_the_game_up(ros_context, tmp_path):
+    """Players waiting for the plant are not stale; a player that stops answering is, alone."""
+    probe = Probe(ros_context)
+    run = ["run.duration:=1.0"]
+    nodes = []
+    try:
+        nodes.append(NodeProcess("coordinator", ros_args(params=run + ["stale_timeout:=0.3"]), tmp_path, "coordinator"))
+        nodes += [NodeProcess.player(i, tmp_path, params=run) for i in (1, 2)]
+        # No plant yet: everyone is silent for well over stale_timeout, waiting for State 0.
+        probe.until(lambda: [s for s in probe.status if s.state == "running"], what="status running", processes=nodes)
+        first = _stamp(next(s for s in probe.status if s.state == "running"))
+        probe.until(lambda: _stamp(probe.status[-1]) - first > 1.0, what="1 s of status", processes=nodes)
+        assert all(not s.stale_players for s in probe.status), "players waiting for the plant reported stale"
+        nodes.append(NodeProcess("plant", ros_args(params=run + ["expected_subscribers:=4"]), tmp_path, "plant"))
+        probe.until(lambda: any(s.step >= 100 for s in probe.states), what="step 100", processes=nodes)
+        player_2 = nodes[2]
+        player_2.process.send_signal(signal.SIGSTOP)
+        try:
+            probe.until(lambda: 2 in probe.status[-1].stale_players, what="player 2 reported stale")
+            assert 1 not in probe.status[-1].stale_players, "player 1 waits for player 2: not stale itself"
+        finally:
+            player_2.process.send_signal(signal.SIGCONT)
+        probe.until(lambda: any(s.state == "finished" for s in probe.status), what="status finished", processes=[])
+        for node in nodes:
+            assert node.wait() == 0, node.output()
     finally:
         for node in nodes:
             node.stop()

@@ -171,13 +171,14 @@ class CoordinatorNode(Node):
         if self.state != "running":
             return []
         now, limit = self._now(), int(self.stale_timeout * 1e9)
-        newest = int(self.latest_step.max()) if self.N else 0
+        # In lockstep a player owes the weights of step k+1 once State k and Bundle k exist;
+        # one that is silent while waiting for the plant (at the start, say) is not stale.
+        owed = min(self.last_state_step, self.next_bundle - 1) + 1
         stale = []
         for i in range(self.N):
             if not self.present[i] or now - self.heard_ns[i] <= limit:
                 continue
-            # In lockstep everyone waits for the slowest: only the ones behind are stale.
-            if self.realtime or int(self.latest_step[i]) < newest or newest < self.next_bundle:
+            if self.realtime or int(self.latest_step[i]) < owed:
                 stale.append(i + 1)
         return stale
 

@@ -54,7 +54,7 @@ class CoordinatorNode(Node):
         self.next_bundle = 0
         self.checkpoints: dict = {}
         self.checkpoint_dirty = set()
-        self.finisher = Finisher(self, events_executor=not self.realtime)
+        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
 
         self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.LOCKSTEP_QOS)

@@ -55,9 +55,14 @@ class Finisher:
     (and a recorder) even though this process exits right after.
     """
 
-    def __init__(self, node, ack_timeout: float = 3.0, events_executor: bool = True):
+    def __init__(self, node, ack_timeout: float = 3.0, events_executor: bool = True, on_take_error=None):
         self.node = node
         self.events_executor = events_executor
+        # Realtime nodes tolerate a message that rclpy fails to take (seen here under load, a
+        # RuntimeError from take_message in spin_once): it is a lost message, counted by
+        # ``on_take_error`` and logged, never the end of the node.
+        self.on_take_error = on_take_error
+        self.take_errors = 0
         self.done = False
         self.ack_timeout = ack_timeout
         self.code = 0
@@ -86,7 +91,15 @@ class Finisher:
                 profiler.enable()
             try:
                 while not self.done and context.ok():
-                    executor.spin_once(timeout_sec=0.2)
+                    try:
+                        executor.spin_once(timeout_sec=0.2)
+                    except RuntimeError as exc:
+                        if self.on_take_error is None or not context.ok():
+                            raise
+                        self.take_errors += 1
+                        self.on_take_error()
+                        if self.take_errors <= 3:
+                            self.node.get_logger().warning(f"a message could not be taken ({exc}); counted as lost")
             except Exception:
                 # SIGINT/SIGTERM shut the context down under a running callback or wait;
                 # whatever that raises is the end of a clean stop, not a failure.

@@ -45,7 +45,7 @@ class PlantNode(Node):
         self.controls = [None] * self.num_players
         self.received = 0
         self.lost_controls = 0
-        self.finisher = Finisher(self, events_executor=not self.realtime)
+        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)

@@ -57,7 +57,7 @@ class PlayerNode(Node):
         self.bundles: dict = {}
         self.late_steps = 0
         self.lost_messages = 0
-        self.finisher = Finisher(self, events_executor=not self.realtime)
+        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
         self.clock = self.get_clock()
 
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
@@ -82,6 +82,7 @@ class PlayerNode(Node):
             self.create_subscription(LearningDiagnostics, topics.CHECKPOINTS, self._on_checkpoint, topics.CHECKPOINT_QOS)
             self.join_deadline = self.get_clock().now().nanoseconds + int(self.checkpoint_wait * 1e9)
             self._join_timer = self.create_timer(0.05, self._try_join)
+            self.create_timer(1.0 / run.rate, self._on_tick)
         else:
             self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
@@ -202,10 +203,14 @@ class PlayerNode(Node):
         self.joined = True
         self._join_timer.cancel()
         self._publish_weights()
-        self.create_timer(1.0 / self.config.run.rate, self._on_tick)
+
+    def _on_lost(self):
+        self.lost_messages += 1
 
     def _on_tick(self):
-        if self.latest_state is None or self.latest_bundle is None:
+        # Created with the node, not in a callback (entities made inside a callback change the
+        # executor's wait set under it); idle until joined.
+        if not self.joined or self.latest_state is None or self.latest_bundle is None:
             return  # nothing to act on yet (not a step)
         state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle

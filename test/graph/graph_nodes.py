@@ -93,6 +93,12 @@ class Probe:
     def _on_diag(self, msg):
         self.diagnostics.setdefault(msg.player, []).append(msg)
 
+    def subscribe(self, msg_type, topic: str, qos) -> list:
+        """A subscription made now (a late joiner): the list its messages are appended to."""
+        received = []
+        self.node.create_subscription(msg_type, topic, received.append, qos)
+        return received
+
     def until(self, condition, timeout: float = DEADLINE, what: str = "condition", processes=()):
         """Spin until ``condition()`` holds; fail if it does not within ``timeout`` or if a
         node process of ``processes`` exits meanwhile."""

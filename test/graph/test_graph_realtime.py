@@ -4,6 +4,9 @@ other player keeps learning. Synchronised on messages and process exit only."""
 import signal
 
 import numpy as np
+from nash_cl_msgs.msg import LearningDiagnostics
+
+from nash_cl_ros import topics
 
 from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
 
@@ -32,6 +35,14 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
                     processes=others)
         p1_at_kill = probe.last_step(1)
         probe.until(lambda: probe.last_step(1) >= p1_at_kill + 40, what="player 1 going on alone", processes=others)
+        # What a restarted player is handed: a late subscriber to its checkpoint topic gets
+        # the newest learning state the player published, first (not an older one).
+        last_published = probe.diagnostics[2][-1]
+        latched = probe.subscribe(LearningDiagnostics, topics.checkpoint_topic(2), topics.CHECKPOINT_QOS)
+        probe.until(lambda: latched, what="the latched checkpoint of player 2", processes=others)
+        assert latched[0].player == 2
+        assert latched[0].step == last_published.step
+        assert latched[0].critic_weights == last_published.critic_weights
 
         nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
         probe.until(lambda: len(probe.diagnostics[2]) > seen, what="diagnostics of the restarted player 2",
@@ -39,7 +50,7 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         resumed = probe.diagnostics[2][seen]
         # It continued from its checkpoint (no later than the last diagnostics before the kill).
         assert resumed.step > 200, f"restarted at step {resumed.step}: not from the checkpoint"
-        assert resumed.step >= before.step
+        assert resumed.step >= last_published.step >= before.step
         assert np.abs(np.array(resumed.critic_weights) - initial).max() > 1e-3
         probe.until(lambda: 2 not in probe.status[-1].stale_players and probe.last_step(2) >= resumed.step + 40,
                     what="player 2 back and learning", processes=list(nodes.values()))

@@ -8,8 +8,8 @@ run.duration seconds of ROS time after the first state.
 
 Either way it reports missing players (never heard from) and stale ones (silent for more
 than ``stale_timeout`` seconds while the game runs) in GameStatus, and keeps the last
-LearningDiagnostics of every player, republished on ``checkpoints`` (transient local) so
-a restarted player can resume from it.
+LearningDiagnostics of every player, republished on ``checkpoints/player_<i>`` (transient
+local, depth 1) so a restarted player can resume from it.
 """
 from __future__ import annotations
 
@@ -59,7 +59,10 @@ class CoordinatorNode(Node):
 
         self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.LOCKSTEP_QOS)
         self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
-        self.checkpoint_pub = self.create_publisher(LearningDiagnostics, topics.CHECKPOINTS, topics.CHECKPOINT_QOS)
+        self.checkpoint_pubs = [
+            self.create_publisher(LearningDiagnostics, topics.checkpoint_topic(i + 1), topics.CHECKPOINT_QOS)
+            for i in range(self.N)
+        ]
         self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights, topics.LOCKSTEP_QOS)
         self.create_subscription(State, topics.STATE, self._on_state,
                                  topics.MONITOR_QOS if self.realtime else topics.LOCKSTEP_QOS)
@@ -149,7 +152,7 @@ class CoordinatorNode(Node):
         self._publish_checkpoints()
         self._publish_status()
         self.get_logger().info(f"finished at step {self.step}")
-        self.finisher.finish(0, [self.status_pub, self.bundle_pub, self.checkpoint_pub])
+        self.finisher.finish(0, [self.status_pub, self.bundle_pub, *self.checkpoint_pubs])
 
     def _on_diagnostics(self, msg: LearningDiagnostics):
         i = msg.player - 1
@@ -164,7 +167,7 @@ class CoordinatorNode(Node):
 
     def _publish_checkpoints(self):
         for i in sorted(self.checkpoint_dirty):
-            self.checkpoint_pub.publish(self.checkpoints[i])
+            self.checkpoint_pubs[i].publish(self.checkpoints[i])
         self.checkpoint_dirty.clear()
 
     def _stale(self) -> list:

@@ -124,7 +124,9 @@ class Monitor:
         # The result: the coordinator's latched last learning state of each player (transient
         # local, so it arrives even if diagnostics from a player were matched late).
         self.final = [None] * num_players
-        self.node.create_subscription(LearningDiagnostics, topics.CHECKPOINTS, self._on_checkpoint, topics.CHECKPOINT_QOS)
+        for i in range(num_players):
+            self.node.create_subscription(LearningDiagnostics, topics.checkpoint_topic(i + 1), self._on_checkpoint,
+                                          topics.CHECKPOINT_QOS)
         # Not the EventsExecutor: with spin_once(timeout) in a loop it stops dispatching here.
         self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
@@ -281,7 +283,7 @@ def run(args) -> int:
         # The plant last, once this launcher has discovered every player's diagnostics and
         # the coordinator's status and checkpoints: the plant itself only waits for the
         # subscribers of `state`, and a short run could end before slow discovery here.
-        wanted = {topics.DIAGNOSTICS: N, topics.STATUS: 1, topics.CHECKPOINTS: 1}
+        wanted = {topics.DIAGNOSTICS: N, topics.STATUS: 1, **{topics.checkpoint_topic(i + 1): 1 for i in range(N)}}
         while not interrupted and not all(
             monitor.node.count_publishers(f"{namespace.rstrip('/')}/{topic}") >= count for topic, count in wanted.items()
         ):

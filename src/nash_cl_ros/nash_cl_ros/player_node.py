@@ -9,7 +9,7 @@ update laws and publishes its ActorWeights k+1 (and LearningDiagnostics every
 run.record_every steps and at the last), so every player uses the weights of step k of
 all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
 missing or repeated inputs are counted (late_steps, lost_messages), never fatal. A player
-started in realtime mode first looks for its checkpoint on ``checkpoints`` and, if the
+started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
 game is already running, resumes from it (a restarted player rejoining).
 
 Gains learner.eta_c1|eta_c2|eta_a1|eta_a2|beta|nu|gamma_max may be changed at runtime
@@ -79,7 +79,8 @@ class PlayerNode(Node):
             self.late_ns = int(1.5e9 / run.rate)
             self.create_subscription(State, topics.STATE, self._on_state_rt, topics.MONITOR_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
-            self.create_subscription(LearningDiagnostics, topics.CHECKPOINTS, self._on_checkpoint, topics.CHECKPOINT_QOS)
+            self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
+                                     topics.CHECKPOINT_QOS)
             self.join_deadline = self.get_clock().now().nanoseconds + int(self.checkpoint_wait * 1e9)
             self._join_timer = self.create_timer(0.05, self._try_join)
             self.create_timer(1.0 / run.rate, self._on_tick)
@@ -168,7 +169,7 @@ class PlayerNode(Node):
             self.latest_bundle_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_checkpoint(self, msg: LearningDiagnostics):
-        # The transient-local history comes oldest first: keep the newest, join on the next tick.
+        # The latched newest checkpoint of this player (depth 1); join on the next tick.
         if self.joined or msg.player != self.index:
             return
         p = self.basis_size

@@ -26,10 +26,12 @@ MONITOR_QOS = QoSProfile(
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
 )
-# The coordinator's latched last learning state of every player, for a restarted player.
+# The coordinator's latched last learning state of one player, for a restarted player: one
+# topic per player and depth 1, so a late joiner is handed exactly the newest (a shared
+# topic's history would arrive oldest first, and a player could join on an old one).
 CHECKPOINT_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=64,
+    depth=1,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
@@ -44,7 +46,7 @@ ACTOR_WEIGHTS = "actor_weights"  # players -> coordinator: W_ai after k updates
 BUNDLE = "actor_weights_bundle"  # coordinator -> players: all W_aj of step k
 DIAGNOSTICS = "diagnostics"  # players -> anyone: learning state and Bellman errors
 STATUS = "status"  # coordinator -> anyone: run state, missing and stale players
-CHECKPOINTS = "checkpoints"  # coordinator -> restarted players: last learning state per player
+CHECKPOINTS = "checkpoints"  # coordinator -> restarted players: checkpoints/player_<i>, see checkpoint_topic
 CLOCK = "/clock"  # plant: simulated time
 
 # name -> (type, QoS): what the recorder subscribes to and what replay republishes.
@@ -57,3 +59,8 @@ GRAPH_TOPICS = {
     STATUS: (GameStatus, MONITOR_QOS),
     CLOCK: (Clock, CLOCK_QOS),
 }
+
+
+def checkpoint_topic(player: int) -> str:
+    """The latched last learning state of player ``player`` (numbered 1..N)."""
+    return f"{CHECKPOINTS}/player_{player}"

@@ -104,3 +104,38 @@ def test_set_gains_is_validated_and_applied_whole():
     assert learner.slot_weights[0, 0] == 2.0
     assert learner.slot_weights[0, 1] == pytest.approx(5.0 / 25)
     assert learner.gamma_max[0] == 100.0
+
+
+def test_saturation_follows_gamma_when_it_changes_and_uses_the_spectral_norm():
+    # The indicator is remembered for an unchanged Gamma: it must still follow every change.
+    config = load_params_file(TWO_PLAYER)
+    game = config.game.build()
+    learner = build_learner(config, game)
+    p = game.basis_size
+    bound = config.players[0].gains.gamma_max
+    x, ones = np.array([0.5, 0.5]), np.ones((2, p))
+    saturated = 1.01 * bound * np.eye(p)
+    # Frobenius norm above the bound, spectral norm (what the law uses) below it.
+    wide = 0.9 * bound * np.eye(p)
+    assert np.linalg.norm(wide) > bound > np.linalg.eigvalsh(wide)[-1]
+    sequence = [
+        ((saturated, saturated), (True, True)),
+        ((saturated, saturated), (True, True)),
+        ((wide, saturated), (False, True)),
+        ((saturated, saturated), (True, True)),
+        ((saturated, wide), (True, False)),
+        ((0.5 * bound * np.eye(p), 0.5 * bound * np.eye(p)), (False, False)),
+    ]
+    for gammas, frozen in sequence:
+        rate = learner.evaluate(x, LearnerState(ones, np.stack(gammas), ones), ones).rate
+        assert [bool(np.all(r == 0.0)) for r in rate.gamma] == list(frozen)
+
+
+@pytest.mark.parametrize("path", [TWO_PLAYER, THREE_PLAYER_LQ])
+def test_single_point_fast_path_equals_the_batch_path(path):
+    game = load_params_file(path).game.build()
+    x = np.random.default_rng(5).uniform(-1.5, 1.5, game.state_dim)
+    single = game.point_terms(x[None])
+    batch = game.point_terms(np.stack([x, -x]))  # M = 2 goes through drift() and input_matrices()
+    for name in ("drift", "g", "jacobians", "half_gain", "policy_gain", "sigma_g"):
+        np.testing.assert_allclose(getattr(single, name)[0], getattr(batch, name)[0], rtol=1e-14, atol=1e-15, err_msg=name)

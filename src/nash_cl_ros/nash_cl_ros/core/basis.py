@@ -51,6 +51,7 @@ class PolynomialBasis:
         for row, (column, coefficient) in enumerate(rows):
             if column is not None:
                 self._jacobian_map[row, column] = coefficient
+        self._jacobian_map_t = np.ascontiguousarray(self._jacobian_map.T)
         # For a quadratic basis the lower monomials are x itself: no powers at all.
         self._lower_is_identity = np.array_equal(self._lower_exponents, np.eye(state_dim, dtype=int))
 
@@ -75,4 +76,4 @@ class PolynomialBasis:
             lower = points
         else:
             lower = np.prod(points[:, None, :] ** self._lower_exponents[None], axis=-1)
-        return (lower @ self._jacobian_map.T).reshape(points.shape[0], self.size, self.state_dim)
+        return (lower @ self._jacobian_map_t).reshape(points.shape[0], self.size, self.state_dim)

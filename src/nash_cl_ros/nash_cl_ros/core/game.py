@@ -74,12 +74,16 @@ class Game:
             self.half_input_cost_inv[j, : dims[j], : dims[j]] = -0.5 * self._input_cost_inv[j]
             for i in range(N):
                 self.input_cost_padded[i, j, : dims[j], : dims[j]] = self.input_costs[i][j]
+        self._scalar_model = hasattr(self.model, "at_point")
         self._same_basis = all(np.array_equal(b.exponents, self.bases[0].exponents) for b in self.bases)
+        # [-1/2 R_jj^-1 | I]: g_j times it is [h_j | g_j], and sigma_j' times that is
+        # [sigma_j' h_j | sigma_j' g_j], two products of every point in one call.
+        self._half_gain_and_identity = np.concatenate([self.half_input_cost_inv, np.broadcast_to(np.eye(m), (N, m, m))], axis=2)
 
     def point_terms(self, points: np.ndarray) -> "PointTerms":
         """f, g_j, sigma_j' and their products at a batch of points (M, n), each evaluated once."""
         M, N, m = points.shape[0], self.num_players, self.max_input_dim
-        if M == 1 and hasattr(self.model, "at_point"):
+        if M == 1 and self._scalar_model:
             drift, g = self.model.at_point(points[0])  # scalar fast path: f (n,), g stacked (N, n, m)
             drift, g = drift[None], g[None]
         else:
@@ -91,8 +95,9 @@ class Game:
             jacobians = self.bases[0].jacobian(points)[:, None]  # (M, 1, p, n), broadcasts over players
         else:
             jacobians = np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
-        half_gain = g @ self.half_input_cost_inv  # h_j = -1/2 g_j R_jj^-1
-        return PointTerms(points, drift, g, jacobians, half_gain, jacobians @ half_gain, jacobians @ g)
+        gains = g @ self._half_gain_and_identity  # [h_j | g_j], h_j = -1/2 g_j R_jj^-1
+        projected = jacobians @ gains  # [sigma_j' h_j | sigma_j' g_j]
+        return PointTerms(points, drift, g, jacobians, gains[..., :m], projected[..., :m], projected[..., m:])
 
     def cost_coupling(self, terms: "PointTerms", players) -> np.ndarray:
         """G_ij = g_j R_jj^-1 R_ij R_jj^-1 g_j' = 4 h_j R_ij h_j' for players i: (M, P, N, n, n) (eq. HJBCL*)."""
@@ -114,7 +119,7 @@ class Game:
 
     def state_derivative(self, terms: "PointTerms", padded_controls: np.ndarray) -> np.ndarray:
         """x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics) at the first point."""
-        return terms.drift[0] + (terms.g[0] @ padded_controls[:, :, None]).sum(axis=0)[:, 0]
+        return terms.drift[0] + np.einsum("jnm,jm->n", terms.g[0], padded_controls)
 
     def pad_controls(self, controls) -> np.ndarray:
         padded = np.zeros((self.num_players, self.max_input_dim))

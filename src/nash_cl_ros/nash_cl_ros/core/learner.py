@@ -39,19 +39,40 @@ class LearnerGains:
                 raise ConfigError(f"{prefix}.{name}", f"must be {'positive' if strict else 'non-negative'}, got {value}")
 
 
-@dataclass
 class LearnerState:
-    """Critic weights W_ci (P, p), least-squares gains Gamma_i (P, p, p), actor weights W_ai (P, p)."""
+    """Critic weights W_ci (P, p), least-squares gains Gamma_i (P, p, p), actor weights W_ai (P, p).
 
-    critic: np.ndarray
-    gamma: np.ndarray
-    actor: np.ndarray
+    The three are views into one flat array, so that an Euler step of all of them is one
+    vector operation (``axpy``) and the update laws write their rates in place."""
+
+    __slots__ = ("flat", "critic", "gamma", "actor")
+
+    def __init__(self, critic, gamma, actor):
+        critic, gamma, actor = (np.asarray(a, dtype=float) for a in (critic, gamma, actor))
+        P, p = critic.shape
+        if gamma.shape != (P, p, p) or actor.shape != (P, p):
+            raise ValueError(f"learner state: critic {critic.shape}, gamma {gamma.shape}, actor {actor.shape} do not fit")
+        self._bind(np.concatenate([critic.ravel(), gamma.ravel(), actor.ravel()]), P, p)
+
+    @classmethod
+    def from_flat(cls, flat: np.ndarray, players: int, basis_size: int) -> "LearnerState":
+        state = cls.__new__(cls)
+        state._bind(flat, players, basis_size)
+        return state
+
+    def _bind(self, flat, P, p):
+        n = P * p
+        self.flat = flat
+        self.critic = flat[:n].reshape(P, p)
+        self.gamma = flat[n : n + n * p].reshape(P, p, p)
+        self.actor = flat[n + n * p :].reshape(P, p)
 
     def copy(self) -> "LearnerState":
-        return LearnerState(self.critic.copy(), self.gamma.copy(), self.actor.copy())
+        return LearnerState.from_flat(self.flat.copy(), *self.critic.shape)
 
     def axpy(self, step: float, rate: "LearnerState") -> "LearnerState":
-        return LearnerState(self.critic + step * rate.critic, self.gamma + step * rate.gamma, self.actor + step * rate.actor)
+        """self + step * rate, a new state."""
+        return LearnerState.from_flat(self.flat + step * rate.flat, *self.critic.shape)
 
 
 @dataclass
@@ -88,15 +109,16 @@ class Learner:
         self.beta = np.array([g.beta for g in gains])[:, None, None]
         self.nu = np.array([g.nu for g in gains])[:, None]
         self.gamma_max = np.array([g.gamma_max for g in gains])
+        self._gamma_max_squared = self.gamma_max ** 2
         # Slot weights: eta_c1 on the trajectory, eta_c2 / M_xi on each point, 0 on padding.
         self.slot_weights = np.zeros((P, slots))
         self.slot_weights[:, 0] = self.eta_c1
-        self.drift_term = np.zeros((P, slots, p))  # sigma_i' f
-        self.coupling = np.zeros((P, slots, p, N * p))  # -1/2 [sigma_i' G_j sigma_j'^T]_j
-        # 1/4 sigma_j' G_ij sigma_j'^T flattened in the order (a, j, b), so that contracting b
-        # with W_aj is a single matrix-vector product against the flat bundle.
-        self.cost_coupling = np.zeros((P, slots, p * N * p))
-        self.state_cost = np.zeros((P, slots))  # x' Q_i x
+        # omega_i = regressor @ [1, vec W_a] and delta_i - omega_i' W_ci = cost_terms @ [1, vec(W_aj W_aj')]
+        # (eq. deltaiHat), so each is one matrix-vector product over all players and slots:
+        #   regressor[i, k, a]  = [sigma_i' f | -1/2 [sigma_i' G_j sigma_j'^T]_(j, b)]          (p, 1 + N p)
+        #   cost_terms[i, k]    = [x' Q_i x  | 1/4 [sigma_j' G_ij sigma_j'^T]_(a, j, b)]      (1 + p N p)
+        self.regressor = np.zeros((P, slots, p, 1 + N * p))
+        self.cost_terms = np.zeros((P, slots, 1 + p * N * p))
         self._input_costs = game.input_cost_padded[self.players]  # R_ij of the local players, (P, N, m, m)
         self._state_costs = np.stack([game.state_costs[i] for i in self.players])
         for k, points in enumerate(extrapolation_points):
@@ -105,17 +127,28 @@ class Learner:
                 continue
             points = np.asarray(points, dtype=float).reshape(m, n)
             self.slot_weights[k, 1 : 1 + m] = gains[k].eta_c2 / m
-            terms = self.regressor_terms(game.point_terms(points), [k])
-            for array, value in zip(
-                (self.drift_term, self.coupling, self.cost_coupling, self.state_cost), terms
-            ):
-                array[k, 1 : 1 + m] = value[:, 0]  # value is (M, 1, ...) for the one player k
+            drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(game.point_terms(points), [k])
+            self.regressor[k, 1 : 1 + m, :, 0] = drift_term[:, 0]  # each is (M, 1, ...) for the one player k
+            self.regressor[k, 1 : 1 + m, :, 1:] = coupling[:, 0]
+            self.cost_terms[k, 1 : 1 + m, 0] = state_cost[:, 0]
+            self.cost_terms[k, 1 : 1 + m, 1:] = cost_coupling[:, 0]
         self._saturation_cache = None
-        # Views of slot 0 shaped for direct writes, and 2-D views for single BLAS calls.
-        self._slot_drift = self.drift_term[:, 0]
-        self._slot_coupling = self.coupling[:, 0].reshape(P, p, N, p)
-        self._slot_cost = self.cost_coupling[:, 0].reshape(P, p, N, p)
-        self._coupling_2d = self.coupling.reshape(-1, N * p)
+        self._omega_shape = (P, slots, p)
+        self._regressor_2d = self.regressor.reshape(-1, 1 + N * p)
+        self._cost_2d = self.cost_terms.reshape(-1, 1 + p * N * p)
+        # [1, vec W_a] and [1, vec(W_aj W_aj')], refilled every evaluation.
+        self._actor_augmented = np.ones(1 + N * p)
+        self._outer_augmented = np.ones(1 + p * N * p)
+        self._actor_rows = self._actor_augmented[1:].reshape(N, p)
+        self._actor_outer = self._outer_augmented[1:].reshape(p, N, p)  # [a, j, b] = W_aj[a] W_aj[b]
+        # Slot 0 as views shaped for direct writes ([i, a, j, b] for the couplings).
+        self._slot_drift = self.regressor[:, 0, :, 0]
+        self._slot_coupling = self.regressor[:, 0, :, 1:].reshape(P, p, N, p)
+        self._slot_state_cost = self.cost_terms[:, 0, 0]
+        self._slot_cost = self.cost_terms[:, 0, 1:].reshape(P, p, N, p)
+        for view, base in ((self._slot_coupling, self.regressor), (self._slot_cost, self.cost_terms),
+                           (self._actor_rows, self._actor_augmented), (self._actor_outer, self._outer_augmented)):
+            assert np.shares_memory(view, base), "a slot view became a copy"
         self.point_mask = np.zeros((P, slots), dtype=bool)
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
@@ -134,6 +167,7 @@ class Learner:
         self.beta[local, 0, 0] = gains.beta
         self.nu[local, 0] = gains.nu
         self.gamma_max[local] = gains.gamma_max
+        self._gamma_max_squared = self.gamma_max ** 2
         self._saturation_cache = None
 
     def regressor_terms(self, terms: PointTerms, local=None):
@@ -161,14 +195,19 @@ class Learner:
     def _write_trajectory_slot(self, terms: PointTerms) -> None:
         """Slot 0 is the trajectory point, the only one whose factors change with x(t): the same
         products as ``regressor_terms`` for one point, written straight into the slot."""
-        jac = terms.jacobians[0] if terms.jacobians.shape[1] == 1 else terms.jacobians[0, self.players]
-        np.matmul(jac, terms.drift[0], out=self._slot_drift)
-        coupling = (jac[..., None, :, :] @ terms.half_gain[0]) @ np.swapaxes(terms.sigma_g[0], -1, -2)  # [i, j, a, b]
-        self._slot_coupling[...] = np.swapaxes(coupling, -3, -2)
+        if terms.jacobians.shape[1] == 1:  # one basis for all: sigma_i' h_j is the policy gain
+            jac = terms.jacobians[0]
+            left = terms.policy_gain[0]  # [j, a, m]
+        else:
+            jac = terms.jacobians[0, self.players]
+            left = jac[:, None] @ terms.half_gain[0]  # [i, j, a, m]
+        self._slot_drift[...] = jac @ terms.drift[0]
+        # [i, j, a, b] -> [i, a, j, b]
+        self._slot_coupling[...] = (left @ terms.sigma_g[0].swapaxes(-1, -2)).swapaxes(-3, -2)
         gain = terms.policy_gain[0]
-        self._slot_cost[...] = np.swapaxes(gain @ self._input_costs @ np.swapaxes(gain, -1, -2), 1, 2)
+        self._slot_cost[...] = (gain @ self._input_costs @ gain.swapaxes(-1, -2)).swapaxes(1, 2)
         x = terms.points[0]
-        self.state_cost[:, 0] = (self._state_costs @ x) @ x
+        self._slot_state_cost[...] = (self._state_costs @ x) @ x
 
     def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None) -> Evaluation:
         """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
@@ -183,48 +222,56 @@ class Learner:
 
         critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
         P, p = actor.shape
-        actor_flat = all_actor.reshape(-1)
-        # omega_i = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj  (eq. deltaiHat)
-        omega = self.drift_term + (self._coupling_2d @ actor_flat).reshape(self.drift_term.shape)  # (P, K, p)
+        self._actor_rows[...] = all_actor
+        np.multiply(all_actor.T[:, :, None], all_actor, out=self._actor_outer)
+        # omega_i = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj  (eq. deltaiHat), (P, K, p)
+        omega = self._regressor_2d.dot(self._actor_augmented).reshape(self._omega_shape)
         critic_term = (omega @ critic[:, :, None])[..., 0]  # omega' W_ci, (P, K)
-        # delta_i = omega_i' W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat);
-        # the quadratic term is the flattened 1/4 sigma_j' G_ij sigma_j'^T against vec(W_aj W_aj').
-        actor_outer = (all_actor.T[:, :, None] * all_actor[None]).reshape(-1)  # [a, j, b] = W_aj[a] W_aj[b]
-        delta = critic_term + self.state_cost + self.cost_coupling @ actor_outer
+        # delta_i = omega_i' W_ci + x'Q_i x + 1/4 sum_j W_aj' sigma_j' G_ij sigma_j'^T W_aj  (eq. deltaiHat)
+        delta = critic_term + self._cost_2d.dot(self._outer_augmented).reshape(critic_term.shape)
         gamma_omega = omega @ gamma  # (Gamma_i omega)', Gamma_i symmetric
         # rho_i = 1 + nu_i omega' Gamma_i omega
-        rho = 1.0 + self.nu * np.einsum("pka,pka->pk", omega, gamma_omega)
+        rho = 1.0 + self.nu * (omega[..., None, :] @ gamma_omega[..., :, None])[..., 0, 0]
         normalised = self.slot_weights / rho
+        rate = LearnerState.from_flat(np.empty(learner_state.flat.size), P, p)
         # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
-        critic_rate = -((normalised * delta)[:, None, :] @ gamma_omega)[:, 0]
+        np.negative(((normalised * delta)[:, None, :] @ gamma_omega)[:, 0], out=rate.critic)
         # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
         trajectory = gamma_omega[:, 0] * (self.sqrt_eta_c1 / rho[:, :1])  # sqrt(eta_c1) Gamma omega / rho
-        gamma_rate = self.beta * gamma - trajectory[:, :, None] * trajectory[:, None, :]
-        below = self._below_saturation(gamma)
-        if not below.all():
-            gamma_rate *= below[:, None, None]
+        np.subtract(self.beta * gamma, trajectory[:, :, None] * trajectory[:, None, :], out=rate.gamma)
+        frozen = self._frozen_gains(gamma)
+        if frozen is not None:
+            rate.gamma *= frozen
         # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
         #   + 1/4 sum_j [sum_k w_k (omega_k' W_ci / rho_k) sigma_j' G_ij sigma_j'^T] W_aj
-        weighted_coupling = ((normalised * critic_term)[:, None, :] @ self.cost_coupling).reshape(P, p, -1)  # [i, a, (j, b)]
-        actor_rate = self.eta_a1 * critic - self.eta_a12 * actor + weighted_coupling @ actor_flat
-        return Evaluation(LearnerState(critic_rate, gamma_rate, actor_rate), omega, rho, delta)
+        weighted_coupling = ((normalised * critic_term)[:, None, :] @ self.cost_terms)[:, 0, 1:].reshape(P, p, -1)  # [i, a, (j, b)]
+        np.add(self.eta_a1 * critic - self.eta_a12 * actor, weighted_coupling @ self._actor_augmented[1:], out=rate.actor)
+        return Evaluation(rate, omega, rho, delta)
 
-    def _below_saturation(self, gamma: np.ndarray) -> np.ndarray:
-        """1{||Gamma_i||_2 <= Gamma_bar_i}. The Frobenius norm bounds the spectral one, so eigvalsh
-        runs only near the bound; a saturated Gamma is frozen (its rate is zero), so the answer
-        for an unchanged Gamma is remembered rather than recomputed every step."""
-        below = np.einsum("pab,pab->p", gamma, gamma) <= self.gamma_max ** 2
-        if not below.all():
-            near = ~below
-            cached = self._saturation_cache
-            if cached is not None and np.array_equal(cached[0], near) and np.array_equal(cached[1], gamma[near]):
-                below[near] = cached[2]
-                return below
-            if not np.all(np.isfinite(gamma[near])):
+    def _frozen_gains(self, gamma: np.ndarray):
+        """None when every ||Gamma_i||_2 <= Gamma_bar_i, else the indicator 1{||Gamma_i||_2 <= Gamma_bar_i}
+        shaped (P, 1, 1). A saturated Gamma is frozen (its rate is zero), so the answer for the
+        same Gammas, byte for byte, is remembered rather than recomputed every step; and the
+        Frobenius norm bounds the spectral one, so eigvalsh runs only near the bound."""
+        key = gamma.tobytes()
+        cached = self._saturation_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        below = (gamma.reshape(gamma.shape[0], -1) ** 2).sum(axis=1) <= self._gamma_max_squared
+        if below.all():
+            return None
+        near = ~below
+        near_gamma = gamma[near]
+        near_key = near.tobytes() + near_gamma.tobytes()  # the saturated ones alone, others learning
+        if cached is not None and cached[2] == near_key:
+            below[near] = cached[3]
+        else:
+            if not np.all(np.isfinite(near_gamma)):
                 raise FloatingPointError("the least-squares gain Gamma became non-finite; reduce run.time_step or the gains")
-            below[near] = np.linalg.eigvalsh(gamma[near])[:, -1] <= self.gamma_max[near]
-            self._saturation_cache = (near, gamma[near].copy(), below[near].copy())
-        return below
+            below[near] = np.linalg.eigvalsh(near_gamma)[:, -1] <= self.gamma_max[near]
+        factor = None if below.all() else below.astype(float)[:, None, None]
+        self._saturation_cache = (key, factor, near_key, below[near])
+        return factor
 
     def assumption1(self, evaluation: Evaluation):
         """c_x = lambda_min(sum_k omega^k omega^k' / rho^k) / M_xi and its rank, per player (eq. CLRank2)."""

@@ -53,9 +53,17 @@ class LinearModel:
         self.B = B
         self.state_dim = A.shape[0]
         self.input_dims = tuple(b.shape[1] for b in B)
+        # g does not depend on x: stacked and zero-padded once for at_point.
+        self._padded_inputs = np.zeros((len(B), self.state_dim, max(self.input_dims)))
+        for j, b in enumerate(B):
+            self._padded_inputs[j, :, : b.shape[1]] = b
 
     def drift(self, points: np.ndarray) -> np.ndarray:
         return points @ self.A.T
+
+    def at_point(self, x: np.ndarray):
+        """f and g_i at one state (the per-step trajectory path)."""
+        return self.A @ x, self._padded_inputs
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         return [np.broadcast_to(b, (points.shape[0],) + b.shape) for b in self.B]

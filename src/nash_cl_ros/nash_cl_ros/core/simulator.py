@@ -87,31 +87,34 @@ class Simulator:
         learner_state = initial_learner_state(self.config)
         samples = {key: [] for key in ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank")}
         started = time.perf_counter()
-        for k in range(steps + 1):
-            t = k * h
-            xdot, evaluation, controls = self.derivatives(t, state, learner_state)
-            if k % every == 0 or k == steps:
-                cx, rank = self.learner.assumption1(evaluation)
-                for key, value in (
-                    ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :m] for i, m in enumerate(self.game.input_dims)])),
-                    ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
-                    ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
-                    ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
+        # A diverging run overflows on the way; the check below reports it as an error (numpy's
+        # overflow warnings before it would only be noise).
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(steps + 1):
+                t = k * h
+                xdot, evaluation, controls = self.derivatives(t, state, learner_state)
+                if k % every == 0 or k == steps:
+                    cx, rank = self.learner.assumption1(evaluation)
+                    for key, value in (
+                        ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :m] for i, m in enumerate(self.game.input_dims)])),
+                        ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
+                        ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
+                        ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
+                    ):
+                        samples[key].append(value)
+                if k == steps:
+                    break
+                if run.integrator == "euler":
+                    state = state + h * xdot
+                    learner_state = learner_state.axpy(h, evaluation.rate)
+                else:
+                    state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
+                # One sum propagates any inf or NaN, and a non-finite value never turns finite again,
+                # so a check every 64 steps and at the end catches every divergence (within 64 steps).
+                if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
+                    state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()
                 ):
-                    samples[key].append(value)
-            if k == steps:
-                break
-            if run.integrator == "euler":
-                state = state + h * xdot
-                learner_state = learner_state.axpy(h, evaluation.rate)
-            else:
-                state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
-            # One sum propagates any inf or NaN, and a non-finite value never turns finite again,
-            # so a check every 64 steps and at the end catches every divergence (within 64 steps).
-            if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
-                state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()
-            ):
-                raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
+                    raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
         wall = time.perf_counter() - started
         stacked = {key: np.array(value) for key, value in samples.items()}
         return Trajectory(
@@ -129,11 +132,8 @@ class Simulator:
         x4, s4 = state + h * xdot3, learner_state.axpy(h, ev3.rate)
         xdot4, ev4, _ = self.derivatives(t + h, x4, s4)
         new_state = state + h / 6.0 * (xdot1 + 2 * xdot2 + 2 * xdot3 + xdot4)
-        combined = LearnerState(
-            *(
-                getattr(learner_state, name)
-                + h / 6.0 * (getattr(rate1, name) + 2 * getattr(ev2.rate, name) + 2 * getattr(ev3.rate, name) + getattr(ev4.rate, name))
-                for name in ("critic", "gamma", "actor")
-            )
+        combined = LearnerState.from_flat(
+            learner_state.flat + h / 6.0 * (rate1.flat + 2 * ev2.rate.flat + 2 * ev3.rate.flat + ev4.rate.flat),
+            *learner_state.critic.shape,
         )
         return new_state, combined

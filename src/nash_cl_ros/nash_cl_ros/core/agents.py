@@ -41,6 +41,7 @@ class PlayerAgent:
         self.learning = initial_learner_state(config, [player])
         self.probing = config.players[player].probing
         self.step = 0
+        self._terms = (None, None)  # (state bytes, point terms): control and update of a step share them
 
     @property
     def actor_weights(self) -> np.ndarray:
@@ -61,9 +62,15 @@ class PlayerAgent:
         all_actor[self.player] = self.actor_weights  # own row: always the exact local weights
         return all_actor
 
+    def _point_terms(self, state: np.ndarray):
+        key = state.tobytes()
+        if self._terms[0] != key:
+            self._terms = (key, self.game.point_terms(state[None, :]))
+        return self._terms[1]
+
     def control(self, state, time: float, all_actor) -> np.ndarray:
         """u_i at x_k (eq. Vu), plus this player's probing signal if it has one."""
-        terms = self.game.point_terms(np.asarray(state, dtype=float)[None, :])
+        terms = self._point_terms(np.asarray(state, dtype=float))
         u = self.game.policy(terms, self._checked_bundle(all_actor))[self.player, : self.game.input_dims[self.player]]
         return u + self.probing.signal(time, u.size)
 
@@ -74,7 +81,7 @@ class PlayerAgent:
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
         """
         state = np.asarray(state, dtype=float)
-        evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor))
+        evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state))
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             rms = self.learner.extrapolation_rms(evaluation)

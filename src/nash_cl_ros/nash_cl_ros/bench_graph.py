@@ -204,7 +204,7 @@ def run(args) -> int:
     print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
     seconds = 2.0 if quick else 5.0
     best = None
-    for rate in ((100, 500) if quick else (100, 200, 500, 1000, 2000)):
+    for rate in ((100, 500) if quick else (100, 200, 300, 400, 500, 1000)):
         late = realtime_late_fraction(2, rate, seconds)
         if late is None:
             print(f"{rate:>8} Hz  no result")

@@ -49,7 +49,8 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
                     processes=others + [nodes["player_2"]])
         resumed = probe.diagnostics[2][seen]
         # It continued from its checkpoint (no later than the last diagnostics before the kill).
-        assert resumed.step > 200, f"restarted at step {resumed.step}: not from the checkpoint"
+        assert resumed.step > 200, (f"restarted at step {resumed.step}: not from the checkpoint; its log:\n"
+                                    + nodes["player_2"].output()[-3000:])
         assert resumed.step >= last_published.step >= before.step
         assert np.abs(np.array(resumed.critic_weights) - initial).max() > 1e-3
         probe.until(lambda: 2 not in probe.status[-1].stale_players and probe.last_step(2) >= resumed.step + 40,

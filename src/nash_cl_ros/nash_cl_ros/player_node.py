@@ -41,7 +41,8 @@ class PlayerNode(Node):
         self.config = declare_game_config(self, index - 1)
         self.checkpoint_wait = declare_node_parameter(
             self, "checkpoint_wait", 3.0,
-            "Realtime: seconds to wait at start for this player's checkpoint when the game is already running.",
+            "Realtime: seconds to wait for this player's checkpoint, once the coordinator's checkpoint topic is "
+            "discovered, when the game is already running.",
             0.0, 3600.0,
         )
         game = self.config.game
@@ -81,7 +82,8 @@ class PlayerNode(Node):
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
             self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
                                      topics.CHECKPOINT_QOS)
-            self.join_deadline = self.get_clock().now().nanoseconds + int(self.checkpoint_wait * 1e9)
+            self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
+            self.join_deadline = None  # set when the coordinator's checkpoint topic is discovered
             self._join_timer = self.create_timer(0.05, self._try_join)
             self.create_timer(1.0 / run.rate, self._on_tick)
         else:
@@ -181,8 +183,10 @@ class PlayerNode(Node):
 
     def _try_join(self):
         # A checkpoint of this player: a restart, resume from it. A fresh game (coordinator
-        # still waiting for players) starts from the initial weights; so does a running one
-        # if no checkpoint came within checkpoint_wait.
+        # still waiting for players) starts from the initial weights; so does a running one if
+        # no checkpoint came within checkpoint_wait of discovering the coordinator's checkpoint
+        # topic (counted from the discovery, not from this node's start: a process started
+        # on a loaded machine can take seconds to discover the others).
         if self.joined:
             return
         if self.checkpoint is not None:
@@ -192,10 +196,17 @@ class PlayerNode(Node):
             self.get_logger().info(f"rejoining from the checkpoint of step {msg.step}")
             self._join()
             return
+        if self.game_state == "waiting":
+            self._join()
+            return
         now = self.get_clock().now().nanoseconds
-        if self.game_state == "waiting" or now >= self.join_deadline:
-            if self.game_state == "running":
-                self.get_logger().warning("no checkpoint of this player arrived; starting from the initial weights")
+        if self.join_deadline is None:
+            if self.count_publishers(self.checkpoint_topic) > 0:
+                self.join_deadline = now + int(self.checkpoint_wait * 1e9)
+        elif now >= self.join_deadline and self.game_state == "running":
+            self.get_logger().warning(
+                f"no checkpoint of this player arrived within {self.checkpoint_wait:g} s of finding the coordinator; "
+                "starting from the initial weights")
             self._join()
 
     game_state = None

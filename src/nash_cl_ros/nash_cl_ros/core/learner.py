@@ -16,6 +16,11 @@ import numpy as np
 from .errors import ConfigError
 from .game import Game, PointTerms
 
+# a . b over the last axis. np.vecdot (numpy >= 2) is a single pass; the einsum serves the
+# numpy 1.26 of a ROS 2 Jazzy apt install. (A batched matmul of 1 x p by p x 1 products here
+# cost more than a tenth of the learner's step.)
+_vecdot = getattr(np, "vecdot", None) or (lambda a, b: np.einsum("...i,...i->...", a, b))
+
 
 @dataclass(frozen=True)
 class LearnerGains:
@@ -231,7 +236,7 @@ class Learner:
         delta = critic_term + self._cost_2d.dot(self._outer_augmented).reshape(critic_term.shape)
         gamma_omega = omega @ gamma  # (Gamma_i omega)', Gamma_i symmetric
         # rho_i = 1 + nu_i omega' Gamma_i omega
-        rho = 1.0 + self.nu * (omega[..., None, :] @ gamma_omega[..., :, None])[..., 0, 0]
+        rho = 1.0 + self.nu * _vecdot(omega, gamma_omega)
         normalised = self.slot_weights / rho
         rate = LearnerState.from_flat(np.empty(learner_state.flat.size), P, p)
         # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k

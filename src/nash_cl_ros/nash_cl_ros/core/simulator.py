@@ -106,7 +106,7 @@ class Simulator:
                     break
                 if run.integrator == "euler":
                     state = state + h * xdot
-                    learner_state = learner_state.axpy(h, evaluation.rate)
+                    learner_state.flat += h * evaluation.rate.flat  # in place: this loop owns the state
                 else:
                     state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
                 # One sum propagates any inf or NaN, and a non-finite value never turns finite again,

@@ -35,7 +35,7 @@ class VamvoudakisLewis2011:
         g1 = math.cos(2.0 * x1) + 2.0
         g2 = math.sin(4.0 * x1 * x1) + 2.0
         drift = np.array([x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 * g1 + 0.25 * x2 * g2 * g2])
-        return drift, np.array([[[0.0], [g1]], [[0.0], [g2]]])
+        return drift, np.array((0.0, g1, 0.0, g2)).reshape(2, 2, 1)  # flat then shaped: a nested list converts slowly
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]

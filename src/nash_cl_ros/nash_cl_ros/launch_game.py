@@ -382,6 +382,11 @@ def run(args) -> int:
     if realtime:
         print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step}" for i, d in enumerate(diagnostics))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
+        worst = max((d.late_steps / d.step for d in diagnostics if d.step), default=0.0)
+        if worst > 0.1:
+            print(f"run_game: warning: {100 * worst:.0f} % of a player's steps were late; this machine does not "
+                  f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate "
+                  f"(bench graph prints the highest rate it sustains)", file=sys.stderr)
     if args.json:
         write_json(summary, args.json)
     if interrupted:

@@ -118,3 +118,29 @@ class Probe:
         self.executor.remove_node(self.node)
         self.executor.shutdown()
         self.node.destroy_node()
+
+
+def call_service(context, node, client, request, timeout: float = DEADLINE, attempt: float = 3.0):
+    """The response to ``request``, sent again every ``attempt`` seconds until ``timeout``.
+
+    ``wait_for_service`` only says the server's request reader matched ours. Fast DDS's
+    server then waits 100 ms for our response reader and otherwise drops the response
+    (ros2/rmw_fastrtps#390, #467), which a loaded machine's discovery can exceed, so one
+    call may never be answered. The requests sent here are idempotent, so repeating is safe.
+    """
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    try:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            future = client.call_async(request)
+            executor.spin_until_future_complete(future, timeout_sec=min(attempt, max(end - time.monotonic(), 0.0)))
+            if future.done():
+                return future.result()
+            client.remove_pending_request(future)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+    raise AssertionError(f"no answer from {client.srv_name} within {timeout} s")

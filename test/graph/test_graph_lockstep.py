@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, NodeProcess, Probe, ros_args
+from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, NodeProcess, Probe, call_service, ros_args
 
 
 def test_ament_layout():
@@ -168,9 +168,8 @@ def test_bad_command_line_parameter_stops_node(ros_domain, tmp_path):
     assert "run.time_step" in node.output()
 
 
-def _set(context, node, service, parameters, timeout=DEADLINE):
+def _set(context, node, service, parameters):
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-    from rclpy.executors import SingleThreadedExecutor
 
     msgs = []
     for name, value in parameters.items():
@@ -179,14 +178,7 @@ def _set(context, node, service, parameters, timeout=DEADLINE):
         else:
             pv = ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=float(value))
         msgs.append(Parameter(name=name, value=pv))
-    request = service.srv_type.Request(parameters=msgs)
-    future = service.call_async(request)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    executor.spin_until_future_complete(future, timeout_sec=timeout)
-    executor.remove_node(node)
-    assert future.done(), "no answer from the parameter service"
-    return future.result()
+    return call_service(context, node, service, service.srv_type.Request(parameters=msgs))
 
 
 def test_runtime_gain_change_applied_or_refused(ros_context, tmp_path):
@@ -215,14 +207,8 @@ def test_runtime_gain_change_applied_or_refused(ros_context, tmp_path):
         structural = _set(ros_context, client_node, set_one, {"game.model": "linear", "learner.gamma_initial": 5.0}).results
         assert not any(r.successful for r in structural)
 
-        from rclpy.executors import SingleThreadedExecutor
-
-        future = get.call_async(GetParameters.Request(names=["learner.eta_c1", "learner.eta_a1", "learner.nu", "game.model"]))
-        executor = SingleThreadedExecutor(context=ros_context)
-        executor.add_node(client_node)
-        executor.spin_until_future_complete(future, timeout_sec=DEADLINE)
-        executor.remove_node(client_node)
-        values = future.result().values
+        request = GetParameters.Request(names=["learner.eta_c1", "learner.eta_a1", "learner.nu", "game.model"])
+        values = call_service(ros_context, client_node, get, request).values
         assert [values[0].double_value, values[1].double_value, values[2].double_value] == [2.5, 10.0, 0.005]
         assert values[3].string_value == "vamvoudakis_lewis_2011"
         assert player.process.poll() is None, player.output()

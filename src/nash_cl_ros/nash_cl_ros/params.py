@@ -256,12 +256,14 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    from .teardown import shut_down
+
     # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
     # a node that does not exit after the run finished, before stopping it.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     rclpy.init(args=sys.argv if args is None else args)
     node = None
-    code = 0
+    code = 1  # an unexpected exception on its way out
     try:
         node = factory()
         code = int(node.run() or 0)
@@ -271,7 +273,5 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(node, code)
     return code

@@ -35,6 +35,7 @@ from rclpy.node import Node
 
 from . import __version__
 from .bag import BagError, BagWriter, header_stamp_ns, qos_dict
+from .teardown import shut_down
 from .topics import CLOCK, GRAPH_TOPICS, STATE
 
 # After the stop signal: keep taking messages until none came for this long ...
@@ -212,6 +213,7 @@ def main(args=None) -> int:
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
     node = None
+    code = 1  # an unexpected exception on its way out
     try:
         node = RecorderNode()
         # On a machine with fewer cores than graph processes the recorder competes with the
@@ -240,14 +242,13 @@ def main(args=None) -> int:
         meta = node.finish()
         info = meta["rosbag2_bagfile_information"]
         print(f"recorder: {info['message_count']} messages in {node.output_dir}", file=sys.stderr)
-        return 0
+        code = 0
     except BagError as exc:
         print(f"recorder: error: {exc}", file=sys.stderr)
-        return 2
+        code = 2
     finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(node, code)
+    return code
 
 
 if __name__ == "__main__":

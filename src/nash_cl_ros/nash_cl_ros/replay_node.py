@@ -22,6 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .bag import BagError, BagReader
+from .teardown import shut_down
 
 # Publishers keep at least this many samples: replaying faster than subscribers take
 # must not overwrite what is not yet delivered (the contract's /clock keeps only 10).
@@ -147,18 +148,18 @@ def run_until_signal(make_node, args=None) -> int:
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, lambda *_: stopped.append(True)) for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
+    code = 1  # an exception on its way out
     try:
         node = make_node()
         count = node.play(stop=lambda: bool(stopped))
         print(f"replay: published {count} messages from {node.reader.path}"
               + (" (stopped)" if stopped else ""), file=sys.stderr)
-        return 0
+        code = 0
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+        shut_down(node, code)
+    return code
 
 
 def main(args=None) -> int:

@@ -30,6 +30,7 @@ from nash_cl_msgs.msg import Control, State
 from . import topics
 from .bridge import BridgeConfig, ControlMixer, message_type_name
 from .core.errors import ConfigError
+from .teardown import shut_down
 
 # name -> (default or type if unset, description); floats accept integers too.
 PARAMETERS = {
@@ -213,26 +214,26 @@ def main(args=None) -> int:
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     node = None
+    code = 1  # an unexpected exception on its way out
     try:
         node = RobotBridge()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not _stop_requested:
             executor.spin_once(timeout_sec=0.1)  # returns often enough to see the stop flag
+        code = 0
     except ConfigError as exc:
         print(f"robot_bridge: error: {exc}", file=sys.stderr)
-        return 2
+        code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        code = 0
     finally:
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        if node is not None:
-            if rclpy.ok():
-                node.stop()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+        if node is not None and rclpy.ok():
+            node.stop()
+        shut_down(node, code)
+    return code
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ def _lockstep(config, steps):
     bundle = np.array([p.actor_weights for p in players])
     for _ in range(steps):
         x, t = plant.state.copy(), plant.time
-        controls = [p.control(x, t, bundle) for p in players]
+        controls = [p.control(x, t) for p in players]
         for p in players:
             p.update(x, bundle, config.run.time_step)
         plant.advance(controls)

@@ -4,8 +4,8 @@ Started once per player: ``-p player_index:=i -r __node:=player_i``; the params 
 ``/**/player_i`` section gives its learner. It holds only its own learning state and
 learns about the others from the coordinator's bundle of actor weights.
 
-lockstep: on State k and Bundle k it publishes Control k, then runs one Euler step of the
-update laws and publishes its ActorWeights k+1 (and LearningDiagnostics every
+lockstep: on State k it publishes Control k (which needs only its own W_ai); on State k and
+Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and LearningDiagnostics every
 run.record_every steps and at the last), so every player uses the weights of step k of
 all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
 missing or repeated inputs are counted (late_steps, lost_messages), never fatal. A player
@@ -108,22 +108,34 @@ class PlayerNode(Node):
             self._advance()
 
     def _advance(self):
+        # Control k needs only x_k and this player's own W_ai(k), so it goes out as soon as
+        # x_k is here: the plant steps while the weights make their round through the
+        # coordinator. The update of step k needs x_k and Bundle k; its weights go out
+        # before the next control, as they are what the next step waits for.
         while self.agent.step < self.num_steps:
             k = self.agent.step
-            if k not in self.states or k not in self.bundles:
+            state = self.states.get(k)
+            if state is None:
                 return
-            x, t = self.states.pop(k)
-            bundle = self.bundles.pop(k)
-            self._step(k, x, t, bundle)
+            if self.control_step < k:
+                self._publish_control(k, *state)
+            bundle = self.bundles.pop(k, None)
+            if bundle is None:
+                return
+            del self.states[k]
+            self._update(k, state[0], bundle)
 
-    def _step(self, k: int, x, t: float, bundle):
-        # The control first: the plant advances while this player updates its weights.
-        u = self.agent.control(x, t, bundle)
+    control_step = -1  # the step of the last control sent
+
+    def _publish_control(self, k: int, x, t: float):
         msg = self.control_msg
         stamp(msg.header, self.clock)
         msg.step = k
-        msg.u = doubles(u)
+        msg.u = doubles(self.agent.control(x, t))
         self.control_pub.publish(msg)
+        self.control_step = k
+
+    def _update(self, k: int, x, bundle):
         step = k + 1
         publish = step % self.record_every == 0 or step >= self.num_steps
         diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
@@ -231,12 +243,7 @@ class PlayerNode(Node):
         now = self.clock.now().nanoseconds
         if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.late_ns:
             self.late_steps += 1
-        u = self.agent.control(x, t, bundle)
-        msg = self.control_msg
-        stamp(msg.header, self.clock)
-        msg.step = state_step
-        msg.u = doubles(u)
-        self.control_pub.publish(msg)
+        self._publish_control(state_step, x, t)
         publish = (self.agent.step + 1) % self.record_every == 0
         diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
         self._publish_weights()

@@ -64,7 +64,7 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
         _stamp(msg.header, name)
         yield BUNDLE, msg
         x = plant.state.copy()
-        controls = [pl.control(x, t, bundle) for pl in players]
+        controls = [pl.control(x, t) for pl in players]
         for i, u in enumerate(controls):
             msg = Control(player=i + 1, step=k, u=np.asarray(u, float).tolist())
             _stamp(msg.header, name)

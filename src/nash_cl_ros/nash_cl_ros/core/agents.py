@@ -68,10 +68,15 @@ class PlayerAgent:
             self._terms = (key, self.game.point_terms(state[None, :]))
         return self._terms[1]
 
-    def control(self, state, time: float, all_actor) -> np.ndarray:
-        """u_i at x_k (eq. Vu), plus this player's probing signal if it has one."""
+    def control(self, state, time: float) -> np.ndarray:
+        """u_i at x_k (eq. Vu), plus this player's probing signal if it has one.
+
+        u_i needs only this player's own W_ai, not the others' (so a node can send it as
+        soon as x_k arrives, before the bundle of step k).
+        """
         terms = self._point_terms(np.asarray(state, dtype=float))
-        u = self.game.policy(terms, self._checked_bundle(all_actor))[self.player, : self.game.input_dims[self.player]]
+        i = self.player
+        u = (self.actor_weights @ terms.policy_gain[0, i])[: self.game.input_dims[i]]
         return u + self.probing.signal(time, u.size)
 
     def update(self, state, all_actor, time_step: float, diagnostics: bool = True):

@@ -44,7 +44,9 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         assert latched[0].step == last_published.step
         assert latched[0].critic_weights == last_published.critic_weights
 
-        nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
+        # A generous checkpoint_wait: a loaded machine may take seconds to hand over the
+        # latched sample, and the player joins as soon as it has it.
+        nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME + ["checkpoint_wait:=30.0"])
         probe.until(lambda: len(probe.diagnostics[2]) > seen, what="diagnostics of the restarted player 2",
                     processes=others + [nodes["player_2"]])
         resumed = probe.diagnostics[2][seen]

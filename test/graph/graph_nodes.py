@@ -44,6 +44,16 @@ class NodeProcess:
         args = ros_args(config, params) + ["-r", f"__node:=player_{index}", "-p", f"player_index:={index}"]
         return cls("player", args, log_dir, f"player_{index}")
 
+    def scheduling_policies(self) -> set:
+        """The scheduling policies (os.SCHED_*) of the process's threads."""
+        policies = set()
+        for tid in os.listdir(f"/proc/{self.process.pid}/task"):
+            try:
+                policies.add(os.sched_getscheduler(int(tid)))
+            except OSError:  # a thread that has just ended
+                pass
+        return policies
+
     def output(self) -> str:
         """What the process wrote so far (complete once it has exited: a node's log lines
         may sit in its stream buffer until then)."""

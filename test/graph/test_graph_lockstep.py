@@ -1,7 +1,8 @@
 """The node graph over real DDS: ament layout, start-up, a full lockstep run equal to the
 monolithic simulator, bad parameters, runtime parameter changes."""
-import signal
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -102,6 +103,9 @@ def test_lockstep_staleness_names_only_the_player_that_holds_the_game_up(ros_con
         assert all(not s.stale_players for s in probe.status), "players waiting for the plant reported stale"
         nodes.append(NodeProcess("plant", ros_args(params=run + ["expected_subscribers:=4"]), tmp_path, "plant"))
         probe.until(lambda: any(s.step >= 100 for s in probe.states), what="step 100", processes=nodes)
+        # Lockstep nodes hand the step to each other: batch scheduling, no wake-up preemption.
+        for node in nodes:
+            assert node.scheduling_policies() == {os.SCHED_BATCH}, node.name
         player_2 = nodes[2]
         player_2.process.send_signal(signal.SIGSTOP)
         try:

@@ -1,6 +1,7 @@
 """Realtime mode over DDS: a player process is killed and restarted; it rejoins from its
 checkpoint (its weights continue, they do not restart from the initial ones) while the
 other player keeps learning. Synchronised on messages and process exit only."""
+import os
 import signal
 
 import numpy as np
@@ -24,6 +25,8 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         alive = list(nodes.values())
         probe.until(lambda: probe.last_step(2) >= 200 and probe.last_step(1) >= 200, what="both players learning",
                     processes=alive)
+        # Realtime nodes keep the default scheduling: latency matters more than throughput.
+        assert os.SCHED_BATCH not in nodes["player_1"].scheduling_policies()
         before = probe.diagnostics[2][-1]
         initial = np.array([3.0, 3.0, 3.0])  # critic_initial of the params file
         assert np.abs(np.array(before.critic_weights) - initial).max() > 1e-3

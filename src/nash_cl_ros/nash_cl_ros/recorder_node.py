@@ -35,6 +35,7 @@ from rclpy.node import Node
 
 from . import __version__
 from .bag import BagError, BagWriter, header_stamp_ns, qos_dict
+from .node_util import batch_scheduling
 from .teardown import shut_down
 from .topics import CLOCK, GRAPH_TOPICS, STATE
 
@@ -225,6 +226,9 @@ def main(args=None) -> int:
                 os.nice(niceness)
             except OSError:
                 pass
+        # Throughput, not latency: a recorder that wakes for every message must not preempt
+        # the graph's nodes each time (see node_util.batch_scheduling).
+        batch_scheduling()
         executor = node.make_executor()
         executor.add_node(node)
         pump = (lambda: None) if node.threaded else node.write_pending

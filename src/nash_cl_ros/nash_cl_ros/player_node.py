@@ -5,9 +5,9 @@ Started once per player: ``-p player_index:=i -r __node:=player_i``; the params 
 learns about the others from the coordinator's bundle of actor weights.
 
 lockstep: on State k it publishes Control k (which needs only its own W_ai); on State k and
-Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and LearningDiagnostics every
-run.record_every steps and at the last), so every player uses the weights of step k of
-all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
+Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and
+LearningDiagnostics every run.record_every steps and at the last), so every player uses the
+weights of step k of all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
 missing or repeated inputs are counted (late_steps, lost_messages), never fatal. A player
 started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
 game is already running, resumes from it (a restarted player rejoining).

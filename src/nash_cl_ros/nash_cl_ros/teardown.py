@@ -10,7 +10,8 @@ GIL and are armed around the teardown (``shut_down``):
   ``timeout`` seconds, which says where it hung;
 - a POSIX timer (``timer_create`` with ``SIGEV_THREAD``) runs libc ``_exit(code)`` on a
   thread of its own half a second later, so the process still ends with the exit code the
-  node finished with. Everything the node published was acknowledged before (``Finisher``).
+  node finished with. The graph's nodes have had their publications acknowledged by then
+  (``node_util.Finisher``), so what hangs is only the goodbye.
 
 Where the timer cannot be made (not Linux/glibc), faulthandler ends the process instead,
 with exit code 1.

@@ -31,22 +31,35 @@ def _relative(a, b) -> float:
     return float(np.abs(a - b).max() / max(np.abs(b).max(), 1e-300))
 
 
-def test_lockstep_run_equals_simulator(ros_domain, tmp_path):
-    """run_game.sh: every node its own process over DDS; the result equals Simulator (euler)."""
+def _one_player_lq(tmp_path):
+    import yaml
+
+    from nash_cl_ros.bench_graph import lq_params
+
+    path = tmp_path / "one_player_lq.yaml"
+    path.write_text(yaml.safe_dump(lq_params(1, 0.3)))
+    return path
+
+
+@pytest.mark.parametrize("game", ["two_player", "three_player_lq", "one_player_lq"])
+def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game):
+    """run_game.sh: every node its own process over DDS; the result equals Simulator (euler).
+    Two and three players: the coordinator leaves the state alone; one player: it takes it."""
     from nash_cl_ros.core.config import load_params_file
     from nash_cl_ros.core.simulator import Simulator
 
+    config = _one_player_lq(tmp_path) if game == "one_player_lq" else ROOT / "config" / f"{game}.yaml"
     duration = 0.3
     out = tmp_path / "result.json"
     result = subprocess.run(
-        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(CONFIG), "--duration", str(duration), "--no-record",
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--duration", str(duration), "--no-record",
          "--json", str(out), "--timeout", "150"],
         cwd=ROOT, capture_output=True, text=True, timeout=180,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "critic" in result.stdout and "ideal" in result.stdout  # the simulate table
     graph = json.loads(out.read_text())
-    trajectory = Simulator(load_params_file(CONFIG, {"duration": duration, "integrator": "euler"})).run()
+    trajectory = Simulator(load_params_file(config, {"duration": duration, "integrator": "euler"})).run()
     assert graph["steps"] == trajectory.steps == 300
     assert graph["mode"] == "lockstep"
     assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
@@ -67,8 +80,8 @@ def test_startup_reports_missing_player_then_runs(ros_context, tmp_path):
     try:
         nodes.append(NodeProcess("coordinator", ros_args(params=short), tmp_path, "coordinator"))
         nodes.append(NodeProcess.player(1, tmp_path, params=short))
-        # 2 players + coordinator + this probe
-        nodes.append(NodeProcess("plant", ros_args(params=short + ["expected_subscribers:=4"]), tmp_path, "plant"))
+        # 2 players + this probe (a lockstep coordinator of two players does not take the state)
+        nodes.append(NodeProcess("plant", ros_args(params=short + ["expected_subscribers:=3"]), tmp_path, "plant"))
         probe.until(lambda: any(s.state == "waiting" and list(s.missing_players) == [2] for s in probe.status),
                     what="status: waiting, player 2 missing", processes=nodes)
         assert not probe.states, "the plant must hold step 0 until every expected subscriber is matched"
@@ -101,7 +114,7 @@ def test_lockstep_staleness_names_only_the_player_that_holds_the_game_up(ros_con
         first = _stamp(next(s for s in probe.status if s.state == "running"))
         probe.until(lambda: _stamp(probe.status[-1]) - first > 1.0, what="1 s of status", processes=nodes)
         assert all(not s.stale_players for s in probe.status), "players waiting for the plant reported stale"
-        nodes.append(NodeProcess("plant", ros_args(params=run + ["expected_subscribers:=4"]), tmp_path, "plant"))
+        nodes.append(NodeProcess("plant", ros_args(params=run + ["expected_subscribers:=3"]), tmp_path, "plant"))
         probe.until(lambda: any(s.step >= 100 for s in probe.states), what="step 100", processes=nodes)
         # Lockstep nodes hand the step to each other: batch scheduling, no wake-up preemption.
         for node in nodes:

@@ -128,7 +128,7 @@ def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, 
     commands = [("coordinator", [_exe("coordinator"), *common])]
     commands += [(f"player_{i}", [_exe("player"), *common, "-r", f"__node:=player_{i}", "-p", f"player_index:={i}"])
                  for i in range(1, num_players + 1)]
-    commands.append(("plant", [_exe("plant"), *common, "-p", f"expected_subscribers:={num_players + 1}"]))
+    commands.append(("plant", [_exe("plant"), *common]))  # waits for its default subscribers: players (+ coordinator)
     logs = {}
     processes = []
     with tempfile.TemporaryDirectory() as tmp:

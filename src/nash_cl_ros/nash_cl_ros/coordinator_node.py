@@ -1,10 +1,11 @@
 """coordinator: gathers every player's actor weights W_aj and shares them as one bundle.
 
 lockstep: publishes Bundle k as soon as ActorWeights k of all N players are in; the run is
-finished when the plant's State num_steps and every player's weights of step num_steps
-have arrived. realtime: a timer at run.control_rate publishes the latest weights of each
-player (``present``, ``source_steps`` say what each row is); the run is finished
-run.duration seconds of ROS time after the first state.
+finished when the last bundle is out and every player's diagnostics of step num_steps have
+arrived (with one player, also the plant's State num_steps: only then does it take the
+state, see topics.coordinator_takes_state). realtime: a timer at run.control_rate publishes
+the latest weights of each player (``present``, ``source_steps`` say what each row is); the
+run is finished run.duration seconds of ROS time after the first state.
 
 Either way it reports missing players (never heard from) and stale ones (silent for more
 than ``stale_timeout`` seconds while the game runs) in GameStatus, and keeps the last
@@ -42,7 +43,7 @@ class CoordinatorNode(Node):
         self.num_steps = run.num_steps
         self.duration_ns = int(run.duration * 1e9)
         self.state = "waiting"
-        self.step = 0  # newest plant step seen
+        self.step = 0  # newest plant step seen (lockstep without the state: newest bundle)
         self.last_state_step = -1
         self.started_ns = None
         # Per player: newest weights, their step, when heard (ns, ROS clock), ever heard.
@@ -64,8 +65,10 @@ class CoordinatorNode(Node):
             for i in range(self.N)
         ]
         self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights, topics.LOCKSTEP_QOS)
-        self.create_subscription(State, topics.STATE, self._on_state,
-                                 topics.MONITOR_QOS if self.realtime else topics.LOCKSTEP_QOS)
+        self.takes_state = topics.coordinator_takes_state(self.realtime, self.N)
+        if self.takes_state:
+            self.create_subscription(State, topics.STATE, self._on_state,
+                                     topics.MONITOR_QOS if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
         self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
         self.bundle_msg.header.frame_id = self.frame_id
@@ -107,6 +110,8 @@ class CoordinatorNode(Node):
             for row in rows:
                 weights.extend(row)
             self._publish_bundle(self.next_bundle, weights, [self.next_bundle] * self.N)
+            # Bundle k means every player has used State k-1, so the plant is at step k.
+            self.step = max(self.step, self.next_bundle)
             self.next_bundle += 1
         self._check_finished()
 
@@ -138,9 +143,11 @@ class CoordinatorNode(Node):
             self._check_finished()
 
     def _check_finished(self):
-        # The last state, the last bundle and every player's final learning state (which
-        # then goes out on `checkpoints`, transient local, for whoever reports the result).
-        if self.next_bundle > self.num_steps and self.last_state_step >= self.num_steps and all(
+        # The last bundle, every player's final learning state (which then goes out on
+        # `checkpoints`, transient local, for whoever reports the result) and, where the
+        # coordinator takes it, the last state (else the plant sends it before it stops).
+        state_done = self.last_state_step >= self.num_steps or not self.takes_state
+        if self.next_bundle > self.num_steps and state_done and all(
             i in self.checkpoints and self.checkpoints[i].step >= self.num_steps for i in range(self.N)
         ):
             self._finish()
@@ -176,7 +183,11 @@ class CoordinatorNode(Node):
         now, limit = self._now(), int(self.stale_timeout * 1e9)
         # In lockstep a player owes the weights of step k+1 once State k and Bundle k exist;
         # one that is silent while waiting for the plant (at the start, say) is not stale.
-        owed = min(self.last_state_step, self.next_bundle - 1) + 1
+        # Without the state: a player owes the step another player has already reached.
+        if self.takes_state:
+            owed = min(self.last_state_step, self.next_bundle - 1) + 1
+        else:
+            owed = max(int(s) for s, seen in zip(self.latest_step, self.present) if seen)
         stale = []
         for i in range(self.N):
             if not self.present[i] or now - self.heard_ns[i] <= limit:

@@ -251,9 +251,13 @@ def run(args) -> int:
     for i in range(1, N + 1):
         nodes.append((f"player_{i}", executable("player") + ros_args + ["-r", f"__node:=player_{i}", "-p", f"player_index:={i}"]))
     nodes.append(("coordinator", executable("coordinator") + ros_args))
-    # Subscribers of `state` the plant waits for: players, coordinator, recorder, and this
-    # launcher (so that it is surely matched with the plant before the run can end).
-    nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={N + 2 + int(record)}"]))
+    # Subscribers of `state` the plant waits for: players, the coordinator where it takes the
+    # state, recorder, and this launcher (so that it is surely matched with the plant before
+    # the run can end).
+    from .topics import coordinator_takes_state
+
+    subscribers = N + int(coordinator_takes_state(realtime, N)) + int(record) + 1
+    nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={subscribers}"]))
 
     import rclpy
     from rclpy.context import Context

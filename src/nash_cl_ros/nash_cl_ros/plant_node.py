@@ -32,16 +32,19 @@ class PlantNode(Node):
         self.config = declare_game_config(self)
         game = self.config.game
         self.num_players = game.num_players
+        self.realtime = self.config.run.mode == "realtime"
+        coordinator = int(topics.coordinator_takes_state(self.realtime, self.num_players))
         self.expected_subscribers = declare_node_parameter(
-            self, "expected_subscribers", self.num_players + 1,
-            "Subscriptions of `state` to be matched before step 0 is published (players + coordinator + recorder).",
+            self, "expected_subscribers", self.num_players + coordinator,
+            "Subscriptions of `state` to be matched before step 0 is published (players, the coordinator in "
+            "realtime or a one-player game, recorder, monitors).",
             0, 10000,
         )
         self.frame_id = game.name
         self.plant = PlantAgent(game.build(), self.config.run.initial_state, self.config.run.time_step)
         self.input_dims = game.input_dims
         self.num_steps = self.config.run.num_steps
-        self.realtime = self.config.run.mode == "realtime"
+        self.finish_requested = False
         self.controls = [None] * self.num_players
         self.received = 0
         self.lost_controls = 0
@@ -104,21 +107,30 @@ class PlantNode(Node):
             self.controls = [None] * self.num_players
             self.received = 0
             self._publish_state()
+            if self.finish_requested and self.plant.step >= self.num_steps:
+                self._finish()
 
     def _on_tick(self):
         self.plant.advance(self.controls)
         self._publish_state()
 
     def _on_status(self, msg: GameStatus):
-        if msg.state == "finished":
-            if self.finisher.done:
-                return
-            wall = time.perf_counter() - self.started_wall if self.started else 0.0
-            self.get_logger().info(
-                f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
-                f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
-            )
-            self.finisher.finish(0, [self.state_pub])
+        if msg.state != "finished" or self.finisher.done:
+            return
+        # Lockstep: "finished" means every player has sent every control, but the last ones
+        # may still be on their way here; the last state goes out before the plant stops.
+        if not self.realtime and self.started and self.plant.step < self.num_steps:
+            self.finish_requested = True
+            return
+        self._finish()
+
+    def _finish(self):
+        wall = time.perf_counter() - self.started_wall if self.started else 0.0
+        self.get_logger().info(
+            f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
+            f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
+        )
+        self.finisher.finish(0, [self.state_pub])
 
     def run(self) -> int:
         return self.finisher.spin()

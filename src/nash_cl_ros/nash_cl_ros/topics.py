@@ -61,6 +61,15 @@ GRAPH_TOPICS = {
 }
 
 
+def coordinator_takes_state(realtime: bool, num_players: int) -> bool:
+    """Whether the coordinator subscribes to ``state``: in realtime (its run duration is timed
+    from the first state) and in a one-player lockstep game (staleness against the plant).
+    In lockstep with two or more players the players' own steps say who holds the game up,
+    and a state the coordinator does not take is one delivery a step fewer (about 10 % of a
+    2-player lockstep step here)."""
+    return realtime or num_players == 1
+
+
 def checkpoint_topic(player: int) -> str:
     """The latched last learning state of player ``player`` (numbered 1..N)."""
     return f"{CHECKPOINTS}/player_{player}"

@@ -233,3 +233,18 @@ def test_runtime_gain_change_applied_or_refused(ros_context, tmp_path):
         client_node.destroy_node()
         assert player.stop() == 0, player.output()
     assert "gains changed" in player.output()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_stops_a_node_cleanly(ros_context, tmp_path, sig):
+    """SIGINT and SIGTERM only set a flag; the node leaves its loop, tears down, exits 0."""
+    probe = Probe(ros_context)
+    node = NodeProcess("coordinator", ros_args(), tmp_path, "coordinator")
+    try:
+        probe.until(lambda: any(s.state == "waiting" for s in probe.status), what="the coordinator's status",
+                    processes=[node])
+        assert node.stop(sig) == 0, node.output()
+        assert "Traceback" not in node.output() and "Fatal Python error" not in node.output(), node.output()
+    finally:
+        node.stop()
+        probe.close()

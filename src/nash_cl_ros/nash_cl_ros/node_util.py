@@ -70,6 +70,24 @@ def batch_scheduling() -> bool:
     return changed
 
 
+class StopRequest:
+    """SIGINT/SIGTERM handler that only sets a flag, which the spin loop looks at.
+
+    rclpy's own handler shuts the context down from its signal thread while this node's
+    executor is inside a wait or a timer callback; a realtime plant stopped that way was seen
+    to die of SIGSEGV. Here the main thread leaves its loop and tears down by itself.
+    """
+
+    def __init__(self):
+        self.requested = False
+
+    def __call__(self, signum=None, frame=None):
+        self.requested = True
+
+
+STOP = StopRequest()  # the process's one stop flag (signals are per process)
+
+
 class Finisher:
     """A future that ends ``spin_until_future_complete`` once the node is done.
 
@@ -107,7 +125,8 @@ class Finisher:
         try:
             # A spin_once loop, not spin_until_future_complete: the EventsExecutor of Jazzy
             # does not wake for an rclpy Future and spins hot. The timeout only bounds how
-            # late `done` or a shutdown (SIGINT/SIGTERM) is noticed; messages dispatch at once.
+            # late `done` or a stop (SIGINT/SIGTERM, see StopRequest) is noticed; messages
+            # dispatch at once.
             profile = os.environ.get("NASH_CL_PROFILE")
             if profile:  # development aid: NASH_CL_PROFILE=DIR writes DIR/<node>.prof
                 import cProfile
@@ -115,7 +134,7 @@ class Finisher:
                 profiler = cProfile.Profile()
                 profiler.enable()
             try:
-                while not self.done and context.ok():
+                while not self.done and not STOP.requested and context.ok():
                     try:
                         executor.spin_once(timeout_sec=0.2)
                     except RuntimeError as exc:
@@ -126,8 +145,8 @@ class Finisher:
                         if self.take_errors <= 3:
                             self.node.get_logger().warning(f"a message could not be taken ({exc}); counted as lost")
             except Exception:
-                # SIGINT/SIGTERM shut the context down under a running callback or wait;
-                # whatever that raises is the end of a clean stop, not a failure.
+                # A context shut down from outside (another owner of it) under a running
+                # callback or wait: whatever that raises is the end of a stop, not a failure.
                 if context.ok():
                     raise
             if profile:

@@ -255,13 +255,20 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
 
+    from .node_util import STOP
     from .teardown import shut_down
 
     # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
     # a node that does not exit after the run finished, before stopping it.
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    rclpy.init(args=sys.argv if args is None else args)
+    faulthandler.enable(all_threads=True)  # a crash (SIGSEGV, SIGABRT) leaves the stacks there too
+    # Signals set a flag that the spin loop sees (node_util.StopRequest), instead of rclpy's
+    # handler shutting the context down under the executor.
+    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, STOP)
+    signal.signal(signal.SIGTERM, STOP)
     node = None
     code = 1  # an unexpected exception on its way out
     try:

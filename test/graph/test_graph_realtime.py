@@ -31,6 +31,8 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         initial = np.array([3.0, 3.0, 3.0])  # critic_initial of the params file
         assert np.abs(np.array(before.critic_weights) - initial).max() > 1e-3
 
+        # The coordinator's checkpoints of player 2 as they are republished (every 0.5 s when changed).
+        republished = probe.subscribe(LearningDiagnostics, topics.checkpoint_topic(2), topics.CHECKPOINT_QOS)
         nodes["player_2"].stop(signal.SIGKILL)
         seen = len(probe.diagnostics[2])
         others = [nodes[n] for n in ("coordinator", "player_1", "plant")]
@@ -41,6 +43,8 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         # What a restarted player is handed: a late subscriber to its checkpoint topic gets
         # the newest learning state the player published, first (not an older one).
         last_published = probe.diagnostics[2][-1]
+        probe.until(lambda: republished and republished[-1].step == last_published.step,
+                    what="the coordinator's checkpoint of player 2's last diagnostics", processes=others)
         latched = probe.subscribe(LearningDiagnostics, topics.checkpoint_topic(2), topics.CHECKPOINT_QOS)
         probe.until(lambda: latched, what="the latched checkpoint of player 2", processes=others)
         assert latched[0].player == 2

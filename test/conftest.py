@@ -10,6 +10,8 @@ import zlib
 
 import pytest
 
+_RECORDING_CACHE = {}
+
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
 
@@ -37,3 +39,19 @@ def ros_context(ros_domain):
         yield ctx
     finally:
         rclpy.try_shutdown(context=ctx)
+
+
+@pytest.fixture
+def recorded_run(ros_context, tmp_path_factory):
+    """(bag directory, published [(topic, bytes)], params file) of one recording of a short
+    lockstep run published in-process (nash_cl_ros.bench.synthetic_run) and written by the real
+    ``recorder`` executable; made once per test run (the recording and CLI tests share it)."""
+    from recording_helpers import CHUNK_SIZE, STEPS, run_synthetic, short_params_file
+
+    if "run" not in _RECORDING_CACHE:
+        base = tmp_path_factory.mktemp("recorded")
+        params = short_params_file(base, duration=STEPS * 0.001)
+        out = base / "run"
+        published, _ = run_synthetic(ros_context, out, STEPS, params, chunk_size=CHUNK_SIZE, **{"run.duration": STEPS * 0.001})
+        _RECORDING_CACHE["run"] = (out, published, params)
+    return _RECORDING_CACHE["run"]

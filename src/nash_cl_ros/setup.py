@@ -18,12 +18,12 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "plant = nash_cl_ros.plant_node:main",
-            "player = nash_cl_ros.player_node:main",
-            "coordinator = nash_cl_ros.coordinator_node:main",
-            "robot_bridge = nash_cl_ros.robot_bridge_node:main",
-            "recorder = nash_cl_ros.recorder_node:main",
-            "replay = nash_cl_ros.replay_node:main",
+            "plant = nash_cl_ros.graph.plant_node:main",
+            "player = nash_cl_ros.graph.player_node:main",
+            "coordinator = nash_cl_ros.graph.coordinator_node:main",
+            "robot_bridge = nash_cl_ros.robot.robot_bridge_node:main",
+            "recorder = nash_cl_ros.recording.recorder_node:main",
+            "replay = nash_cl_ros.recording.replay_node:main",
         ],
     },
 )

@@ -88,7 +88,7 @@ class Probe:
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
-        from nash_cl_ros import topics
+        from nash_cl_ros.graph import topics
 
         self.node = Node("probe", namespace=NAMESPACE, context=context)
         self.status = []

@@ -34,7 +34,7 @@ def _relative(a, b) -> float:
 def _one_player_lq(tmp_path):
     import yaml
 
-    from nash_cl_ros.bench_graph import lq_params
+    from nash_cl_ros.bench.graph import lq_params
 
     path = tmp_path / "one_player_lq.yaml"
     path.write_text(yaml.safe_dump(lq_params(1, 0.3)))

@@ -7,7 +7,7 @@ import signal
 import numpy as np
 from nash_cl_msgs.msg import LearningDiagnostics
 
-from nash_cl_ros import topics
+from nash_cl_ros.graph import topics
 
 from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
 

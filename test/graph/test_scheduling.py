@@ -8,7 +8,7 @@ import pytest
 
 CHECK = r"""
 import os, threading
-from nash_cl_ros.node_util import batch_scheduling
+from nash_cl_ros.graph.node_util import batch_scheduling
 ready, stop = threading.Event(), threading.Event()
 worker = threading.Thread(target=lambda: (ready.set(), stop.wait()))
 worker.start(); ready.wait()

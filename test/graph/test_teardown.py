@@ -5,7 +5,7 @@ import sys
 
 STUCK = r"""
 import re, sys
-from nash_cl_ros.teardown import bounded
+from nash_cl_ros.graph.teardown import bounded
 with bounded(int(sys.argv[1]), timeout=1.0):
     re.match(r"(a+)+$", "a" * 64 + "b")  # exponential backtracking inside C, GIL held throughout
 print("not reached")
@@ -13,7 +13,7 @@ print("not reached")
 
 DISARMED = r"""
 import time
-from nash_cl_ros.teardown import bounded
+from nash_cl_ros.graph.teardown import bounded
 with bounded(5, timeout=0.5):
     pass
 time.sleep(1.5)  # past the timeout: a timer left armed would end the process with 5 here

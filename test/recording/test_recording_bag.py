@@ -3,7 +3,7 @@ import collections
 
 import yaml
 
-from nash_cl_ros.report import PLOTS
+from nash_cl_ros.recording.report import PLOTS
 from recording_helpers import NAMESPACE, STEPS, cli, decoded
 
 N = 2  # players of config/two_player.yaml

@@ -3,7 +3,7 @@ import collections
 import signal
 import time
 
-from nash_cl_ros.bag import BagReader
+from nash_cl_ros.recording.bag import BagReader
 from recording_helpers import cli, decoded, run_synthetic, short_params_file
 
 STEPS = 60

@@ -5,7 +5,7 @@ import sys
 
 import yaml
 
-from nash_cl_ros.bag import BagReader
+from nash_cl_ros.recording.bag import BagReader
 from recording_helpers import NAMESPACE, ROOT, cli
 
 STEPS = 200

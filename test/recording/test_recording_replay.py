@@ -4,7 +4,7 @@ import subprocess
 import sys
 import time
 
-from nash_cl_ros.topics import GRAPH_TOPICS
+from nash_cl_ros.graph.topics import GRAPH_TOPICS
 from recording_helpers import NAMESPACE, decoded
 
 
@@ -49,7 +49,7 @@ def test_replay_republishes_every_message_with_its_type_and_content(recorded_run
 
 def test_replay_keeps_the_recorded_timing_scaled_by_rate(recorded_run, ros_context):
     """Replaying only state at rate 0.5 takes twice the recorded span (within scheduling slack)."""
-    from nash_cl_ros.bag import BagReader
+    from nash_cl_ros.recording.bag import BagReader
 
     bag_dir, _, _ = recorded_run
     times = [m.log_time for m in BagReader(bag_dir).messages([f"{NAMESPACE}/state"])]

@@ -9,12 +9,12 @@ from .core.errors import ConfigError
 
 # command -> (module that defines add_arguments(parser) and run(args) -> int, help)
 COMMANDS = {
-    "simulate": ("nash_cl_ros.cli_simulate", "run the monolithic simulator on a params file"),
-    "bench": ("nash_cl_ros.bench", "benchmarks: core, graph, recorder"),
-    "info": ("nash_cl_ros.cli_info", "describe a recorded run (like ros2 bag info)"),
-    "replay": ("nash_cl_ros.cli_replay", "republish a recorded run on its original topics"),
-    "relearn": ("nash_cl_ros.cli_relearn", "re-run a player's learner on a recording"),
-    "report": ("nash_cl_ros.cli_report", "write PNG plots and the summary of a recording"),
+    "simulate": ("nash_cl_ros.cli.simulate", "run the monolithic simulator on a params file"),
+    "bench": ("nash_cl_ros.cli.bench", "benchmarks: core, graph, recorder"),
+    "info": ("nash_cl_ros.cli.info", "describe a recorded run (like ros2 bag info)"),
+    "replay": ("nash_cl_ros.cli.replay", "republish a recorded run on its original topics"),
+    "relearn": ("nash_cl_ros.cli.relearn", "re-run a player's learner on a recording"),
+    "report": ("nash_cl_ros.cli.report", "write PNG plots and the summary of a recording"),
 }
 
 

@@ -28,7 +28,7 @@ import numpy as np
 from .core.config import load_params_file
 from .core.errors import ConfigError
 from .core.references import ideal_weights
-from .summary import format_table, summarize, write_json
+from .core.summary import format_table, summarize, write_json
 
 FINISH_GRACE_S = 10.0  # wall seconds a node may take to exit by itself after "finished"
 STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
@@ -109,7 +109,7 @@ class Monitor:
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-        from . import topics
+        from .graph import topics
         from rclpy.executors import SingleThreadedExecutor
 
         self.node = Node("run_game", namespace=namespace, context=context, start_parameter_services=False)
@@ -227,8 +227,8 @@ def run(args) -> int:
     namespace = "/" + args.namespace.strip("/") if args.namespace.strip("/") else "/"
 
     record = not args.no_record
-    if record and importlib.util.find_spec("nash_cl_ros.recorder_node") is None:
-        print("run_game: warning: no recorder (nash_cl_ros.recorder_node) installed; not recording", file=sys.stderr)
+    if record and importlib.util.find_spec("nash_cl_ros.recording.recorder_node") is None:
+        print("run_game: warning: no recorder (nash_cl_ros.recording.recorder_node) installed; not recording", file=sys.stderr)
         record = False
     stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
     out_dir = os.path.abspath(args.out or os.path.join("runs", stamp))
@@ -254,7 +254,7 @@ def run(args) -> int:
     # Subscribers of `state` the plant waits for: players, the coordinator where it takes the
     # state, recorder, and this launcher (so that it is surely matched with the plant before
     # the run can end).
-    from .topics import coordinator_takes_state
+    from .graph.topics import coordinator_takes_state
 
     subscribers = N + int(coordinator_takes_state(realtime, N)) + int(record) + 1
     nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={subscribers}"]))
@@ -262,7 +262,7 @@ def run(args) -> int:
     import rclpy
     from rclpy.context import Context
 
-    from . import topics
+    from .graph import topics
     from rclpy.signals import SignalHandlerOptions
 
     interrupted = []

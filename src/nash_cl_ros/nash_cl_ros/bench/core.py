@@ -1,0 +1,70 @@
+"""bench core: simulated steps per wall second of the monolithic simulator, and how a step's
+cost grows with the number of players and of extrapolation points. Ratios are measured in
+this one run; absolute times are context only (this machine is shared and noisy)."""
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..core import naive
+from ..core.config import load_params_file
+from ..core.generated import lq_game_config
+from ..core.simulator import Simulator, initial_learner_state
+
+DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "config" / "two_player.yaml"
+
+
+def _step_cost(config, steps: int, repeats: int) -> float:
+    """Best-of-repeats wall seconds per simulated step."""
+    simulator = Simulator(config)
+    best = np.inf
+    for _ in range(repeats):
+        trajectory = simulator.run(duration=steps * config.run.time_step, record_every=10 ** 9)
+        best = min(best, trajectory.wall_time_s / steps)
+    return best
+
+
+def _naive_step_cost(config, steps: int) -> float:
+    """The same Euler step with the per-point loop laws of core/naive.py."""
+    simulator = Simulator(config)
+    game = simulator.game
+    gains = [s.gains for s in config.players]
+    points = [s.extrapolation.build(game.state_dim) for s in config.players]
+    x = np.array(config.run.initial_state, float)
+    s = initial_learner_state(config)
+    critic, gamma, actor = s.critic.copy(), s.gamma.copy(), s.actor.copy()
+    h = config.run.time_step
+    started = time.perf_counter()
+    for _ in range(steps):
+        controls = game.controls(x, actor)
+        d_critic, d_gamma, d_actor = naive.rates(game, gains, points, x, critic, gamma, actor)
+        terms = game.point_terms(x[None])
+        x = x + h * game.state_derivative(terms, game.pad_controls(controls))
+        critic, gamma, actor = critic + h * d_critic, gamma + h * d_gamma, actor + h * d_actor
+    return (time.perf_counter() - started) / steps
+
+
+def run(args) -> int:
+    quick = getattr(args, "quick", False)
+    config = load_params_file(DEFAULT_CONFIG)
+    print(f"# bench core ({'quick' if quick else 'full'})")
+    full = Simulator(config).run(duration=1.0 if quick else None)
+    vectorised = _step_cost(config, 2000 if quick else 5000, 3)
+    loop = _naive_step_cost(config, 50 if quick else 200)
+    print(f"default game ({config.source}): {full.steps} steps of {config.run.time_step * 1e3:g} ms in "
+          f"{full.wall_time_s:.3f} s wall (with recording every {config.run.record_every} steps)")
+    print(f"  vectorised: {1 / vectorised:10.0f} steps/s  ({vectorised * 1e6:7.1f} us/step)")
+    print(f"  per-point loop (core/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
+    print(f"  speed-up vectorised / loop: {loop / vectorised:.0f}x;  10 s game runs "
+          f"{10.0 / (config.run.num_steps * vectorised):.1f}x faster than real time")
+    players, points = (2, 4, 8), (25, 100, 400)
+    steps = 300 if quick else 1000
+    print(f"\nstep cost [us] of an N-player LQ game (n = 2, p = 3), {steps} steps, best of 3")
+    print(f"{'players':>8} | " + " | ".join(f"M = {m:>3}" for m in points) + " | M=400 / M=25")
+    for n_players in players:
+        costs = [_step_cost(lq_game_config(n_players, 2, m), steps, 3) * 1e6 for m in points]
+        print(f"{n_players:>8} | " + " | ".join(f"{c:7.1f}" for c in costs) + f" | {costs[-1] / costs[0]:10.2f}")
+    print("(a cost linear in M would give M=400 / M=25 = 16 at most; a fixed per-step overhead makes it smaller)")
+    return 0

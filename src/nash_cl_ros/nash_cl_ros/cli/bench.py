@@ -1,0 +1,19 @@
+"""bench core | graph | recorder: benchmarks that print numbers (not tests)."""
+from __future__ import annotations
+
+import importlib
+
+BENCHMARKS = {
+    "core": "nash_cl_ros.bench.core",
+    "graph": "nash_cl_ros.bench.graph",
+    "recorder": "nash_cl_ros.bench.recorder",
+}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("which", choices=sorted(BENCHMARKS), help="what to measure")
+    parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
+
+
+def run(args) -> int:
+    return int(importlib.import_module(BENCHMARKS[args.which]).run(args) or 0)

@@ -1,0 +1,87 @@
+"""relearn RUN --player I: feed a recording back through player I's learner.
+
+The player's learner is rebuilt from the params file stored in the recording; each
+recorded State k and ActorWeightsBundle k (in step order) makes one learning update, whose
+result is compared with the recorded LearningDiagnostics k+1 and ActorWeights k+1 of that
+player. A lockstep recording reproduces them exactly (the exit status says whether it
+did): the check that a recording is complete and the learner deterministic.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from ..recording.load import Recording, load_recording
+from ..recording.bag import BagError
+from ..core.agents import PlayerAgent
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("run", help="recording: a bag directory or its .mcap file")
+    parser.add_argument("--player", type=int, required=True, metavar="I", help="player number, 1..N")
+
+
+def relearn(rec: Recording, player: int) -> dict:
+    """Replay the recorded inputs of ``player`` (1-based); returns the comparison."""
+    config = rec.config(players_required=[player - 1])
+    if not 1 <= player <= config.game.num_players:
+        raise BagError(f"--player must be 1..{config.game.num_players} for this recording, got {player}")
+    agent = PlayerAgent(config, player - 1)
+    diagnostics = rec.diagnostics.get(player, {})
+    weights = rec.actor_weights.get(player, {})
+    if not (0 in rec.states and 0 in rec.bundles) and diagnostics:
+        # The recording starts later (recorder started late, or the player was restarted):
+        # begin from the first recorded learning state.
+        first = min(diagnostics)
+        d = diagnostics[first]
+        agent.restore(first, d["critic"], d["gamma"], d["actor"])
+    start = agent.step
+    worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0}
+    compared = {"diagnostics": 0, "actor_weights": 0}
+    h = config.run.time_step
+    # Learning updates stop where the recording does, and at the last learning state recorded
+    # (the graph also publishes the final State and Bundle of step num_steps, not learned from).
+    last = max(max(diagnostics, default=0), max(weights, default=0))
+    while agent.step < last and agent.step in rec.states and agent.step in rec.bundles:
+        k = agent.step
+        result = agent.update(rec.states[k][1], rec.bundles[k], h)
+        recorded = diagnostics.get(k + 1)
+        if recorded is not None:
+            compared["diagnostics"] += 1
+            worst["critic"] = max(worst["critic"], float(np.abs(result.critic_weights - recorded["critic"]).max()))
+            worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - recorded["actor"]).max()))
+            worst["gamma"] = max(worst["gamma"], float(np.abs(result.gamma.ravel() - recorded["gamma"]).max()))
+        if k + 1 in weights:
+            compared["actor_weights"] += 1
+            worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - weights[k + 1]).max()))
+    return {
+        "player": player, "first_step": start, "last_step": agent.step, "steps": agent.step - start,
+        "compared": compared, "max_abs_difference": worst,
+        "exact": all(v == 0.0 for v in worst.values()) and compared["diagnostics"] > 0,
+        "mode": rec.mode or config.run.mode,
+    }
+
+
+def run(args) -> int:
+    rec = load_recording(args.run)
+    if rec.warning:
+        print(f"warning: {rec.warning}", file=sys.stderr)
+    result = relearn(rec, args.player)
+    worst = result["max_abs_difference"]
+    print(f"relearn player {result['player']} on {args.run}: {result['steps']} learning updates "
+          f"(steps {result['first_step']}..{result['last_step']}, {result['mode']} run), compared with "
+          f"{result['compared']['diagnostics']} recorded diagnostics and {result['compared']['actor_weights']} actor weights")
+    for key in ("critic", "actor", "gamma"):
+        print(f"  max |{key:6} - recorded| = {worst[key]:.3e}")
+    if result["compared"]["diagnostics"] == 0:
+        print("  nothing to compare: the recording has no state/bundle/diagnostics sequence for this player")
+        return 1
+    if result["exact"]:
+        print("  reproduced exactly")
+        return 0
+    if result["mode"] == "lockstep":
+        print("  NOT reproduced: a lockstep recording must match exactly (incomplete or inconsistent recording)")
+        return 1
+    print("  differs (expected for a realtime run: players may have used other bundles than the recorded ones)")
+    return 0

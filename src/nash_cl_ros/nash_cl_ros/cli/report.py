@@ -1,0 +1,41 @@
+"""report RUN: PNG plots into RUN/report/ and the summary table of a recording."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..recording.load import load_recording
+from ..recording import report
+from ..recording.bag import BagError, find_mcap
+from ..core.errors import ConfigError
+from ..core.summary import format_table, write_json
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("run", help="recording: a bag directory or its .mcap file")
+    parser.add_argument("--out", help="directory for the PNGs (default RUN/report/)")
+
+
+def run(args) -> int:
+    rec = load_recording(args.run)
+    if rec.warning:
+        print(f"warning: {rec.warning}", file=sys.stderr)
+    config = game = ideal = None
+    try:
+        config = rec.config()
+        game = config.game.build()
+        from ..core.references import ideal_weights
+
+        ideal = ideal_weights(config.game, game)
+    except (BagError, ConfigError) as exc:
+        # Plots need no game; the ideal weights and basis names do.
+        print(f"warning: no game for this recording ({exc}); plotting without ideal weights", file=sys.stderr)
+        config = game = ideal = None
+    out = Path(args.out) if args.out else find_mcap(args.run).parent / "report"
+    paths = report.write_plots(rec, out, config, game, ideal)
+    summary = report.summary(rec, config, game)
+    write_json(summary, out / "summary.json")
+    print(format_table(summary))
+    state = "complete" if rec.complete else "cut off"
+    print(f"{rec.message_count} messages ({state}); {len(paths)} plots in {out}/: " + ", ".join(p.name for p in paths))
+    return 0

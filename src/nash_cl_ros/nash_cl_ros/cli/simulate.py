@@ -1,0 +1,81 @@
+"""simulate: the monolithic closed-loop simulator on a params file."""
+from __future__ import annotations
+
+import numpy as np
+
+from ..core.config import ProbingSettings, load_params_file
+from ..core.references import ideal_weights
+from ..core.simulator import Simulator
+from ..core.summary import format_table, summarize, write_json
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", default="config/two_player.yaml", help="ROS 2 params file (default %(default)s)")
+    parser.add_argument("--duration", type=float, help="simulated seconds (default: run.duration)")
+    parser.add_argument("--integrator", choices=("euler", "rk4"), help="override run.integrator")
+    parser.add_argument("--no-extrapolation", action="store_true", help="baseline: drop every extrapolation point")
+    parser.add_argument(
+        "--compare-baseline", action="store_true",
+        help="also run the baseline without extrapolation points and print both error histories side by side",
+    )
+    parser.add_argument(
+        "--probing", type=float, default=0.0, metavar="A",
+        help="baseline only: add A * sum_k sin(w_k t) (w = 1, 3.7, 7.3, 11.1 rad/s) to every input for the first half of the run",
+    )
+    parser.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+
+
+def run(args) -> int:
+    overrides = {}
+    if args.duration is not None:
+        overrides["duration"] = args.duration
+    if args.integrator:
+        overrides["integrator"] = args.integrator
+    config = load_params_file(args.config, overrides)
+    if args.no_extrapolation:
+        config = _baseline(config, args.probing)
+    if args.compare_baseline:
+        print(compare_with_baseline(config, _baseline(config, args.probing)))
+        return 0
+    simulator = Simulator(config)
+    trajectory = simulator.run()
+    summary = summarize(
+        config, simulator.game, trajectory.final_learner.critic, trajectory.final_learner.actor,
+        trajectory.final_state, trajectory.steps * config.run.time_step, trajectory.steps, trajectory.wall_time_s,
+        cx=trajectory.cx[-1], extra={"integrator": config.run.integrator},
+    )
+    print(format_table(summary))
+    if args.json:
+        write_json(summary, args.json)
+    return 0
+
+
+PROBING_FREQUENCIES = (1.0, 3.7, 7.3, 11.1)
+
+
+def _baseline(config, amplitude: float):
+    probing = ProbingSettings(amplitude, PROBING_FREQUENCIES, 0.5 * config.run.duration) if amplitude > 0 else None
+    return config.without_extrapolation(probing)
+
+
+def compare_with_baseline(config, baseline_config) -> str:
+    """Critic errors max|W_ci - W_i*| over time, concurrent learning against the baseline."""
+    runs = []
+    for cfg in (config, baseline_config):
+        simulator = Simulator(cfg)
+        runs.append((simulator.run(), simulator.game))
+    ideal = ideal_weights(config.game, runs[0][1])
+    if any(w is None for w in ideal):
+        return "the ideal weights of this game are unknown: nothing to compare against"
+    ideal = np.array(ideal)
+    times = runs[0][0].time
+    marks = sorted({float(t) for t in np.linspace(0, times[-1], 11)} | {1.5})
+    lines = [f"max |W_ci - W_i*| per player: concurrent learning (CL) vs no extrapolation points (baseline)",
+             f"{'t [s]':>7} | " + " | ".join(f"CL p{i + 1:<6} base p{i + 1:<4}" for i in range(len(ideal)))]
+    for t in marks:
+        k = int(np.argmin(np.abs(times - t)))
+        cells = []
+        for i in range(len(ideal)):
+            cells.append(" ".join(f"{np.abs(run.critic[k, i] - ideal[i]).max():.2e}".rjust(9) for run, _ in runs))
+        lines.append(f"{times[k]:7.2f} | " + " | ".join(cells))
+    return "\n".join(lines)

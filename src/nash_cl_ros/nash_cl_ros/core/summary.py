@@ -1,0 +1,71 @@
+"""The per-player result table and JSON object shared by ``simulate`` and ``run_game.sh``."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from .references import ideal_weights
+
+
+def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None) -> dict:
+    """Learned weights against W_i* where known; errors are max-abs and relative 2-norm."""
+    ideal = ideal_weights(config.game, game)
+    players = []
+    for i in range(game.num_players):
+        entry = {
+            "player": i + 1,
+            "critic_weights": [float(v) for v in critic[i]],
+            "actor_weights": [float(v) for v in actor[i]],
+            "ideal_weights": None if ideal[i] is None else [float(v) for v in ideal[i]],
+            "critic_error": None,
+            "actor_error": None,
+            "critic_relative_error": None,
+            "cx": None if cx is None else float(cx[i]),
+        }
+        if ideal[i] is not None:
+            entry["critic_error"] = float(np.abs(critic[i] - ideal[i]).max())
+            entry["actor_error"] = float(np.abs(actor[i] - ideal[i]).max())
+            entry["critic_relative_error"] = float(np.linalg.norm(critic[i] - ideal[i]) / max(np.linalg.norm(ideal[i]), 1e-300))
+        players.append(entry)
+    result = {
+        "game": game.name,
+        "config": config.source,
+        "t_final": float(t_final),
+        "x_final": [float(v) for v in final_state],
+        "steps": int(steps),
+        "wall_time_s": float(wall_time_s),
+        "steps_per_second": float(steps / wall_time_s) if wall_time_s > 0 else None,
+        "basis": game.bases[0].names(),
+        "players": players,
+    }
+    result.update(extra or {})
+    return result
+
+
+def _fmt(values) -> str:
+    return "—" if values is None else "[" + ", ".join(f"{v: .5f}" for v in values) + "]"
+
+
+def format_table(summary: dict) -> str:
+    lines = [
+        f"game {summary['game']}: t = {summary['t_final']:.3f} s after {summary['steps']} steps "
+        f"({summary['wall_time_s']:.2f} s wall), x = {_fmt(summary['x_final'])}",
+        f"basis sigma = [{', '.join(summary['basis'])}]",
+        f"{'player':>6}  {'':8} {'weights':<40} {'max |error|':>12}",
+    ]
+    for entry in summary["players"]:
+        def err(key):
+            return "—" if entry[key] is None else f"{entry[key]:.3e}"
+        lines.append(f"{entry['player']:>6}  {'critic':8} {_fmt(entry['critic_weights']):<40} {err('critic_error'):>12}")
+        lines.append(f"{'':>6}  {'actor':8} {_fmt(entry['actor_weights']):<40} {err('actor_error'):>12}")
+        lines.append(f"{'':>6}  {'ideal':8} {_fmt(entry['ideal_weights']):<40}")
+        if entry["cx"] is not None:
+            lines.append(f"{'':>6}  {'c_x':8} {entry['cx']:.4e}")
+    return "\n".join(lines)
+
+
+def write_json(summary: dict, path) -> None:
+    with open(path, "w") as handle:
+        json.dump(summary, handle, indent=2)
+        handle.write("\n")

@@ -1,0 +1,144 @@
+"""plant: simulates x' = f(x) + sum_i g_i(x) u_i and publishes the state and /clock.
+
+lockstep: publishes State k, advances to k+1 only once Control k of every player has
+arrived (explicit Euler, core.agents.PlantAgent), so the run is deterministic.
+realtime: a timer at run.control_rate advances with the latest control of each player
+(zero for one never heard from).
+
+The plant holds back State 0 until ``expected_subscribers`` subscriptions of ``state`` are
+matched (players + coordinator + recorder), so that nothing downstream misses step 0.
+Leave the plant out when a real robot (or robot_bridge) publishes ``state``.
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from nash_cl_msgs.msg import Control, GameStatus, State
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from . import topics
+from ..core.agents import PlantAgent
+from .node_util import Finisher, doubles, stamp
+from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+
+
+class PlantNode(Node):
+    def __init__(self):
+        super().__init__("plant")
+        self.config = declare_game_config(self)
+        game = self.config.game
+        self.num_players = game.num_players
+        self.realtime = self.config.run.mode == "realtime"
+        coordinator = int(topics.coordinator_takes_state(self.realtime, self.num_players))
+        self.expected_subscribers = declare_node_parameter(
+            self, "expected_subscribers", self.num_players + coordinator,
+            "Subscriptions of `state` to be matched before step 0 is published (players, the coordinator in "
+            "realtime or a one-player game, recorder, monitors).",
+            0, 10000,
+        )
+        self.frame_id = game.name
+        self.plant = PlantAgent(game.build(), self.config.run.initial_state, self.config.run.time_step)
+        self.input_dims = game.input_dims
+        self.num_steps = self.config.run.num_steps
+        self.finish_requested = False
+        self.controls = [None] * self.num_players
+        self.received = 0
+        self.lost_controls = 0
+        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
+        self.clock = self.get_clock()
+        self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        self.create_subscription(Control, topics.CONTROL, self._on_control, topics.LOCKSTEP_QOS)
+        self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        self.started = False
+        # Start-up only: poll the match count (10 ms, wall clock); the hot path has no timer.
+        self._wait_timer = self.create_timer(0.01, self._try_start)
+        warn_unused_overrides(self)
+        self.get_logger().info(
+            f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.time_step} s; "
+            f"waiting for {self.expected_subscribers} subscribers of {self.state_pub.topic_name}"
+        )
+
+    def _try_start(self):
+        if self.state_pub.get_subscription_count() < self.expected_subscribers:
+            return
+        self._wait_timer.cancel()
+        self.destroy_timer(self._wait_timer)
+        self.started = True
+        self.started_wall = time.perf_counter()
+        self._publish_state()
+        if self.realtime:
+            self.controls = [np.zeros(m) for m in self.input_dims]
+            self.create_timer(1.0 / self.config.run.rate, self._on_tick)
+
+    def _publish_state(self):
+        t = self.plant.time
+        msg = State()
+        stamp(msg.header, self.clock)
+        msg.header.frame_id = self.frame_id
+        msg.step = self.plant.step
+        msg.time = t
+        msg.x = doubles(self.plant.state)
+        self.state_pub.publish(msg)
+        clock = Clock()
+        seconds = int(t)
+        clock.clock = Time(sec=seconds, nanosec=int(round((t - seconds) * 1e9)) % 1000000000)
+        self.clock_pub.publish(clock)
+
+    def _on_control(self, msg: Control):
+        i = msg.player - 1
+        if not 0 <= i < self.num_players or len(msg.u) != self.input_dims[i]:
+            self.get_logger().warning(f"ignoring a control from player {msg.player} with {len(msg.u)} values")
+            return
+        if self.realtime:
+            self.controls[i] = np.array(msg.u)
+            return
+        if msg.step != self.plant.step or not self.started:
+            return  # an old sample (transient-local history), not this step's
+        if self.controls[i] is None:
+            self.received += 1
+        self.controls[i] = np.array(msg.u)
+        if self.received == self.num_players and self.plant.step < self.num_steps:
+            self.plant.advance(self.controls)
+            self.controls = [None] * self.num_players
+            self.received = 0
+            self._publish_state()
+            if self.finish_requested and self.plant.step >= self.num_steps:
+                self._finish()
+
+    def _on_tick(self):
+        self.plant.advance(self.controls)
+        self._publish_state()
+
+    def _on_status(self, msg: GameStatus):
+        if msg.state != "finished" or self.finisher.done:
+            return
+        # Lockstep: "finished" means every player has sent every control, but the last ones
+        # may still be on their way here; the last state goes out before the plant stops.
+        if not self.realtime and self.started and self.plant.step < self.num_steps:
+            self.finish_requested = True
+            return
+        self._finish()
+
+    def _finish(self):
+        wall = time.perf_counter() - self.started_wall if self.started else 0.0
+        self.get_logger().info(
+            f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
+            f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
+        )
+        self.finisher.finish(0, [self.state_pub])
+
+    def run(self) -> int:
+        return self.finisher.spin()
+
+
+def main(args=None):
+    sys.exit(run_node(PlantNode, args, "plant"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,296 @@
+"""player: one player's critic, least-squares gain and actor (core.agents.PlayerAgent).
+
+Started once per player: ``-p player_index:=i -r __node:=player_i``; the params file's
+``/**/player_i`` section gives its learner. It holds only its own learning state and
+learns about the others from the coordinator's bundle of actor weights.
+
+lockstep: on State k it publishes Control k (which needs only its own W_ai); on State k and
+Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and
+LearningDiagnostics every run.record_every steps and at the last), so every player uses the
+weights of step k of all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
+missing or repeated inputs are counted (late_steps, lost_messages), never fatal. A player
+started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
+game is already running, resumes from it (a restarted player rejoining).
+
+Gains learner.eta_c1|eta_c2|eta_a1|eta_a2|beta|nu|gamma_max may be changed at runtime
+(set_parameters): the whole new gain set is validated, then applied, or refused.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+
+import numpy as np
+from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, GameStatus, LearningDiagnostics, State
+from nash_cl_msgs.msg import Control
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+
+from . import topics
+from ..core.agents import PlayerAgent
+from ..core.errors import ConfigError
+from .node_util import Finisher, doubles, stamp
+from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+
+
+class PlayerNode(Node):
+    def __init__(self):
+        super().__init__("player")
+        index = declare_node_parameter(self, "player_index", 1, "This player's number i, 1..N.", 1, 1000)
+        self.index = index
+        self.config = declare_game_config(self, index - 1)
+        self.checkpoint_wait = declare_node_parameter(
+            self, "checkpoint_wait", 3.0,
+            "Realtime: seconds to wait for this player's checkpoint, once the coordinator's checkpoint topic is "
+            "discovered, when the game is already running.",
+            0.0, 3600.0,
+        )
+        game = self.config.game
+        self.agent = PlayerAgent(self.config, index - 1)
+        self.num_players, self.basis_size = game.num_players, game.basis_size
+        self.frame_id = game.name
+        run = self.config.run
+        self.h = run.time_step
+        self.num_steps = run.num_steps
+        self.record_every = run.record_every
+        self.realtime = run.mode == "realtime"
+        self.states: dict = {}
+        self.bundles: dict = {}
+        self.late_steps = 0
+        self.lost_messages = 0
+        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
+        self.clock = self.get_clock()
+
+        self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
+        self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+        self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_QOS)
+        self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        # Reusable messages: the hot path fills fields instead of building objects.
+        self.control_msg = Control(player=index)
+        self.control_msg.header.frame_id = self.frame_id
+        self.weights_msg = ActorWeights(player=index)
+        self.weights_msg.header.frame_id = self.frame_id
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        if self.realtime:
+            self.joined = False
+            self.checkpoint = None
+            self.latest_state = None
+            self.latest_bundle = None
+            self.late_ns = int(1.5e9 / run.rate)
+            self.create_subscription(State, topics.STATE, self._on_state_rt, topics.MONITOR_QOS)
+            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
+            self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
+                                     topics.CHECKPOINT_QOS)
+            self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
+            self.join_deadline = None  # set when the coordinator's checkpoint topic is discovered
+            self._join_timer = self.create_timer(0.05, self._try_join)
+            self.create_timer(1.0 / run.rate, self._on_tick)
+        else:
+            self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
+            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
+            self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
+        warn_unused_overrides(self)
+        self.get_logger().info(
+            f"player {index} of {self.num_players} ({run.mode}), p = {self.basis_size}, "
+            f"{int(self.agent.learner.num_points[0])} extrapolation points"
+        )
+
+    # -- lockstep -------------------------------------------------------------------------
+    def _on_state(self, msg: State):
+        if msg.step >= self.agent.step:
+            self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time)
+            self._advance()
+
+    def _on_bundle(self, msg: ActorWeightsBundle):
+        if msg.step >= self.agent.step:
+            self.bundles[msg.step] = np.frombuffer(msg.actor_weights, dtype=float).reshape(self.num_players, self.basis_size)
+            self._advance()
+
+    def _advance(self):
+        # Control k needs only x_k and this player's own W_ai(k), so it goes out as soon as
+        # x_k is here: the plant steps while the weights make their round through the
+        # coordinator. The update of step k needs x_k and Bundle k; its weights go out
+        # before the next control, as they are what the next step waits for.
+        while self.agent.step < self.num_steps:
+            k = self.agent.step
+            state = self.states.get(k)
+            if state is None:
+                return
+            if self.control_step < k:
+                self._publish_control(k, *state)
+            bundle = self.bundles.pop(k, None)
+            if bundle is None:
+                return
+            del self.states[k]
+            self._update(k, state[0], bundle)
+
+    control_step = -1  # the step of the last control sent
+
+    def _publish_control(self, k: int, x, t: float):
+        msg = self.control_msg
+        stamp(msg.header, self.clock)
+        msg.step = k
+        msg.u = doubles(self.agent.control(x, t))
+        self.control_pub.publish(msg)
+        self.control_step = k
+
+    def _update(self, k: int, x, bundle):
+        step = k + 1
+        publish = step % self.record_every == 0 or step >= self.num_steps
+        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        self._publish_weights()
+        if publish:
+            self._publish_diagnostics(diag)
+
+    def _publish_weights(self):
+        msg = self.weights_msg
+        stamp(msg.header, self.clock)
+        msg.step = self.agent.step
+        msg.actor_weights = doubles(self.agent.actor_weights)
+        self.weights_pub.publish(msg)
+
+    def _publish_diagnostics(self, diag):
+        msg = LearningDiagnostics(player=self.index, step=self.agent.step)
+        stamp(msg.header, self.clock)
+        msg.header.frame_id = self.frame_id
+        msg.critic_weights = doubles(diag.critic_weights)
+        msg.actor_weights = doubles(diag.actor_weights)
+        msg.gamma = doubles(diag.gamma)
+        msg.bellman_error = diag.bellman_error
+        msg.bellman_error_extrapolation_rms = diag.bellman_error_extrapolation_rms
+        msg.cx = diag.cx
+        msg.rank = diag.rank
+        msg.gamma_norm = diag.gamma_norm
+        msg.late_steps = self.late_steps
+        msg.lost_messages = self.lost_messages
+        self.diag_pub.publish(msg)
+
+    # -- realtime -------------------------------------------------------------------------
+    def _on_state_rt(self, msg: State):
+        if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
+            self.lost_messages += msg.step - self.latest_state[0] - 1
+        if self.latest_state is None or msg.step > self.latest_state[0]:
+            self.latest_state = (msg.step, np.array(msg.x), msg.time)
+            self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+
+    def _on_bundle_rt(self, msg: ActorWeightsBundle):
+        if self.latest_bundle is not None and msg.step > self.latest_bundle[0] + 1:
+            self.lost_messages += msg.step - self.latest_bundle[0] - 1
+        if self.latest_bundle is None or msg.step > self.latest_bundle[0]:
+            weights = np.array(msg.actor_weights).reshape(self.num_players, self.basis_size)
+            self.latest_bundle = (msg.step, weights)
+            self.latest_bundle_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+
+    def _on_checkpoint(self, msg: LearningDiagnostics):
+        # The latched newest checkpoint of this player (depth 1); join on the next tick.
+        if self.joined or msg.player != self.index:
+            return
+        p = self.basis_size
+        if len(msg.critic_weights) != p or len(msg.actor_weights) != p or len(msg.gamma) != p * p:
+            self.get_logger().warning("ignoring a checkpoint of the wrong size")
+            return
+        if self.checkpoint is None or msg.step >= self.checkpoint.step:
+            self.checkpoint = msg
+
+    def _try_join(self):
+        # A checkpoint of this player: a restart, resume from it. A fresh game (coordinator
+        # still waiting for players) starts from the initial weights; so does a running one if
+        # no checkpoint came within checkpoint_wait of discovering the coordinator's checkpoint
+        # topic (counted from the discovery, not from this node's start: a process started
+        # on a loaded machine can take seconds to discover the others).
+        if self.joined:
+            return
+        if self.checkpoint is not None:
+            msg = self.checkpoint
+            self.agent.restore(msg.step, msg.critic_weights, msg.gamma, msg.actor_weights)
+            self.late_steps, self.lost_messages = msg.late_steps, msg.lost_messages
+            self.get_logger().info(f"rejoining from the checkpoint of step {msg.step}")
+            self._join()
+            return
+        if self.game_state == "waiting":
+            self._join()
+            return
+        now = self.get_clock().now().nanoseconds
+        if self.join_deadline is None:
+            if self.count_publishers(self.checkpoint_topic) > 0:
+                self.join_deadline = now + int(self.checkpoint_wait * 1e9)
+        elif now >= self.join_deadline and self.game_state == "running":
+            self.get_logger().warning(
+                f"no checkpoint of this player arrived within {self.checkpoint_wait:g} s of finding the coordinator; "
+                "starting from the initial weights")
+            self._join()
+
+    game_state = None
+
+    def _join(self):
+        self.joined = True
+        self._join_timer.cancel()
+        self._publish_weights()
+
+    def _on_lost(self):
+        self.lost_messages += 1
+
+    def _on_tick(self):
+        # Created with the node, not in a callback (entities made inside a callback change the
+        # executor's wait set under it); idle until joined.
+        if not self.joined or self.latest_state is None or self.latest_bundle is None:
+            return  # nothing to act on yet (not a step)
+        state_step, x, t = self.latest_state
+        bundle_step, bundle = self.latest_bundle
+        # Late: an input older than 1.5 control periods (the plant and the coordinator each
+        # publish once a period, so a fresh one is at most one period plus delivery old).
+        now = self.clock.now().nanoseconds
+        if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.late_ns:
+            self.late_steps += 1
+        self._publish_control(state_step, x, t)
+        publish = (self.agent.step + 1) % self.record_every == 0
+        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        self._publish_weights()
+        if publish:
+            self._publish_diagnostics(diag)
+
+    # -- both -----------------------------------------------------------------------------
+    def _on_status(self, msg: GameStatus):
+        self.game_state = msg.state
+        if msg.state == "finished":
+            if not self.finisher.done:
+                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step}, "
+                                       f"lost messages {self.lost_messages}")
+            self.finisher.finish(0, [self.control_pub, self.weights_pub, self.diag_pub])
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        changes = {}
+        for parameter in parameters:
+            name = parameter.name
+            if not (name.startswith("learner.") and name.split(".", 1)[1] in RUNTIME_GAINS):
+                # read_only descriptors already refuse structural parameters; this is the rest.
+                return SetParametersResult(successful=False, reason=f"{name} cannot change at runtime; "
+                                           f"only learner.{{{', '.join(RUNTIME_GAINS)}}} can")
+            changes[name.split(".", 1)[1]] = parameter.value
+        gains = self.config.players[self.index - 1].gains
+        try:
+            new = replace(gains, **{key: float(value) for key, value in changes.items()})
+            new.validate("learner")
+            self.agent.learner.set_gains(0, new)
+        except ConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        except (TypeError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=f"bad value: {exc}")
+        # Keep the config in step so that the next change starts from what is applied.
+        players = list(self.config.players)
+        players[self.index - 1] = replace(players[self.index - 1], gains=new)
+        self.config = replace(self.config, players=tuple(players))
+        self.get_logger().info(f"gains changed: {changes}")
+        return SetParametersResult(successful=True)
+
+    def run(self) -> int:
+        return self.finisher.spin()
+
+
+def main(args=None):
+    sys.exit(run_node(PlayerNode, args, "player"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,173 @@
+"""PNG plots and the summary of a recording (matplotlib, Agg backend: no display needed).
+
+Works on whatever a recording holds: lockstep or realtime, finished or cut off. Every plot
+is drawn against simulated time t = step * time_step (state messages carry their own t).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .load import Recording
+
+PLOTS = ("weights", "state", "controls", "bellman_errors", "cx")
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series(per_step: dict, h: float, pick=lambda v: v):
+    steps = sorted(per_step)
+    return np.array(steps, float) * h, np.array([pick(per_step[s]) for s in steps], float)
+
+
+def _basis_names(game, p):
+    return game.bases[0].names() if game is not None else [f"sigma_{j + 1}" for j in range(p)]
+
+
+def write_plots(rec: Recording, out_dir, config=None, game=None, ideal=None) -> list[Path]:
+    """One PNG per quantity into ``out_dir``; returns the paths written."""
+    plt = _pyplot()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    h = config.run.time_step if config is not None else _guess_time_step(rec)
+    players = sorted(set(rec.diagnostics) | set(rec.actor_weights) | set(rec.controls))
+    num = max(len(players), 1)
+    written = []
+
+    def save(fig, name):
+        path = out_dir / f"{name}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    # Critic and actor weights against W_i*.
+    fig, axes = plt.subplots(num, 1, figsize=(9, 3.2 * num), squeeze=False)
+    for ax, player in zip(axes[:, 0], players):
+        diags = rec.diagnostics.get(player, {})
+        if diags:
+            t, critic = _series(diags, h, lambda d: d["critic"])
+            _, actor = _series(diags, h, lambda d: d["actor"])
+        else:
+            t, actor = _series(rec.actor_weights.get(player, {}), h)
+            critic = None
+        p = actor.shape[1] if actor.ndim == 2 and actor.size else 0
+        names = _basis_names(game, p)
+        for j in range(p):
+            color = f"C{j % 10}"
+            if critic is not None:
+                ax.plot(t, critic[:, j], color=color, label=f"W_c {names[j]}")
+            ax.plot(t, actor[:, j], color=color, linestyle="--", label=f"W_a {names[j]}")
+            if ideal is not None and ideal[player - 1] is not None:
+                ax.axhline(ideal[player - 1][j], color=color, linestyle=":", linewidth=1)
+        title = f"player {player}: critic (solid), actor (dashed)"
+        ax.set_title(title + (", ideal W* (dotted)" if ideal is not None and ideal[player - 1] is not None else ""))
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=7, ncol=2, loc="best")
+        ax.grid(alpha=0.3)
+    save(fig, "weights")
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    if rec.states:
+        steps = sorted(rec.states)
+        t = np.array([rec.states[s][0] for s in steps])
+        x = np.array([rec.states[s][1] for s in steps])
+        for j in range(x.shape[1]):
+            ax.plot(t, x[:, j], label=f"x{j + 1}")
+        ax.legend()
+    ax.set_title("state x(t)")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    save(fig, "state")
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for player in sorted(rec.controls):
+        t, u = _series(rec.controls[player], h)
+        for j in range(u.shape[1] if u.ndim == 2 else 0):
+            ax.plot(t, u[:, j], label=f"u{player}" + (f"[{j + 1}]" if u.shape[1] > 1 else ""))
+    if rec.controls:
+        ax.legend()
+    ax.set_title("controls u_i(t)")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    save(fig, "controls")
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for player in sorted(rec.diagnostics):
+        t, delta = _series(rec.diagnostics[player], h, lambda d: abs(d["bellman_error"]))
+        _, rms = _series(rec.diagnostics[player], h, lambda d: d["bellman_error_extrapolation_rms"])
+        ax.semilogy(t, np.maximum(delta, 1e-300), color=f"C{player - 1}", label=f"|delta_{player}| on trajectory")
+        if np.any(rms > 0):
+            ax.semilogy(t, np.maximum(rms, 1e-300), color=f"C{player - 1}", linestyle="--",
+                        label=f"RMS delta_{player} at extrapolation points")
+    if rec.diagnostics:
+        ax.legend(fontsize=8)
+    ax.set_title("Bellman errors")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3, which="both")
+    save(fig, "bellman_errors")
+
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    for player in sorted(rec.diagnostics):
+        t, cx = _series(rec.diagnostics[player], h, lambda d: d["cx"])
+        ax.plot(t, cx, label=f"c_x player {player}")
+    if rec.diagnostics:
+        ax.legend()
+    ax.set_title("c_x = lambda_min(sum omega omega' / rho) / M  (Assumption 1: > 0)")
+    ax.set_xlabel("t [s]")
+    ax.grid(alpha=0.3)
+    save(fig, "cx")
+    return written
+
+
+def _guess_time_step(rec: Recording) -> float:
+    steps = sorted(rec.states)
+    if len(steps) >= 2 and steps[-1] > steps[0]:
+        return (rec.states[steps[-1]][0] - rec.states[steps[0]][0]) / (steps[-1] - steps[0])
+    return 1.0
+
+
+def summary(rec: Recording, config=None, game=None) -> dict:
+    """The summary table's dict (summary.summarize) from the last recorded learning state."""
+    from ..core.summary import summarize
+
+    players = sorted(set(rec.diagnostics) | set(rec.actor_weights))
+    num = config.game.num_players if config is not None else (max(players) if players else 0)
+    p = config.game.basis_size if config is not None else 0
+    critic, actor, cx = [], [], []
+    for i in range(1, num + 1):
+        diags = rec.diagnostics.get(i, {})
+        weights = rec.actor_weights.get(i, {})
+        if diags:
+            last = diags[max(diags)]
+            critic.append(last["critic"])
+            actor.append(last["actor"])
+            cx.append(last["cx"])
+        else:
+            size = p or (len(next(iter(weights.values()))) if weights else 0)
+            critic.append(np.full(size, np.nan))
+            actor.append(weights[max(weights)] if weights else np.full(size, np.nan))
+            cx.append(np.nan)
+    last_step = max(rec.states) if rec.states else 0
+    t_final, x_final = rec.states[last_step] if rec.states else (0.0, np.zeros(0))
+    wall = (rec.last_ns - rec.first_ns) / 1e9 if rec.first_ns is not None else 0.0
+    extra = {"recording": rec.path, "complete": rec.complete, "mode": rec.mode}
+    if config is not None:
+        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra)
+    return {
+        "game": "(unknown: no params file in the recording)", "config": None, "t_final": float(t_final),
+        "x_final": [float(v) for v in x_final], "steps": int(last_step), "wall_time_s": wall,
+        "basis": [f"sigma_{j + 1}" for j in range(len(actor[0]) if actor else 0)],
+        "players": [{"player": i + 1, "critic_weights": [float(v) for v in critic[i]],
+                     "actor_weights": [float(v) for v in actor[i]], "ideal_weights": None, "critic_error": None,
+                     "actor_error": None, "critic_relative_error": None, "cx": float(cx[i])} for i in range(num)],
+        **extra,
+    }

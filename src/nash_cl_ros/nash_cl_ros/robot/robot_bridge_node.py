@@ -1,0 +1,240 @@
+"""robot_bridge: connects a robot that speaks standard messages to the game graph.
+
+robot --<state_type on state_topic>--> bridge --State on `state`--> players
+players --Control on `control`--> bridge --<command_type on command_topic>--> robot
+
+Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock since the first
+sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
+zero while its control is missing or older than control_timeout (steady clock), and the
+command is zeroed when the bridge stops. See docs/robot_bridge.md and ``nash_cl_ros.robot.bridge``.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.exceptions import InvalidParameterTypeException, NameValidationException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+
+from nash_cl_msgs.msg import Control, State
+
+from ..graph import topics
+from .bridge import BridgeConfig, ControlMixer, message_type_name
+from ..core.errors import ConfigError
+from ..graph.teardown import shut_down
+
+# name -> (default or type if unset, description); floats accept integers too.
+PARAMETERS = {
+    "state_topic": ("robot/odom_pose", "topic of the robot's state message"),
+    "state_type": ("geometry_msgs/msg/PoseStamped",
+                   "message type of state_topic, e.g. geometry_msgs/msg/PoseStamped, Pose, Twist, "
+                   "TwistStamped, Point, PointStamped, Vector3, nav_msgs/msg/Odometry"),
+    "state_fields": (["position.x", "position.y"],
+                     "dotted field paths of the state x_1..x_n; for stamped types relative to the payload "
+                     "(position.x = pose.position.x) or full; orientation.yaw/roll/pitch from a quaternion"),
+    "state_reliability": ("best_effort", "QoS of the state subscription: best_effort (matches any publisher) or reliable"),
+    "command_topic": ("robot/cmd_vel", "topic of the robot's command message"),
+    "command_type": ("geometry_msgs/msg/Twist", "message type of command_topic, e.g. geometry_msgs/msg/Twist, "
+                                                "TwistStamped, Vector3, Vector3Stamped, Accel"),
+    "command_fields": (["linear.x", "linear.y"],
+                       "dotted float field paths, one per control component: u_1 first, then u_2, ..."),
+    "command_frame_id": ("", "header.frame_id of stamped commands"),
+    "command_rate": (20.0, "Hz at which the command is published with the latest controls; "
+                           "0 = once per complete set of controls (all players at one step)"),
+    "control_timeout": (0.5, "s; a player's command components are zeroed when its latest control is older"),
+    "command_limit": (0.0, "clip every command component to [-limit, limit]; 0 = no limit"),
+    "num_players": (Parameter.Type.INTEGER, "number of players N; unset = game.num_players"),
+    "input_dims": (Parameter.Type.INTEGER_ARRAY, "m_1..m_N; unset = game.input_dims"),
+    "game.num_players": (Parameter.Type.INTEGER, "from the params file's /** section"),
+    "game.input_dims": (Parameter.Type.INTEGER_ARRAY, "from the params file's /** section"),
+    "game.state_dim": (Parameter.Type.INTEGER, "from the params file's /** section; checks state_fields"),
+    "game.name": (Parameter.Type.STRING, "from the params file's /** section; header.frame_id of State"),
+}
+FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit")
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+# Controls: reliable like the players' writers, but volatile: a bridge that (re)joins must not
+# drive the robot with the players' history.
+CONTROL_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
+STOP_ACK_TIMEOUT = Duration(seconds=0.5)  # longest wait for the final zero command's acknowledgement
+WATCHDOG_PERIOD = 0.05  # s, staleness check when command_rate = 0 (at most control_timeout / 4)
+
+
+class RobotBridge(Node):
+    """Maps robot state messages onto `state` and the players' `control` onto robot commands."""
+
+    def __init__(self, **kwargs):
+        super().__init__("robot_bridge", **kwargs)
+        self.config = config = BridgeConfig.from_parameters(self._declare_parameters())
+        self.mixer = ControlMixer(config.input_dims, config.control_timeout, config.command_limit)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.states_published = 0
+        self.states_rejected = 0
+        self.commands_published = 0
+        self._first_time = None
+        self._last_command_nonzero = False
+        reliability = (ReliabilityPolicy.RELIABLE if config.state_reliability == "reliable"
+                       else ReliabilityPolicy.BEST_EFFORT)
+        state_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=reliability)
+        try:
+            self.create_subscription(config.state_type, config.state_topic, self._on_robot_state, state_qos)
+        except NameValidationException as exc:
+            raise ConfigError("state_topic", str(exc).splitlines()[0]) from None
+        try:
+            self.command_pub = self.create_publisher(config.command_type, config.command_topic, COMMAND_QOS)
+        except NameValidationException as exc:
+            raise ConfigError("command_topic", str(exc).splitlines()[0]) from None
+        self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+        self.create_subscription(Control, topics.CONTROL, self._on_control, CONTROL_QOS)
+        period = (1.0 / config.command_rate if config.command_rate > 0
+                  else min(WATCHDOG_PERIOD, config.control_timeout / 4))
+        self.create_timer(period, self._on_timer, clock=self.steady)
+        self.get_logger().info(
+            f"{message_type_name(config.state_type)} {self.resolve_topic_name(config.state_topic)} "
+            f"{list(config.state_map.full_paths)} -> State {self.resolve_topic_name(topics.STATE)}; "
+            f"Control {self.resolve_topic_name(topics.CONTROL)} (N={config.num_players}, m={list(config.input_dims)}) -> "
+            f"{message_type_name(config.command_type)} {self.resolve_topic_name(config.command_topic)} "
+            f"{list(config.command_map.full_paths)} "
+            f"{'at %g Hz' % config.command_rate if config.command_rate > 0 else 'per complete set'}, "
+            f"timeout {config.control_timeout:g} s")
+
+    def _declare_parameters(self) -> dict:
+        values = {}
+        for name, (default, description) in PARAMETERS.items():
+            descriptor = ParameterDescriptor(description=description, dynamic_typing=name in FLOAT_PARAMETERS)
+            try:
+                values[name] = self.declare_parameter(name, default, descriptor).value
+            except InvalidParameterTypeException as exc:
+                raise ConfigError(name, f"has the wrong type ({str(exc).split(':')[0]})") from None
+        return values
+
+    def _on_robot_state(self, msg) -> None:
+        x = self.config.state_map.read(msg)
+        if not np.all(np.isfinite(x)):
+            self.states_rejected += 1
+            self.get_logger().warning(f"robot state is not finite: {x.tolist()}", throttle_duration_sec=5.0)
+            return
+        now = self.get_clock().now()
+        if self._first_time is None:
+            self._first_time = now
+        out = State(step=self.states_published, time=(now - self._first_time).nanoseconds * 1e-9, x=x.tolist())
+        out.header.stamp = now.to_msg()
+        out.header.frame_id = self.config.game_name
+        self.state_pub.publish(out)
+        self.states_published += 1
+
+    def _on_control(self, msg: Control) -> None:
+        now = self._steady_s()
+        known = 1 <= msg.player <= self.mixer.num_players and self.mixer.received[msg.player - 1] > 0
+        problem = self.mixer.offer(msg.player, msg.step, msg.u, now)
+        if problem:
+            self.get_logger().warning(problem, throttle_duration_sec=5.0)
+            return
+        if not known:
+            self.get_logger().info(f"player {msg.player}: first control (step {msg.step})")
+        if self.config.command_rate == 0 and self.mixer.take_complete_step() is not None:
+            self._publish_command(now)
+
+    def _on_timer(self) -> None:
+        now = self._steady_s()
+        if self.config.command_rate > 0:
+            self._publish_command(now)
+            return
+        status = self.mixer.status(now)
+        self._log_transitions(status)
+        if status.newly_stale and self._last_command_nonzero:
+            self._publish_command(now)
+
+    def _publish_command(self, now: float) -> None:
+        u, status = self.mixer.command(now)
+        self._log_transitions(status)
+        self._publish(u)
+
+    def _publish(self, u) -> None:
+        msg = self.config.command_type()
+        self.config.command_map.write(msg, u)
+        if hasattr(msg, "header"):
+            msg.header.stamp = self.get_clock().now().to_msg()
+            msg.header.frame_id = self.config.command_frame_id
+        self.command_pub.publish(msg)
+        self.commands_published += 1
+        self._last_command_nonzero = bool(any(u))
+
+    def _log_transitions(self, status) -> None:
+        for p in status.newly_stale:
+            self.get_logger().warning(
+                f"player {p}: no control for {self.config.control_timeout:g} s, its command components are zeroed")
+        for p in status.newly_fresh:
+            self.get_logger().info(f"player {p}: controls again")
+
+    def _steady_s(self) -> float:
+        return self.steady.now().nanoseconds * 1e-9
+
+    def stop(self) -> None:
+        """Zero the robot's command (waiting up to STOP_ACK_TIMEOUT for acknowledgement), log the counters."""
+        if self.commands_published:
+            self._publish([0.0] * len(self.config.command_map))
+            # Sent at once; reliable readers acknowledge with DDS heartbeats only, so this
+            # bounded wait mostly gives a lost sample the chance of a repair.
+            self.command_pub.wait_for_all_acked(STOP_ACK_TIMEOUT)
+        self.get_logger().info(self.summary())
+
+    def summary(self) -> str:
+        players = "; ".join(
+            f"player {i + 1}: {self.mixer.received[i]} controls, {self.mixer.stale_events[i]} stale"
+            + (", missing" if i + 1 in self.mixer.missing else "")
+            for i in range(self.mixer.num_players))
+        return (f"states {self.states_published} published, {self.states_rejected} rejected; "
+                f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
+
+
+_stop_requested = False
+
+
+def _interrupt(signum, frame):
+    # Only a flag: an exception raised from the handler can surface inside an executor
+    # callback, wrapped, as a failure instead of a stop.
+    global _stop_requested
+    _stop_requested = True
+
+
+def main(args=None) -> int:
+    # Own signal handling, so that the context is still up to send the zero command on SIGINT/SIGTERM.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
+    node = None
+    code = 1  # an unexpected exception on its way out
+    try:
+        node = RobotBridge()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not _stop_requested:
+            executor.spin_once(timeout_sec=0.1)  # returns often enough to see the stop flag
+        code = 0
+    except ConfigError as exc:
+        print(f"robot_bridge: error: {exc}", file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        code = 0
+    finally:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if node is not None and rclpy.ok():
+            node.stop()
+        shut_down(node, code)
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())

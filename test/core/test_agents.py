@@ -11,17 +11,24 @@ from helpers import THREE_PLAYER_LQ, TWO_PLAYER
 
 
 def _lockstep(config, steps):
+    """What the nodes do, step for step: State k (measured x, inputs applied over step k - 1)
+    -> every player observes it and sends Control k -> updates -> the plant advances."""
     game = config.game.build()
     players = [PlayerAgent(config, i, game) for i in range(game.num_players)]
-    plant = PlantAgent(game, config.run.initial_state, config.run.time_step)
+    run = config.run
+    plant = PlantAgent(game, run.initial_state, run.time_step, run.measurement_noise, run.noise_seed)
     bundle = np.array([p.actor_weights for p in players])
-    for _ in range(steps):
-        x, t = plant.state.copy(), plant.time
+    for k in range(steps):
+        x, t = plant.measured.copy(), plant.time
+        for p in players:
+            p.observe(k, x, plant.applied)
         controls = [p.control(x, t) for p in players]
         for p in players:
             p.update(x, bundle, config.run.time_step)
         plant.advance(controls)
         bundle = np.array([p.actor_weights for p in players])
+    for p in players:  # the last State: its data, as the simulator's last sample has them
+        p.observe(steps, plant.measured, plant.applied)
     return plant, players
 
 
@@ -57,3 +64,35 @@ def test_bad_player_index_and_control_length():
     plant = PlantAgent(config.game.build(), [1.0, 1.0], 0.001)
     with pytest.raises(ConfigError, match="player 2 must send 1"):
         plant.advance([np.zeros(1), np.zeros(2)])
+
+
+def _with_identifier(path, tmp_path, **run):
+    """A copy of a shipped params file with every player's identifier enabled."""
+    import yaml
+
+    document = yaml.safe_load(path.read_text())
+    for key, section in document.items():
+        if key.startswith("/**/player_"):
+            section["ros__parameters"]["learner"]["identifier"] = {"enabled": True}
+    document["/**"]["ros__parameters"]["run"].update(run)
+    out = tmp_path / path.name
+    out.write_text(yaml.safe_dump(document, sort_keys=False))
+    return out
+
+
+@pytest.mark.parametrize("path, noise", [(TWO_PLAYER, 0.0), (TWO_PLAYER, 1e-3), (THREE_PLAYER_LQ, 0.0)])
+def test_lockstep_agents_with_identifiers_reproduce_the_simulator(path, noise, tmp_path):
+    """Each player's own identifier (fed by State's applied_controls) and the plant's measurement
+    noise give, step for step, what the simulator computes; theta_hat included."""
+    config = load_params_file(_with_identifier(path, tmp_path, measurement_noise=noise), {"duration": 0.6})
+    trajectory = Simulator(config).run()
+    plant, players = _lockstep(config, trajectory.steps)
+    # One learner per player against one for all differs in the last bit; while the stack is
+    # still rank-deficient (the LQ game's first 0.45 s) its least-squares gain amplifies that by
+    # up to 1 / AUTO_REGULARISATION = 1e6 in the weak directions: 1e-9 relative measured.
+    np.testing.assert_allclose(plant.state, trajectory.final_state, rtol=1e-8, atol=1e-13)
+    np.testing.assert_allclose(np.array([p.learning.critic[0] for p in players]), trajectory.final_learner.critic, rtol=1e-8, atol=1e-13)
+    np.testing.assert_allclose(np.array([p.actor_weights for p in players]), trajectory.final_learner.actor, rtol=1e-8, atol=1e-13)
+    np.testing.assert_allclose(np.array([p.identifier.theta for p in players]),
+                               [s.theta for s in trajectory.final_identifiers], rtol=1e-8, atol=1e-9)
+    assert [p.identifier.status().stack_count for p in players] == [s.stack_count for s in trajectory.final_identifiers]

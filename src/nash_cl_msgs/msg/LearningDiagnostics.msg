@@ -27,3 +27,16 @@ float64 gamma_norm
 uint64 late_steps
 # Number of messages detected as lost (gaps in received steps).
 uint64 lost_messages
+# Drift identifier (theta_hat empty and the rest zero where the player knows f):
+# the estimate theta_hat of f(x) = Y(x) theta, q values.
+float64[] theta_hat
+# Smallest and largest eigenvalue of the history stack's sum_j Y_j^T Y_j (the identifier's
+# counterpart of cx), its rank (full rank = q) and the number of pairs it holds.
+float64 identifier_lambda_min
+float64 identifier_lambda_max
+uint32 identifier_rank
+uint32 identifier_stack_count
+# Whether the player adds its finite excitation at this step.
+bool identifier_excitation_active
+# Whether the stack identifies theta: full rank and lambda_min / lambda_max at least the threshold.
+bool identifier_identified

@@ -8,3 +8,7 @@ uint64 step
 float64 time
 # State vector x(t_k), length n.
 float64[] x
+# Inputs the plant applied from the previous step to this one (u_i of step k - 1), every
+# player's concatenated in player order (sum of m_i values); empty in State 0. A player's
+# drift identifier learns from these, so it needs no other player's control or identifier.
+float64[] applied_controls

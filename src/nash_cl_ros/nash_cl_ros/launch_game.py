@@ -39,6 +39,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds (default: run.duration)")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override run.mode")
     parser.add_argument("--control-rate", type=float, help="realtime: timer rate in Hz (default: run.control_rate)")
+    parser.add_argument("--measurement-noise", type=float, metavar="SIGMA",
+                        help="standard deviation of the noise the plant adds to the state it publishes (run.measurement_noise)")
     parser.add_argument("--out", metavar="DIR", help="recording directory to create (default runs/<UTC timestamp>/)")
     parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (the schema of simulate --json)")
@@ -215,6 +217,8 @@ def run(args) -> int:
         overrides["mode"] = args.mode
     if args.control_rate is not None:
         overrides["control_rate"] = args.control_rate
+    if args.measurement_noise is not None:
+        overrides["measurement_noise"] = args.measurement_noise
     config_path = os.path.abspath(args.config)
     try:
         config = load_params_file(config_path, overrides)  # fail fast, before any process
@@ -371,6 +375,7 @@ def run(args) -> int:
     summary = summarize(
         config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],
+        theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
         extra={
             "mode": run_settings.mode,
             "integrator": "euler",

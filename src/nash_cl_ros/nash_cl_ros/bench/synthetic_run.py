@@ -14,6 +14,7 @@ from typing import Iterator
 import numpy as np
 
 from ..core.agents import PlantAgent, PlayerAgent
+from ..graph.node_util import fill_diagnostics
 from ..graph.topics import ACTOR_WEIGHTS, BUNDLE, CLOCK, CONTROL, DIAGNOSTICS, GRAPH_TOPICS, STATE, STATUS
 
 
@@ -34,7 +35,7 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
     game = config.game.build()
     name, h, N, p = config.game.name, config.run.time_step, game.num_players, game.basis_size
     players = [PlayerAgent(config, i, game) for i in range(N)]
-    plant = PlantAgent(game, config.run.initial_state, h)
+    plant = PlantAgent(game, config.run.initial_state, h, config.run.measurement_noise, config.run.noise_seed)
 
     def status(k, state):
         msg = GameStatus(step=k, time=k * h, mode=config.run.mode, state=state, num_players=N)
@@ -47,7 +48,7 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
         return msg
 
     def state(k):
-        msg = State(step=k, time=k * h, x=plant.state.tolist())
+        msg = State(step=k, time=k * h, x=plant.measured.tolist(), applied_controls=plant.applied.tolist())
         _stamp(msg.header, name)
         return msg
 
@@ -63,7 +64,9 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
                                  source_steps=[k] * N, present=[True] * N)
         _stamp(msg.header, name)
         yield BUNDLE, msg
-        x = plant.state.copy()
+        x = plant.measured.copy()
+        for pl in players:
+            pl.observe(k, x, plant.applied)
         controls = [pl.control(x, t) for pl in players]
         for i, u in enumerate(controls):
             msg = Control(player=i + 1, step=k, u=np.asarray(u, float).tolist())
@@ -72,11 +75,8 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
         for i, pl in enumerate(players):
             d = pl.update(x, bundle, h)
             yield ACTOR_WEIGHTS, weights(i, k + 1)
-            msg = LearningDiagnostics(
-                player=i + 1, step=k + 1, critic_weights=d.critic_weights.tolist(),
-                actor_weights=d.actor_weights.tolist(), gamma=d.gamma.ravel().tolist(),
-                bellman_error=d.bellman_error, bellman_error_extrapolation_rms=d.bellman_error_extrapolation_rms,
-                cx=d.cx, rank=d.rank, gamma_norm=d.gamma_norm)
+            msg = LearningDiagnostics(player=i + 1, step=k + 1)
+            fill_diagnostics(msg, d)
             _stamp(msg.header, name)
             yield DIAGNOSTICS, msg
         plant.advance(controls)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import datetime
 import sys
 
-from ..recording.bag import BagReader
+from ..recording.bag import BagError, BagReader
 
 
 def add_arguments(parser) -> None:
@@ -64,10 +64,39 @@ def describe(reader: BagReader) -> str:
     return "\n".join(lines)
 
 
+def identifier_lines(path) -> list[str]:
+    """Each identifying player's last theta_hat against the plant's theta, where the recording says."""
+    import numpy as np
+
+    from ..core.errors import ConfigError
+    from ..core.summary import true_drift_parameters
+    from ..recording.load import load_recording
+
+    rec = load_recording(path)
+    try:
+        theta = true_drift_parameters(rec.config().game.build())
+    except (ConfigError, BagError):
+        theta = None
+    lines = []
+    for player in sorted(rec.diagnostics):
+        diags = rec.diagnostics[player]
+        last = diags[max(diags)]
+        if not last["theta_hat"].size:
+            continue
+        error = (f"|theta^ - theta| = {np.abs(last['theta_hat'] - theta).max():.3e}"
+                 if theta is not None and theta.size == last["theta_hat"].size else "theta unknown")
+        label = "Identifier:        " if not lines else " " * 19
+        lines.append(f"{label}player {player} at step {max(diags)}: {error}, stack lambda_min {last['identifier_lambda_min']:.3e}, "
+                     f"rank {last['identifier_rank']}, {'identified' if last['identifier_identified'] else 'NOT identified'}")
+    return lines
+
+
 def run(args) -> int:
     reader = BagReader(args.run)
     text = describe(reader)
     print(text)
+    for line in identifier_lines(args.run):
+        print(line)
     if reader.result.warning:
         print(f"warning: {reader.result.warning}", file=sys.stderr)
     return 0

@@ -35,9 +35,9 @@ def relearn(rec: Recording, player: int) -> dict:
         # begin from the first recorded learning state.
         first = min(diagnostics)
         d = diagnostics[first]
-        agent.restore(first, d["critic"], d["gamma"], d["actor"])
+        agent.restore(first, d["critic"], d["gamma"], d["actor"], d["theta_hat"])
     start = agent.step
-    worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0}
+    worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0, "theta_hat": 0.0}
     compared = {"diagnostics": 0, "actor_weights": 0}
     h = config.run.time_step
     # Learning updates stop where the recording does, and at the last learning state recorded
@@ -45,6 +45,8 @@ def relearn(rec: Recording, player: int) -> dict:
     last = max(max(diagnostics, default=0), max(weights, default=0))
     while agent.step < last and agent.step in rec.states and agent.step in rec.bundles:
         k = agent.step
+        # What the node does with State k: the identifier's data of step k - 1, then the update.
+        agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()))
         result = agent.update(rec.states[k][1], rec.bundles[k], h)
         recorded = diagnostics.get(k + 1)
         if recorded is not None:
@@ -52,6 +54,9 @@ def relearn(rec: Recording, player: int) -> dict:
             worst["critic"] = max(worst["critic"], float(np.abs(result.critic_weights - recorded["critic"]).max()))
             worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - recorded["actor"]).max()))
             worst["gamma"] = max(worst["gamma"], float(np.abs(result.gamma.ravel() - recorded["gamma"]).max()))
+            if result.identifier is not None:
+                difference = np.abs(result.identifier.theta - recorded["theta_hat"]).max() if recorded["theta_hat"].size else np.inf
+                worst["theta_hat"] = max(worst["theta_hat"], float(difference))
         if k + 1 in weights:
             compared["actor_weights"] += 1
             worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - weights[k + 1]).max()))
@@ -60,6 +65,7 @@ def relearn(rec: Recording, player: int) -> dict:
         "compared": compared, "max_abs_difference": worst,
         "exact": all(v == 0.0 for v in worst.values()) and compared["diagnostics"] > 0,
         "mode": rec.mode or config.run.mode,
+        "identifies": agent.identifier is not None,
     }
 
 
@@ -72,8 +78,8 @@ def run(args) -> int:
     print(f"relearn player {result['player']} on {args.run}: {result['steps']} learning updates "
           f"(steps {result['first_step']}..{result['last_step']}, {result['mode']} run), compared with "
           f"{result['compared']['diagnostics']} recorded diagnostics and {result['compared']['actor_weights']} actor weights")
-    for key in ("critic", "actor", "gamma"):
-        print(f"  max |{key:6} - recorded| = {worst[key]:.3e}")
+    for key in ("critic", "actor", "gamma") + (("theta_hat",) if result["identifies"] else ()):
+        print(f"  max |{key:9} - recorded| = {worst[key]:.3e}")
     if result["compared"]["diagnostics"] == 0:
         print("  nothing to compare: the recording has no state/bundle/diagnostics sequence for this player")
         return 1

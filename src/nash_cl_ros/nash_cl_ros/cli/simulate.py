@@ -1,10 +1,13 @@
 """simulate: the monolithic closed-loop simulator on a params file."""
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 from ..core.config import ProbingSettings, load_params_file
 from ..core.references import ideal_weights
+from ..core.identifier import identifier_warnings
 from ..core.simulator import Simulator
 from ..core.summary import format_table, summarize, write_json
 
@@ -22,6 +25,7 @@ def add_arguments(parser) -> None:
         "--probing", type=float, default=0.0, metavar="A",
         help="baseline only: add A * sum_k sin(w_k t) (w = 1, 3.7, 7.3, 11.1 rad/s) to every input for the first half of the run",
     )
+    parser.add_argument("--measurement-noise", type=float, metavar="SIGMA", help="override run.measurement_noise")
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON")
 
 
@@ -31,6 +35,8 @@ def run(args) -> int:
         overrides["duration"] = args.duration
     if args.integrator:
         overrides["integrator"] = args.integrator
+    if args.measurement_noise is not None:
+        overrides["measurement_noise"] = args.measurement_noise
     config = load_params_file(args.config, overrides)
     if args.no_extrapolation:
         config = _baseline(config, args.probing)
@@ -43,8 +49,11 @@ def run(args) -> int:
         config, simulator.game, trajectory.final_learner.critic, trajectory.final_learner.actor,
         trajectory.final_state, trajectory.steps * config.run.time_step, trajectory.steps, trajectory.wall_time_s,
         cx=trajectory.cx[-1], extra={"integrator": config.run.integrator},
+        theta_hat=None if trajectory.final_identifiers is None else [None if s is None else s.theta for s in trajectory.final_identifiers],
     )
     print(format_table(summary))
+    for line in identifier_warnings(trajectory.final_identifiers):
+        print(f"warning: {line}", file=sys.stderr)
     if args.json:
         write_json(summary, args.json)
     return 0

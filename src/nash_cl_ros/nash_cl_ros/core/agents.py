@@ -12,8 +12,9 @@ import numpy as np
 from .config import GameConfig
 from .errors import ConfigError
 from .game import Game
-from .learner import LearnerState
-from .simulator import build_learner, initial_learner_state
+from .identifier import ExcitationSignal, IdentifierStatus
+from .learner import LearnerState, drift_regressor_at
+from .simulator import MeasurementNoise, build_identifier, build_learner, initial_learner_state
 
 
 @dataclass
@@ -26,6 +27,7 @@ class PlayerDiagnostics:
     cx: float
     rank: int
     gamma_norm: float
+    identifier: IdentifierStatus | None = None  # None: the player knows f
 
 
 class PlayerAgent:
@@ -42,18 +44,48 @@ class PlayerAgent:
         self.probing = config.players[player].probing
         self.step = 0
         self._terms = (None, None)  # (state bytes, point terms): control and update of a step share them
+        self.identifier = build_identifier(config, self.game, player, self.learner)
+        if self.identifier is not None:
+            settings = config.players[player].identifier.excitation
+            self._excitation = ExcitationSignal(settings, player, self.game.input_dims[player])
+        self._regressor = (None, None)  # (state bytes, Y(x))
+        self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
+
+    def observe(self, step: int, state, applied_controls) -> None:
+        """State ``step`` arrived with the inputs the plant applied over the step before it
+        (all players', concatenated): one step of data for the identifier. A gap in the steps
+        (a lost state) or a missing input restarts the identifier's window."""
+        if self.identifier is None:
+            return
+        state = np.asarray(state, dtype=float)
+        last = self._last_sample
+        applied = np.asarray(applied_controls, dtype=float)
+        if last is not None and last[0] == step - 1 and applied.size == sum(self.game.input_dims):
+            padded = self.game.pad_controls(np.split(applied, np.cumsum(self.game.input_dims)[:-1]))
+            self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state)
+        elif last is not None:
+            self.identifier.reset_window()
+        self._last_sample = (step, state, self._drift_regressor(state), self._point_terms(state))
+
+    def _drift_regressor(self, state: np.ndarray):
+        key = state.tobytes()
+        if self._regressor[0] != key:
+            self._regressor = (key, drift_regressor_at(self.game.model, state))
+        return self._regressor[1]
 
     @property
     def actor_weights(self) -> np.ndarray:
         return self.learning.actor[0]
 
-    def restore(self, step: int, critic, gamma, actor) -> None:
+    def restore(self, step: int, critic, gamma, actor, theta=None) -> None:
         """Resume from a published learning state (a restarted player rejoining)."""
         p = self.game.basis_size
         critic, actor = np.asarray(critic, float), np.asarray(actor, float)
         gamma = np.asarray(gamma, float).reshape(p, p)
         if critic.shape != (p,) or actor.shape != (p,):
             raise ConfigError("checkpoint", f"needs {p} critic and actor weights, got {critic.size} and {actor.size}")
+        if self.identifier is not None and theta is not None and len(theta):
+            self.identifier.restore(theta)
         self.learning = LearnerState(critic[None].copy(), gamma[None].copy(), actor[None].copy())
         self.step = int(step)
 
@@ -77,7 +109,10 @@ class PlayerAgent:
         terms = self._point_terms(np.asarray(state, dtype=float))
         i = self.player
         u = (self.actor_weights @ terms.policy_gain[0, i])[: self.game.input_dims[i]]
-        return u + self.probing.signal(time, u.size)
+        u = u + self.probing.signal(time, u.size)
+        if self.identifier is not None:
+            u = u + self._excitation.value(time, self.identifier.probing(time))
+        return u
 
     def update(self, state, all_actor, time_step: float, diagnostics: bool = True):
         """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k and the bundle of step k.
@@ -86,11 +121,17 @@ class PlayerAgent:
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
         """
         state = np.asarray(state, dtype=float)
-        evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state))
+        identifier = self.identifier
+        theta = regressor = None
+        if identifier is not None:
+            theta, regressor = identifier.theta[None], self._drift_regressor(state)
+        evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state), theta, regressor)
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             rms = self.learner.extrapolation_rms(evaluation)
         self.learning = self.learning.axpy(time_step, evaluation.rate)
+        if identifier is not None:
+            identifier.advance(time_step)
         self.step += 1
         if not (np.all(np.isfinite(self.learning.critic)) and np.all(np.isfinite(self.learning.actor))):
             raise FloatingPointError(f"player {self.player + 1}: weights became non-finite at step {self.step}")
@@ -106,19 +147,23 @@ class PlayerAgent:
             cx=float(cx[0]),
             rank=int(rank[0]),
             gamma_norm=float(np.linalg.eigvalsh(gamma)[-1]),
+            identifier=None if identifier is None else identifier.status(),
         )
 
 
 class PlantAgent:
     """x_{k+1} = x_k + h (f(x_k) + sum_i g_i(x_k) u_i) (eq. Dynamics, explicit Euler)."""
 
-    def __init__(self, game: Game, initial_state, time_step: float):
+    def __init__(self, game: Game, initial_state, time_step: float, measurement_noise: float = 0.0, noise_seed: int = 0):
         self.game = game
         self.state = np.asarray(initial_state, dtype=float).copy()
         if self.state.shape != (game.state_dim,):
             raise ConfigError("run.initial_state", f"must have {game.state_dim} values, got {self.state.size}")
         self.time_step = float(time_step)
         self.step = 0
+        self._noise = MeasurementNoise(measurement_noise, noise_seed, game.state_dim)
+        self.measured = self._noise.measure(self.state)  # what the plant publishes for this step
+        self.applied = np.zeros(0)  # the inputs applied over the last step, concatenated
 
     @property
     def time(self) -> float:
@@ -131,7 +176,9 @@ class PlantAgent:
                 raise ConfigError("control", f"player {i + 1} must send {m} values, got {np.asarray(u).size}")
         terms = self.game.point_terms(self.state[None, :])
         self.state = self.state + self.time_step * self.game.state_derivative(terms, self.game.pad_controls(controls))
+        self.applied = np.concatenate([np.asarray(u, dtype=float) for u in controls])
         self.step += 1
         if not np.all(np.isfinite(self.state)):
             raise FloatingPointError(f"plant state became non-finite at step {self.step}")
+        self.measured = self._noise.measure(self.state)
         return self.state

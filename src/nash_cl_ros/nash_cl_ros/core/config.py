@@ -23,6 +23,8 @@ from .models import make_model, matrix_param
 INTEGRATORS = ("euler", "rk4")
 MODES = ("lockstep", "realtime")
 EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
+PAIR_FORMS = ("integral", "derivative")
+EXCITATION_MODES = ("auto", "on", "off")
 
 
 def _get(params: dict, key: str, name: str, default=None, required=False):
@@ -67,6 +69,20 @@ def _integers(params, key, name, default=None, required=False) -> tuple[int, ...
     if values.size == 0 or not all(float(v) == int(v) and int(v) > 0 for v in values):
         raise ConfigError(name, f"must be positive integers, got {value!r}")
     return tuple(int(v) for v in values)
+
+
+def _flag(params, key, name, default=False) -> bool:
+    value = _get(params, key, name, default)
+    if not isinstance(value, bool):
+        raise ConfigError(name, f"must be true or false, got {value!r}")
+    return value
+
+
+def _count(params, key, name, default) -> int:
+    value = _get(params, key, name, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value != int(value) or value < 1:
+        raise ConfigError(name, f"must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def _choice(params, key, name, choices, default) -> str:
@@ -148,6 +164,85 @@ class ProbingSettings:
 
 
 @dataclass(frozen=True)
+class ExcitationSettings:
+    """Finite excitation for the identifier: a seeded sum of sinusoids on this player's input,
+    amplitude / sqrt(K) * sum_k sin(w_k s_k t + phi_k), for at most ``duration`` seconds.
+    mode on: from t = 0; auto: only while the stack is ill-conditioned (core.identifier); off."""
+
+    mode: str = "auto"
+    amplitude: float = 1.0
+    frequencies: tuple = (1.0, 2.3, 4.1, 6.7, 9.3)
+    duration: float = 2.0
+    threshold: float = 1e-4  # lambda_min / lambda_max of the stack that counts as identified
+    seed: int = 0
+
+    @classmethod
+    def from_params(cls, params: dict, prefix: str) -> "ExcitationSettings":
+        frequencies = _vector(params, "frequencies", f"{prefix}.frequencies", default=list(cls.frequencies))
+        if frequencies.size == 0 or np.any(frequencies <= 0):
+            raise ConfigError(f"{prefix}.frequencies", f"must be positive numbers, got {frequencies.tolist()}")
+        threshold = _number(params, "threshold", f"{prefix}.threshold", default=cls.threshold, positive=True)
+        if threshold >= 1.0:
+            raise ConfigError(f"{prefix}.threshold", f"must be below 1 (a ratio lambda_min / lambda_max), got {threshold}")
+        return cls(
+            mode=_choice(params, "mode", f"{prefix}.mode", EXCITATION_MODES, cls.mode),
+            amplitude=_number(params, "amplitude", f"{prefix}.amplitude", default=cls.amplitude, nonnegative=True),
+            frequencies=tuple(frequencies),
+            duration=_number(params, "duration", f"{prefix}.duration", default=cls.duration, nonnegative=True),
+            threshold=threshold,
+            seed=int(_number(params, "seed", f"{prefix}.seed", default=0, nonnegative=True)),
+        )
+
+
+@dataclass(frozen=True)
+class IdentifierSettings:
+    """One player's concurrent-learning identifier of f(x) = Y(x) theta (core.identifier)."""
+
+    enabled: bool = False
+    theta_initial: tuple = ()  # () = zeros
+    gain: float = 0.0  # k_theta; 0 = auto (normalised by the stack's lambda_max)
+    step_fraction: float = 0.5  # auto: h k lambda_max(Gamma S)
+    gamma: tuple = ()  # Gamma_theta: () = identity, q values = its diagonal, q*q = the matrix
+    instantaneous_gain: float = 0.0
+    stack_size: int = 30
+    window: int = 50  # steps per pair
+    pair_form: str = "integral"
+    derivative_window: int = 11  # Savitzky-Golay frame (odd), derivative form
+    derivative_order: int = 3
+    excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+
+    @classmethod
+    def from_params(cls, params: dict, prefix: str) -> "IdentifierSettings":
+        if not isinstance(params, dict):
+            raise ConfigError(prefix, f"must be a mapping of identifier settings, got {params!r}")
+        step_fraction = _number(params, "step_fraction", f"{prefix}.step_fraction", default=cls.step_fraction, positive=True)
+        if step_fraction >= 2.0:
+            raise ConfigError(f"{prefix}.step_fraction", f"must be below 2 (explicit Euler is unstable beyond), got {step_fraction}")
+        form = _choice(params, "pair_form", f"{prefix}.pair_form", PAIR_FORMS, cls.pair_form)
+        frame = _count(params, "derivative_window", f"{prefix}.derivative_window", cls.derivative_window)
+        order = int(_number(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, nonnegative=True))
+        if frame % 2 == 0 or order >= frame or order < 1:
+            raise ConfigError(f"{prefix}.derivative_window", f"must be odd and above derivative_order ({order} >= 1), got {frame}")
+        excitation = params.get("excitation", {})
+        if not isinstance(excitation, dict):
+            raise ConfigError(f"{prefix}.excitation", f"must be a mapping, got {excitation!r}")
+        return cls(
+            enabled=_flag(params, "enabled", f"{prefix}.enabled", False),
+            theta_initial=tuple(_vector(params, "theta_initial", f"{prefix}.theta_initial", default=[])),
+            gain=_number(params, "gain", f"{prefix}.gain", default=0.0, nonnegative=True),
+            step_fraction=step_fraction,
+            gamma=tuple(_vector(params, "gamma", f"{prefix}.gamma", default=[])),
+            instantaneous_gain=_number(params, "instantaneous_gain", f"{prefix}.instantaneous_gain", default=0.0, nonnegative=True),
+            stack_size=_count(params, "stack_size", f"{prefix}.stack_size", cls.stack_size),
+            window=_count(params, "window", f"{prefix}.window", cls.window),
+            pair_form=form,
+            derivative_window=frame,
+            derivative_order=order,
+            excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),
+        )
+
+
+@dataclass(frozen=True)
 class PlayerSettings:
     """One player's learner: gains, initial estimates, extrapolation points, probing."""
 
@@ -157,6 +252,7 @@ class PlayerSettings:
     actor_initial: tuple
     extrapolation: ExtrapolationSpec
     probing: ProbingSettings = field(default_factory=ProbingSettings)
+    identifier: IdentifierSettings = field(default_factory=IdentifierSettings)
 
     @classmethod
     def from_params(cls, params: dict, basis_size: int, state_dim: int, prefix: str) -> "PlayerSettings":
@@ -176,7 +272,8 @@ class PlayerSettings:
         actor = _vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
         extrapolation = ExtrapolationSpec.from_params(params.get("extrapolation", {}), state_dim, f"{prefix}.extrapolation")
         probing = ProbingSettings.from_params(params.get("probing", {}), f"{prefix}.probing")
-        return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing)
+        identifier = IdentifierSettings.from_params(params.get("identifier", {}), f"{prefix}.identifier")
+        return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing, identifier)
 
 
 @dataclass(frozen=True)
@@ -188,6 +285,8 @@ class RunSettings:
     initial_state: tuple
     record_every: int = 1
     control_rate: Optional[float] = None  # realtime mode, Hz; None means 1 / time_step
+    measurement_noise: float = 0.0  # standard deviation added to the published state
+    noise_seed: int = 0
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
@@ -200,6 +299,8 @@ class RunSettings:
             initial_state=tuple(_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
             record_every=_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
             control_rate=None if rate in (None, 0, 0.0) else _number(params, "control_rate", f"{prefix}.control_rate", positive=True),
+            measurement_noise=_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
+            noise_seed=int(_number(params, "noise_seed", f"{prefix}.noise_seed", default=0, nonnegative=True)),
         )
 
     @property

@@ -121,6 +121,10 @@ class Game:
         """x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics) at the first point."""
         return terms.drift[0] + np.einsum("jnm,jm->n", terms.g[0], padded_controls)
 
+    def input_effect(self, terms: "PointTerms", padded_controls: np.ndarray) -> np.ndarray:
+        """sum_i g_i(x) u_i at the first point: what the identifier subtracts from x'."""
+        return np.einsum("jnm,jm->n", terms.g[0], padded_controls)
+
     def pad_controls(self, controls) -> np.ndarray:
         padded = np.zeros((self.num_players, self.max_input_dim))
         for i, u in enumerate(controls):

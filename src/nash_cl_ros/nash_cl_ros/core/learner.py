@@ -90,10 +90,20 @@ class Evaluation:
     delta: np.ndarray  # (P, K) approximate Bellman errors, slot 0 on the trajectory
 
 
-class Learner:
-    """Update laws of the players ``players`` (0-based) of ``game``."""
+def drift_regressor_at(model, state: np.ndarray) -> np.ndarray:
+    """Y(x) (n, q) at one state: the model's scalar fast path where it has one."""
+    if hasattr(model, "regressor_at_point"):
+        return model.regressor_at_point(state)
+    return model.drift_regressor(state[None, :])[0]
 
-    def __init__(self, game: Game, players, gains, extrapolation_points):
+
+class Learner:
+    """Update laws of the players ``players`` (0-based) of ``game``.
+
+    ``identified[k]`` says that local player k does not know f: its omega uses the
+    estimate f_hat = Y(x) theta_hat_k of its identifier (``evaluate(..., theta=...)``)."""
+
+    def __init__(self, game: Game, players, gains, extrapolation_points, identified=None):
         self.game = game
         self.players = list(players)
         if len(gains) != len(self.players) or len(extrapolation_points) != len(self.players):
@@ -157,6 +167,46 @@ class Learner:
         self.point_mask = np.zeros((P, slots), dtype=bool)
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
+        self._init_identified([False] * P if identified is None else list(identified), extrapolation_points)
+
+    def _init_identified(self, identified, extrapolation_points) -> None:
+        """sigma_i'(x) Y(x) (p, q) at every slot of the identified players: fixed at the points,
+        so that the drift term sigma_i' f_hat = (sigma_i' Y) theta_hat stays one product a step."""
+        self.identified = np.flatnonzero(identified)
+        self.num_drift_params = 0
+        if not len(self.identified):
+            return
+        model, n, p = self.game.model, self.game.state_dim, self.game.basis_size
+        if not hasattr(model, "drift_regressor"):
+            raise ConfigError(
+                f"player_{self.players[self.identified[0]] + 1}.learner.identifier.enabled",
+                "the model has no drift regressor Y(x) (f(x) = Y(x) theta) to identify; give the model "
+                "drift_regressor(X) -> (M, n, q), or disable the identifier",
+            )
+        q = self.num_drift_params = model.drift_regressor(np.zeros((1, n))).shape[-1]
+        slots = self.regressor.shape[1]
+        self._sigma_regressor = np.zeros((len(self.identified), slots, p, q))
+        for row, k in enumerate(self.identified):
+            points = np.asarray(extrapolation_points[k], dtype=float).reshape(-1, n) if len(extrapolation_points[k]) else np.zeros((0, n))
+            if len(points):
+                jacobians = self.game.point_terms(points).jacobians
+                jacobian = jacobians[:, 0] if jacobians.shape[1] == 1 else jacobians[:, self.players[k]]
+                self._sigma_regressor[row, 1 : 1 + len(points)] = jacobian @ model.drift_regressor(points)
+        self._sigma_regressor_2d = self._sigma_regressor.reshape(len(self.identified), slots * p, q)
+        self._all_identified = len(self.identified) == len(self.players)
+
+    def _write_identified_drift(self, terms: PointTerms, theta: np.ndarray, regressor: np.ndarray) -> None:
+        """sigma_i' Y theta_hat_i at every slot of the identified players (eq. deltaiHat with f_hat)."""
+        jacobians = terms.jacobians[0]
+        if jacobians.shape[0] == 1:
+            self._sigma_regressor[:, 0] = jacobians[0] @ regressor
+        else:
+            self._sigma_regressor[:, 0] = jacobians[np.asarray(self.players)[self.identified]] @ regressor
+        drift = (self._sigma_regressor_2d @ theta[:, :, None]).reshape(self._sigma_regressor.shape[:3])
+        if self._all_identified:
+            self.regressor[:, :, :, 0] = drift
+        else:
+            self.regressor[self.identified, :, :, 0] = drift
 
     def set_gains(self, local: int, gains: LearnerGains) -> None:
         """Replace one local player's gains, all or nothing (validated first)."""
@@ -214,16 +264,25 @@ class Learner:
         x = terms.points[0]
         self._slot_state_cost[...] = (self._state_costs @ x) @ x
 
-    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None) -> Evaluation:
+    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None,
+                 theta: np.ndarray | None = None, regressor: np.ndarray | None = None) -> Evaluation:
         """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
 
         ``all_actor`` (N, p) holds every player's actor weights W_aj (the coordinator's bundle);
         the rows of the local players must equal ``learner_state.actor``. ``terms`` are the
-        game's point terms at ``state`` when the caller has them already.
+        game's point terms at ``state`` when the caller has them already. With identified
+        players, ``theta`` (one row theta_hat per identified player) and optionally the drift
+        regressor Y(state) (n, q).
         """
         if terms is None:
             terms = self.game.point_terms(np.asarray(state, dtype=float)[None, :])
         self._write_trajectory_slot(terms)
+        if len(self.identified):
+            if theta is None:
+                raise ValueError("identified players need theta_hat")
+            if regressor is None:
+                regressor = drift_regressor_at(self.game.model, np.asarray(state, dtype=float))
+            self._write_identified_drift(terms, np.asarray(theta, dtype=float).reshape(len(self.identified), -1), regressor)
 
         critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
         P, p = actor.shape

@@ -4,6 +4,11 @@ A model exposes ``state_dim``, ``input_dims``, ``drift(X) -> (M, n)`` and
 ``input_matrices(X) -> list of (M, n, m_i)``; optionally ``at_point(x) -> (f (n,),
 g (N, n, m_max) zero-padded)``, a faster path for the one trajectory point per step. ``make_model`` builds one by name
 from the ``game`` parameters; ``module.path:factory`` loads a user model.
+
+A model whose drift is linear in unknown parameters, f(x) = Y(x) theta, also exposes
+``drift_regressor(X) -> (M, n, q)`` and ``regressor_at_point(x) -> (n, q)`` (the players'
+identifier uses them, section "Unknown drift" of the README) and, where it knows them,
+``drift_parameters`` (q,): the true theta, which only the plant simulator uses.
 """
 from __future__ import annotations
 
@@ -37,6 +42,27 @@ class VamvoudakisLewis2011:
         drift = np.array([x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 * g1 + 0.25 * x2 * g2 * g2])
         return drift, np.array((0.0, g1, 0.0, g2)).reshape(2, 2, 1)  # flat then shaped: a nested list converts slowly
 
+    # f(x) = Y(x) theta with these true parameters (the rows of Y below).
+    drift_parameters = np.array([1.0, -2.0, -0.5, -1.0, 0.25, 0.25])
+
+    def drift_regressor(self, points: np.ndarray) -> np.ndarray:
+        """Y(x), (M, 2, 6): rows [x2, x1, 0, 0, 0, 0] and [0, 0, x1, x2, x2 (cos 2x1 + 2)^2, x2 (sin 4x1^2 + 2)^2]."""
+        x1, x2 = points[:, 0], points[:, 1]
+        regressor = np.zeros((points.shape[0], 2, 6))
+        regressor[:, 0, 0] = x2
+        regressor[:, 0, 1] = x1
+        regressor[:, 1, 2] = x1
+        regressor[:, 1, 3] = x2
+        regressor[:, 1, 4] = x2 * (np.cos(2.0 * x1) + 2.0) ** 2
+        regressor[:, 1, 5] = x2 * (np.sin(4.0 * x1 ** 2) + 2.0) ** 2
+        return regressor
+
+    def regressor_at_point(self, x: np.ndarray) -> np.ndarray:
+        x1, x2 = float(x[0]), float(x[1])
+        g1 = math.cos(2.0 * x1) + 2.0
+        g2 = math.sin(4.0 * x1 * x1) + 2.0
+        return np.array((x2, x1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x1, x2, x2 * g1 * g1, x2 * g2 * g2)).reshape(2, 6)
+
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]
         zeros = np.zeros_like(x1)
@@ -53,6 +79,7 @@ class LinearModel:
         self.B = B
         self.state_dim = A.shape[0]
         self.input_dims = tuple(b.shape[1] for b in B)
+        self._identity = np.eye(self.state_dim)
         # g does not depend on x: stacked and zero-padded once for at_point.
         self._padded_inputs = np.zeros((len(B), self.state_dim, max(self.input_dims)))
         for j, b in enumerate(B):
@@ -60,6 +87,21 @@ class LinearModel:
 
     def drift(self, points: np.ndarray) -> np.ndarray:
         return points @ self.A.T
+
+    @property
+    def drift_parameters(self) -> np.ndarray:
+        """theta = vec(A), row-major: f(x) = A x = (I_n kron x') theta."""
+        return self.A.ravel().copy()
+
+    def drift_regressor(self, points: np.ndarray) -> np.ndarray:
+        """Y(x) = I_n kron x', (M, n, n^2)."""
+        n = self.state_dim
+        regressor = np.zeros((points.shape[0], n, n, n))
+        regressor[:, np.arange(n), np.arange(n), :] = points[:, None, :]
+        return regressor.reshape(points.shape[0], n, n * n)
+
+    def regressor_at_point(self, x: np.ndarray) -> np.ndarray:
+        return np.kron(self._identity, x)
 
     def at_point(self, x: np.ndarray):
         """f and g_i at one state (the per-step trajectory path)."""

@@ -9,9 +9,10 @@ from __future__ import annotations
 import numpy as np
 
 
-def _point(game, x):
+def _point(game, x, theta=None):
     x = np.asarray(x, float)[None, :]
-    f = game.model.drift(x)[0]
+    # f, or the identifier's estimate f_hat = Y(x) theta_hat where theta is given
+    f = game.model.drift(x)[0] if theta is None else game.model.drift_regressor(x)[0] @ theta
     g = [gi[0] for gi in game.model.input_matrices(x)]
     jac = [basis.jacobian(x)[0] for basis in game.bases]  # sigma_j', (p, n)
     return f, g, jac
@@ -25,8 +26,8 @@ def _couplings(game, g, i):
     return G, G_cost
 
 
-def _omega_delta(game, i, x, critic_i, actor):
-    f, g, jac = _point(game, x)
+def _omega_delta(game, i, x, critic_i, actor, theta=None):
+    f, g, jac = _point(game, x, theta)
     G, G_cost = _couplings(game, g, i)
     omega = jac[i] @ f
     for j in range(game.num_players):
@@ -40,14 +41,16 @@ def _omega_delta(game, i, x, critic_i, actor):
     return omega, delta, actor_terms
 
 
-def rates(game, gains, points, x, critic, gamma, actor):
-    """(dW_c, dGamma, dW_a) of every player, looping over players j and points k."""
+def rates(game, gains, points, x, critic, gamma, actor, theta=None):
+    """(dW_c, dGamma, dW_a) of every player, looping over players j and points k; ``theta[i]``
+    (where given and not None) is player i's drift estimate, f_hat = Y(x) theta[i]."""
     N = game.num_players
     d_critic, d_gamma, d_actor = np.zeros_like(critic), np.zeros_like(gamma), np.zeros_like(actor)
     x = np.asarray(x, float)
     for i in range(N):
         gi = gains[i]
-        omega, delta, actor_terms = _omega_delta(game, i, x, critic[i], actor)
+        theta_i = None if theta is None else theta[i]
+        omega, delta, actor_terms = _omega_delta(game, i, x, critic[i], actor, theta_i)
         rho = 1.0 + gi.nu * omega @ gamma[i] @ omega
         d_critic[i] = -gi.eta_c1 * gamma[i] @ omega / rho * delta
         saturated = np.linalg.norm(gamma[i], 2) > gi.gamma_max
@@ -58,7 +61,7 @@ def rates(game, gains, points, x, critic, gamma, actor):
             d_actor[i] += 0.25 * gi.eta_c1 * term * (omega @ critic[i]) / rho
         M = len(points[i])
         for point in points[i]:
-            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor)
+            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor, theta_i)
             rho_k = 1.0 + gi.nu * omega_k @ gamma[i] @ omega_k
             d_critic[i] -= gi.eta_c2 / M * gamma[i] @ omega_k / rho_k * delta_k
             for term in actor_terms_k:

@@ -15,7 +15,8 @@ import numpy as np
 from .config import GameConfig
 from .errors import ConfigError
 from .game import Game
-from .learner import Learner, LearnerState
+from .identifier import ExcitationSignal, Identifier
+from .learner import Learner, LearnerState, drift_regressor_at
 
 
 def initial_learner_state(config: GameConfig, players=None) -> LearnerState:
@@ -36,7 +37,36 @@ def build_learner(config: GameConfig, game: Game, players=None) -> Learner:
         players,
         [config.players[i].gains for i in players],
         [config.players[i].extrapolation.build(game.state_dim) for i in players],
+        identified=[config.players[i].identifier.enabled for i in players],
     )
+
+
+def build_identifier(config: GameConfig, game: Game, player: int, learner: Learner) -> Identifier | None:
+    """Player ``player``'s identifier (None when it knows f). The region that bounds an explicit
+    gain: its extrapolation points and x(0)."""
+    settings = config.players[player].identifier
+    if not settings.enabled:
+        return None
+    if config.run.integrator != "euler":
+        raise ConfigError("run.integrator", "the identifier's integral pairs are exact for the graph's explicit Euler step; use euler")
+    points = np.vstack([config.players[player].extrapolation.build(game.state_dim), np.asarray(config.run.initial_state, float)[None]])
+    region = game.model.drift_regressor(points) if settings.gain > 0 else None
+    return Identifier(settings, learner.num_drift_params, config.run.time_step, player, region)
+
+
+class MeasurementNoise:
+    """Seeded Gaussian noise on the published state, one draw of n values per step, in step order
+    (the plant node draws the same sequence)."""
+
+    def __init__(self, sigma: float, seed: int, state_dim: int):
+        self.sigma = float(sigma)
+        self._rng = np.random.default_rng(seed)
+        self._n = state_dim
+
+    def measure(self, state: np.ndarray) -> np.ndarray:
+        if self.sigma == 0.0:
+            return state
+        return state + self._rng.normal(0.0, self.sigma, self._n)
 
 
 @dataclass
@@ -56,6 +86,12 @@ class Trajectory:
     wall_time_s: float
     final_state: np.ndarray
     final_learner: LearnerState
+    # With identifiers (else None): theta_hat per sample (S, N, q), NaN rows for players that
+    # know f; the stack's lambda_min and whether the player was probing, (S, N).
+    theta: np.ndarray | None = None
+    identifier_lambda_min: np.ndarray | None = None
+    excitation_active: np.ndarray | None = None
+    final_identifiers: list | None = None  # IdentifierStatus per player (None where it knows f)
 
 
 class Simulator:
@@ -66,6 +102,10 @@ class Simulator:
         self.probing = [s.probing for s in config.players]
 
         self._probed = any(probe.amplitude > 0 for probe in self.probing)
+        self.identified = [s.identifier.enabled for s in config.players]
+        if config.run.integrator != "euler" and (any(self.identified) or config.run.measurement_noise > 0):
+            raise ConfigError("run.integrator", "the identifier and measurement noise run on the graph's explicit Euler step; use euler")
+        self._identifiers()  # validates every identifier's settings now, not at the first step
 
     def derivatives(self, t: float, state: np.ndarray, learner_state: LearnerState):
         """x' (eq. Dynamics) and the learners' rates (eqs. CriticUpdate, ActorUpdate) at one instant."""
@@ -77,6 +117,8 @@ class Simulator:
         return self.game.state_derivative(terms, controls), evaluation, controls
 
     def run(self, duration: float | None = None, record_every: int | None = None) -> Trajectory:
+        if any(self.identified) or self.config.run.measurement_noise > 0:
+            return self._run_measured(duration, record_every)
         run = self.config.run
         h = run.time_step
         steps = run.num_steps if duration is None else int(round(duration / h))
@@ -137,3 +179,107 @@ class Simulator:
             *learner_state.critic.shape,
         )
         return new_state, combined
+
+    def _identifiers(self) -> list:
+        """One identifier per player that identifies f. Players with equal identifier settings
+        see the same data and so compute the same theta_hat: they share one instance."""
+        by_settings, identifiers = {}, []
+        for i, settings in enumerate(self.config.players):
+            if not settings.identifier.enabled:
+                identifiers.append(None)
+                continue
+            own = build_identifier(self.config, self.game, i, self.learner)  # checks this player's gain
+            identifiers.append(by_settings.setdefault(settings.identifier, own))
+        return identifiers
+
+    def _run_measured(self, duration, record_every) -> Trajectory:
+        """Explicit Euler, as the graph runs it, with what a player measures: the state with the
+        plant's measurement noise, and (players that identify f) theta_hat from the data.
+
+        Step k: every player sees x~_k = x_k + n_k; u_ik = policy(x~_k) + probing + excitation;
+        the learners step with theta_hat_k; x_{k+1} = x_k + h x'(x_k, u_k) (the true f);
+        theta_hat_{k+1} = theta_hat_k + h theta_hat'; then each identifier takes the data
+        (x~_k, u_k, x~_{k+1}) of the step, as a player node does when State k+1 arrives."""
+        run, game = self.config.run, self.game
+        h = run.time_step
+        steps = run.num_steps if duration is None else int(round(duration / h))
+        every = run.record_every if record_every is None else record_every
+        if steps < 1:
+            raise ConfigError("run.duration", f"gives no steps at time_step {h}")
+        identifiers = self._identifiers()
+        excitations = [None if e is None else ExcitationSignal(self.config.players[i].identifier.excitation, i, game.input_dims[i])
+                       for i, e in enumerate(identifiers)]
+        distinct = list({id(e): e for e in identifiers if e is not None}.values())
+        identified = [i for i, e in enumerate(identifiers) if e is not None]
+        q = self.learner.num_drift_params
+        noise = MeasurementNoise(run.measurement_noise, run.noise_seed, game.state_dim)
+        state = np.array(run.initial_state, dtype=float)
+        measured = noise.measure(state)
+        learner_state = initial_learner_state(self.config)
+        N, m = game.num_players, game.max_input_dim
+        keys = ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank", "theta", "lambda_min", "excitation")
+        samples = {key: [] for key in keys}
+        previous = None  # (x~_k, Y(x~_k), point terms at x~_k, u_k) of the last step
+        started = time.perf_counter()
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(steps + 1):
+                t = k * h
+                if previous is not None:
+                    for identifier in distinct:
+                        identifier.observe(previous[0], previous[1], game.input_effect(previous[2], previous[3]), measured)
+                terms = game.point_terms(measured[None, :])
+                regressor = drift_regressor_at(game.model, measured) if identified else None
+                controls = game.policy(terms, learner_state.actor)
+                if self._probed:
+                    controls = controls + np.stack([probe.signal(t, m) for probe in self.probing])
+                if identified:
+                    controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
+                                                    for i, e in enumerate(identifiers)])
+                theta = np.stack([identifiers[i].theta for i in identified]) if identified else None
+                evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
+                if k % every == 0 or k == steps:
+                    cx, rank = self.learner.assumption1(evaluation)
+                    status = [None if e is None else e.status() for e in identifiers]
+                    for key, value in (
+                        ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :mi] for i, mi in enumerate(game.input_dims)])),
+                        ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
+                        ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
+                        ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
+                        ("theta", np.array([np.full(q, np.nan) if st is None else st.theta for st in status])),
+                        ("lambda_min", np.array([np.nan if st is None else st.lambda_min for st in status])),
+                        ("excitation", np.array([False if st is None else st.excitation_active for st in status])),
+                    ):
+                        samples[key].append(value)
+                if k == steps:
+                    break
+                true_terms = terms if noise.sigma == 0.0 else game.point_terms(state[None, :])
+                state = state + h * game.state_derivative(true_terms, controls)
+                learner_state.flat += h * evaluation.rate.flat
+                for identifier in distinct:
+                    identifier.advance(h)
+                previous = (measured, regressor, terms, controls)
+                measured = noise.measure(state)
+                if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
+                    state.sum() + learner_state.flat.sum() + sum(float(e.theta.sum()) for e in distinct)
+                ):
+                    raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state, weights or theta_hat); reduce run.time_step or the gains")
+        wall = time.perf_counter() - started
+        stacked = {key: np.array(value) for key, value in samples.items()}
+        return Trajectory(
+            time=stacked["time"], state=stacked["state"], controls=stacked["controls"],
+            critic=stacked["critic"], actor=stacked["actor"], gamma_norm=stacked["gamma_norm"],
+            bellman_error=stacked["delta"], cx=stacked["cx"], rank=stacked["rank"],
+            steps=steps, wall_time_s=wall, final_state=state, final_learner=learner_state,
+            theta=stacked["theta"] if identified else None,
+            identifier_lambda_min=stacked["lambda_min"] if identified else None,
+            excitation_active=stacked["excitation"] if identified else None,
+            final_identifiers=[None if e is None else e.status() for e in identifiers] if identified else None,
+        )
+
+
+def _padded(values: np.ndarray, size: int) -> np.ndarray:
+    if values.size == size:
+        return values
+    padded = np.zeros(size)
+    padded[: values.size] = values
+    return padded

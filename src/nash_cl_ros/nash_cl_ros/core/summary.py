@@ -8,9 +8,17 @@ import numpy as np
 from .references import ideal_weights
 
 
-def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None) -> dict:
-    """Learned weights against W_i* where known; errors are max-abs and relative 2-norm."""
+def true_drift_parameters(game):
+    """The plant's theta of f(x) = Y(x) theta where the model knows it, else None."""
+    theta = getattr(game.model, "drift_parameters", None)
+    return None if theta is None else np.asarray(theta, dtype=float)
+
+
+def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None, theta_hat=None) -> dict:
+    """Learned weights against W_i* where known; errors are max-abs and relative 2-norm.
+    ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta."""
     ideal = ideal_weights(config.game, game)
+    theta = true_drift_parameters(game)
     players = []
     for i in range(game.num_players):
         entry = {
@@ -22,7 +30,14 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
             "actor_error": None,
             "critic_relative_error": None,
             "cx": None if cx is None else float(cx[i]),
+            "theta_hat": None,
+            "theta_error": None,
         }
+        estimate = None if theta_hat is None else theta_hat[i]
+        if estimate is not None and len(estimate):
+            entry["theta_hat"] = [float(v) for v in estimate]
+            if theta is not None and len(estimate) == theta.size:
+                entry["theta_error"] = float(np.abs(np.asarray(estimate, dtype=float) - theta).max())
         if ideal[i] is not None:
             entry["critic_error"] = float(np.abs(critic[i] - ideal[i]).max())
             entry["actor_error"] = float(np.abs(actor[i] - ideal[i]).max())
@@ -38,6 +53,7 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
         "steps_per_second": float(steps / wall_time_s) if wall_time_s > 0 else None,
         "basis": game.bases[0].names(),
         "players": players,
+        "theta": None if theta is None else [float(v) for v in theta],
     }
     result.update(extra or {})
     return result
@@ -62,6 +78,8 @@ def format_table(summary: dict) -> str:
         lines.append(f"{'':>6}  {'ideal':8} {_fmt(entry['ideal_weights']):<40}")
         if entry["cx"] is not None:
             lines.append(f"{'':>6}  {'c_x':8} {entry['cx']:.4e}")
+        if entry.get("theta_hat") is not None:
+            lines.append(f"{'':>6}  {'theta^':8} {_fmt(entry['theta_hat']):<40} {err('theta_error'):>12}")
     return "\n".join(lines)
 
 

@@ -25,6 +25,27 @@ def stamp(header, clock) -> None:
     header.stamp.sec, header.stamp.nanosec = divmod(ns, 1000000000)
 
 
+def fill_diagnostics(msg, diag) -> None:
+    """A LearningDiagnostics message's learning fields from core.agents.PlayerDiagnostics."""
+    msg.critic_weights = doubles(diag.critic_weights)
+    msg.actor_weights = doubles(diag.actor_weights)
+    msg.gamma = doubles(diag.gamma)
+    msg.bellman_error = diag.bellman_error
+    msg.bellman_error_extrapolation_rms = diag.bellman_error_extrapolation_rms
+    msg.cx = diag.cx
+    msg.rank = diag.rank
+    msg.gamma_norm = diag.gamma_norm
+    status = diag.identifier
+    if status is not None:
+        msg.theta_hat = doubles(status.theta)
+        msg.identifier_lambda_min = status.lambda_min
+        msg.identifier_lambda_max = status.lambda_max
+        msg.identifier_rank = status.rank
+        msg.identifier_stack_count = status.stack_count
+        msg.identifier_excitation_active = status.excitation_active
+        msg.identifier_identified = status.identified
+
+
 def make_executor(context=None, events: bool = True):
     """The executor the nodes spin in.
 

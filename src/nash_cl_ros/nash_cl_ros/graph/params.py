@@ -31,6 +31,7 @@ _TYPES = {
     "integer": ParameterType.PARAMETER_INTEGER,
     "integer_array": ParameterType.PARAMETER_INTEGER_ARRAY,
     "string": ParameterType.PARAMETER_STRING,
+    "bool": ParameterType.PARAMETER_BOOL,
 }
 # The gains a running player accepts through set_parameters (validated as a whole).
 RUNTIME_GAINS = ("eta_c1", "eta_c2", "eta_a1", "eta_a2", "beta", "nu", "gamma_max")
@@ -75,6 +76,8 @@ RUN_SPECS = [
     Spec("initial_state", "double_array", "Initial state x(0), n values."),
     Spec("record_every", "integer", "Diagnostics are published every this many steps (and at the last).", 1, 1, INT_MAX),
     Spec("control_rate", "double", "Realtime mode: timer rate in Hz (0 = 1 / time_step).", 0.0, 0.0, math.inf),
+    Spec("measurement_noise", "double", "Standard deviation of the noise the plant adds to the state it publishes.", 0.0, 0.0, math.inf),
+    Spec("noise_seed", "integer", "Seed of the measurement noise.", 0, 0, INT_MAX),
 ]
 
 LEARNER_SPECS = [
@@ -97,6 +100,23 @@ LEARNER_SPECS = [
     Spec("extrapolation.points", "double_array", "List: M x n points, row-major."),
     Spec("probing.amplitude", "double", "Probing signal amplitude a (baseline exploration).", None, 0.0, math.inf),
     Spec("probing.frequencies", "double_array", "Probing signal frequencies w_k in rad/s."),
+    Spec("identifier.enabled", "bool", "Identify the drift f(x) = Y(x) theta online instead of using the true f."),
+    Spec("identifier.theta_initial", "double_array", "Initial estimate theta_hat(0), q values (default zeros)."),
+    Spec("identifier.gain", "double", "k_theta of the identifier law (0 = auto, normalised by the stack).", None, 0.0, math.inf),
+    Spec("identifier.step_fraction", "double", "Auto gain: h k lambda_max(Gamma S), below 2.", None, 0.0, 2.0),
+    Spec("identifier.gamma", "double_array", "Gamma_theta: q values (diagonal) or q x q row-major (default identity)."),
+    Spec("identifier.instantaneous_gain", "double", "Weight of the latest pair beside the stack (0 = off).", None, 0.0, math.inf),
+    Spec("identifier.stack_size", "integer", "History stack size M_theta.", None, 1, INT_MAX),
+    Spec("identifier.window", "integer", "Steps per recorded pair.", None, 1, INT_MAX),
+    Spec("identifier.pair_form", "string", "integral (default; derivative-free) or derivative (Savitzky-Golay x').", None),
+    Spec("identifier.derivative_window", "integer", "Derivative form: Savitzky-Golay frame length (odd).", None, 1, INT_MAX),
+    Spec("identifier.derivative_order", "integer", "Derivative form: Savitzky-Golay polynomial order.", None, 1, INT_MAX),
+    Spec("identifier.excitation.mode", "string", "Finite excitation: auto (while the stack is ill-conditioned), on or off.", None),
+    Spec("identifier.excitation.amplitude", "double", "Excitation amplitude.", None, 0.0, math.inf),
+    Spec("identifier.excitation.frequencies", "double_array", "Excitation base frequencies in rad/s."),
+    Spec("identifier.excitation.duration", "double", "Longest excitation in seconds from the start.", None, 0.0, math.inf),
+    Spec("identifier.excitation.threshold", "double", "Stack lambda_min / lambda_max that counts as identified.", None, 0.0, 1.0),
+    Spec("identifier.excitation.seed", "integer", "Seed of the excitation's frequencies and phases.", None, 0, INT_MAX),
 ]
 
 
@@ -121,10 +141,14 @@ def _coerce(full_name: str, kind: str, value):
             if any(isinstance(v, (bool, str)) or float(v) != int(v) for v in values):
                 raise TypeError
             return [int(v) for v in values]
+        if kind == "bool":
+            if not isinstance(value, bool):
+                raise TypeError
+            return value
         return str(value)
     except (TypeError, ValueError, OverflowError):
         wanted = {"double": "a number", "integer": "an integer", "double_array": "a list of numbers",
-                  "integer_array": "a list of integers", "string": "a string"}[kind]
+                  "integer_array": "a list of integers", "string": "a string", "bool": "true or false"}[kind]
         raise ConfigError(full_name, f"must be {wanted}, got {value!r}") from None
 
 

@@ -41,7 +41,8 @@ class PlantNode(Node):
             0, 10000,
         )
         self.frame_id = game.name
-        self.plant = PlantAgent(game.build(), self.config.run.initial_state, self.config.run.time_step)
+        run = self.config.run
+        self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed)
         self.input_dims = game.input_dims
         self.num_steps = self.config.run.num_steps
         self.finish_requested = False
@@ -82,7 +83,8 @@ class PlantNode(Node):
         msg.header.frame_id = self.frame_id
         msg.step = self.plant.step
         msg.time = t
-        msg.x = doubles(self.plant.state)
+        msg.x = doubles(self.plant.measured)  # the state plus the measurement noise, if any
+        msg.applied_controls = doubles(self.plant.applied)
         self.state_pub.publish(msg)
         clock = Clock()
         seconds = int(t)

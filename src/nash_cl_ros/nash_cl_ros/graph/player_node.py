@@ -29,7 +29,7 @@ from rclpy.node import Node
 from . import topics
 from ..core.agents import PlayerAgent
 from ..core.errors import ConfigError
-from .node_util import Finisher, doubles, stamp
+from .node_util import Finisher, doubles, fill_diagnostics, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -99,7 +99,7 @@ class PlayerNode(Node):
     # -- lockstep -------------------------------------------------------------------------
     def _on_state(self, msg: State):
         if msg.step >= self.agent.step:
-            self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time)
+            self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time, np.frombuffer(msg.applied_controls, dtype=float))
             self._advance()
 
     def _on_bundle(self, msg: ActorWeightsBundle):
@@ -118,7 +118,8 @@ class PlayerNode(Node):
             if state is None:
                 return
             if self.control_step < k:
-                self._publish_control(k, *state)
+                self.agent.observe(k, state[0], state[2])  # the identifier's data of step k - 1
+                self._publish_control(k, state[0], state[1])
             bundle = self.bundles.pop(k, None)
             if bundle is None:
                 return
@@ -154,14 +155,7 @@ class PlayerNode(Node):
         msg = LearningDiagnostics(player=self.index, step=self.agent.step)
         stamp(msg.header, self.clock)
         msg.header.frame_id = self.frame_id
-        msg.critic_weights = doubles(diag.critic_weights)
-        msg.actor_weights = doubles(diag.actor_weights)
-        msg.gamma = doubles(diag.gamma)
-        msg.bellman_error = diag.bellman_error
-        msg.bellman_error_extrapolation_rms = diag.bellman_error_extrapolation_rms
-        msg.cx = diag.cx
-        msg.rank = diag.rank
-        msg.gamma_norm = diag.gamma_norm
+        fill_diagnostics(msg, diag)
         msg.late_steps = self.late_steps
         msg.lost_messages = self.lost_messages
         self.diag_pub.publish(msg)
@@ -171,7 +165,7 @@ class PlayerNode(Node):
         if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
             self.lost_messages += msg.step - self.latest_state[0] - 1
         if self.latest_state is None or msg.step > self.latest_state[0]:
-            self.latest_state = (msg.step, np.array(msg.x), msg.time)
+            self.latest_state = (msg.step, np.array(msg.x), msg.time, np.array(msg.applied_controls))
             self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_bundle_rt(self, msg: ActorWeightsBundle):
@@ -203,7 +197,7 @@ class PlayerNode(Node):
             return
         if self.checkpoint is not None:
             msg = self.checkpoint
-            self.agent.restore(msg.step, msg.critic_weights, msg.gamma, msg.actor_weights)
+            self.agent.restore(msg.step, msg.critic_weights, msg.gamma, msg.actor_weights, msg.theta_hat)
             self.late_steps, self.lost_messages = msg.late_steps, msg.lost_messages
             self.get_logger().info(f"rejoining from the checkpoint of step {msg.step}")
             self._join()
@@ -223,6 +217,8 @@ class PlayerNode(Node):
 
     game_state = None
 
+    observed_step = -1
+
     def _join(self):
         self.joined = True
         self._join_timer.cancel()
@@ -236,8 +232,11 @@ class PlayerNode(Node):
         # executor's wait set under it); idle until joined.
         if not self.joined or self.latest_state is None or self.latest_bundle is None:
             return  # nothing to act on yet (not a step)
-        state_step, x, t = self.latest_state
+        state_step, x, t, applied = self.latest_state
         bundle_step, bundle = self.latest_bundle
+        if state_step != self.observed_step:  # a new state: one step of the identifier's data
+            self.agent.observe(state_step, x, applied)
+            self.observed_step = state_step
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
         # publish once a period, so a fresh one is at most one period plus delivery old).
         now = self.clock.now().nanoseconds

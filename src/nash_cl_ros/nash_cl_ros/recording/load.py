@@ -31,6 +31,7 @@ class Recording:
     first_ns: Optional[int] = None
     last_ns: Optional[int] = None
     states: dict = field(default_factory=dict)  # step -> (t, x)
+    applied_controls: dict = field(default_factory=dict)  # step -> inputs applied over step - 1 (State.applied_controls)
     bundles: dict = field(default_factory=dict)  # step -> (N, p) array (source_steps, present kept aside)
     bundle_sources: dict = field(default_factory=dict)  # step -> source_steps
     controls: dict = field(default_factory=dict)  # player (1-based) -> {step: u}
@@ -82,6 +83,7 @@ def load_recording(path) -> Recording:
         msg = decoder.decode(message)
         if kind == "state":
             rec.states[int(msg.step)] = (float(msg.time), _array(msg.x))
+            rec.applied_controls[int(msg.step)] = _array(msg.applied_controls)
         elif kind == "actor_weights_bundle":
             rec.bundles[int(msg.step)] = _array(msg.actor_weights).reshape(int(msg.num_players), int(msg.basis_size))
             rec.bundle_sources[int(msg.step)] = [int(s) for s in msg.source_steps]
@@ -101,6 +103,11 @@ def load_recording(path) -> Recording:
                 "gamma_norm": float(msg.gamma_norm),
                 "late_steps": int(msg.late_steps),
                 "lost_messages": int(msg.lost_messages),
+                "theta_hat": _array(msg.theta_hat),
+                "identifier_lambda_min": float(msg.identifier_lambda_min),
+                "identifier_rank": int(msg.identifier_rank),
+                "identifier_excitation_active": bool(msg.identifier_excitation_active),
+                "identifier_identified": bool(msg.identifier_identified),
             }
         else:
             rec.status.append(msg)

@@ -12,6 +12,7 @@ import numpy as np
 from .load import Recording
 
 PLOTS = ("weights", "state", "controls", "bellman_errors", "cx")
+IDENTIFIER_PLOT = "identifier"  # written where a player identified the drift
 
 
 def _pyplot():
@@ -125,6 +126,36 @@ def write_plots(rec: Recording, out_dir, config=None, game=None, ideal=None) -> 
     ax.set_xlabel("t [s]")
     ax.grid(alpha=0.3)
     save(fig, "cx")
+
+    identifying = [player for player in sorted(rec.diagnostics)
+                   if any(d["theta_hat"].size for d in rec.diagnostics[player].values())]
+    if identifying:
+        theta = None if game is None else getattr(game.model, "drift_parameters", None)
+        fig, axes = plt.subplots(len(identifying) + 1, 1, figsize=(9, 3.2 * (len(identifying) + 1)), squeeze=False)
+        for ax, player in zip(axes[:, 0], identifying):
+            diags = {k: d for k, d in rec.diagnostics[player].items() if d["theta_hat"].size}
+            t, estimate = _series(diags, h, lambda d: d["theta_hat"])
+            _, probing = _series(diags, h, lambda d: float(d["identifier_excitation_active"]))
+            for j in range(estimate.shape[1]):
+                ax.plot(t, estimate[:, j], color=f"C{j % 10}", label=f"theta^_{j + 1}")
+                if theta is not None and len(theta) == estimate.shape[1]:
+                    ax.axhline(theta[j], color=f"C{j % 10}", linestyle=":", linewidth=1)
+            if probing.any():
+                ax.fill_between(t, 0, 1, where=probing > 0, transform=ax.get_xaxis_transform(), color="0.85", label="excitation")
+            ax.set_title(f"player {player}: drift parameters theta^ (solid)" + (", true theta (dotted)" if theta is not None else ""))
+            ax.set_xlabel("t [s]")
+            ax.legend(fontsize=7, ncol=4, loc="best")
+            ax.grid(alpha=0.3)
+        ax = axes[-1, 0]
+        for player in identifying:
+            diags = {k: d for k, d in rec.diagnostics[player].items() if d["theta_hat"].size}
+            t, smallest = _series(diags, h, lambda d: d["identifier_lambda_min"])
+            ax.semilogy(t, np.maximum(smallest, 1e-300), color=f"C{player - 1}", label=f"player {player}")
+        ax.set_title("history stack: lambda_min(sum Y_j' Y_j)  (> 0: theta identifiable)")
+        ax.set_xlabel("t [s]")
+        ax.legend()
+        ax.grid(alpha=0.3, which="both")
+        save(fig, IDENTIFIER_PLOT)
     return written
 
 
@@ -142,7 +173,7 @@ def summary(rec: Recording, config=None, game=None) -> dict:
     players = sorted(set(rec.diagnostics) | set(rec.actor_weights))
     num = config.game.num_players if config is not None else (max(players) if players else 0)
     p = config.game.basis_size if config is not None else 0
-    critic, actor, cx = [], [], []
+    critic, actor, cx, theta_hat = [], [], [], []
     for i in range(1, num + 1):
         diags = rec.diagnostics.get(i, {})
         weights = rec.actor_weights.get(i, {})
@@ -151,17 +182,19 @@ def summary(rec: Recording, config=None, game=None) -> dict:
             critic.append(last["critic"])
             actor.append(last["actor"])
             cx.append(last["cx"])
+            theta_hat.append(last["theta_hat"] if last["theta_hat"].size else None)
         else:
             size = p or (len(next(iter(weights.values()))) if weights else 0)
             critic.append(np.full(size, np.nan))
             actor.append(weights[max(weights)] if weights else np.full(size, np.nan))
             cx.append(np.nan)
+            theta_hat.append(None)
     last_step = max(rec.states) if rec.states else 0
     t_final, x_final = rec.states[last_step] if rec.states else (0.0, np.zeros(0))
     wall = (rec.last_ns - rec.first_ns) / 1e9 if rec.first_ns is not None else 0.0
     extra = {"recording": rec.path, "complete": rec.complete, "mode": rec.mode}
     if config is not None:
-        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra)
+        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra, theta_hat=theta_hat)
     return {
         "game": "(unknown: no params file in the recording)", "config": None, "t_final": float(t_final),
         "x_final": [float(v) for v in x_final], "steps": int(last_step), "wall_time_s": wall,

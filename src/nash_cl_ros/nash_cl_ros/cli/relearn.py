@@ -79,7 +79,7 @@ def run(args) -> int:
           f"(steps {result['first_step']}..{result['last_step']}, {result['mode']} run), compared with "
           f"{result['compared']['diagnostics']} recorded diagnostics and {result['compared']['actor_weights']} actor weights")
     for key in ("critic", "actor", "gamma") + (("theta_hat",) if result["identifies"] else ()):
-        print(f"  max |{key:9} - recorded| = {worst[key]:.3e}")
+        print(f"  max |{key:6} - recorded| = {worst[key]:.3e}")
     if result["compared"]["diagnostics"] == 0:
         print("  nothing to compare: the recording has no state/bundle/diagnostics sequence for this player")
         return 1

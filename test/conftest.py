@@ -55,3 +55,21 @@ def recorded_run(ros_context, tmp_path_factory):
         published, _ = run_synthetic(ros_context, out, STEPS, params, chunk_size=CHUNK_SIZE, **{"run.duration": STEPS * 0.001})
         _RECORDING_CACHE["run"] = (out, published, params)
     return _RECORDING_CACHE["run"]
+
+
+IDENTIFIER_STEPS = 400  # 8 integral pairs of 50 steps: theta_hat identified (q = 6); < the QoS depth
+
+
+@pytest.fixture
+def recorded_identifier_run(ros_context, tmp_path_factory):
+    """Like ``recorded_run``, of config/two_player_unknown_drift.yaml for IDENTIFIER_STEPS steps."""
+    from recording_helpers import CHUNK_SIZE, run_synthetic, short_params_file
+
+    if "identifier" not in _RECORDING_CACHE:
+        base = tmp_path_factory.mktemp("recorded_identifier")
+        duration = IDENTIFIER_STEPS * 0.001
+        params = short_params_file(base, duration=duration, source="two_player_unknown_drift.yaml")
+        out = base / "run"
+        published, _ = run_synthetic(ros_context, out, IDENTIFIER_STEPS, params, chunk_size=CHUNK_SIZE, **{"run.duration": duration})
+        _RECORDING_CACHE["identifier"] = (out, published, params)
+    return _RECORDING_CACHE["identifier"]

@@ -20,9 +20,9 @@ def recorder_executable() -> str:
     return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", "recorder")
 
 
-def short_params_file(directory: Path, duration: float) -> Path:
-    """config/two_player.yaml with a shorter run.duration."""
-    document = yaml.safe_load((ROOT / "config" / "two_player.yaml").read_text())
+def short_params_file(directory: Path, duration: float, source: str = "two_player.yaml") -> Path:
+    """config/two_player.yaml (or ``source``) with a shorter run.duration."""
+    document = yaml.safe_load((ROOT / "config" / source).read_text())
     document["/**"]["ros__parameters"]["run"]["duration"] = duration
     path = directory / "params.yaml"
     path.write_text(yaml.safe_dump(document, sort_keys=False))

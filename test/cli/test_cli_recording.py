@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from nash_cl_ros.recording.report import PLOTS
+from nash_cl_ros.recording.report import IDENTIFIER_PLOT, PLOTS
 from recording_helpers import STEPS, cli
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -45,3 +45,39 @@ def test_report_defaults_to_run_report(recorded_run):
     code, out, err = cli("report", bag_dir)
     assert code == 0, err
     assert all((bag_dir / "report" / f"{name}.png").is_file() for name in PLOTS)
+
+
+@pytest.mark.parametrize("player", [1, 2])
+def test_relearn_reproduces_a_run_with_the_identifier_exactly(recorded_identifier_run, player):
+    """The recorded states' applied inputs feed the player's identifier as in the node."""
+    bag_dir, _, _ = recorded_identifier_run
+    code, out, err = cli("relearn", bag_dir, "--player", player)
+    assert code == 0, out + err
+    assert "reproduced exactly" in out
+    assert "max |theta_hat - recorded| = 0.000e+00" in out
+
+
+def test_report_and_info_show_theta_hat_against_theta(recorded_identifier_run, tmp_path):
+    bag_dir, _, _ = recorded_identifier_run
+    out_dir = tmp_path / "report"
+    code, out, err = cli("report", bag_dir, "--out", out_dir)
+    assert code == 0, err
+    data = (out_dir / f"{IDENTIFIER_PLOT}.png").read_bytes()
+    assert data.startswith(PNG_SIGNATURE) and len(data) > 5000
+    summary = json.loads((out_dir / "summary.json").read_text())
+    assert summary["theta"] == [1.0, -2.0, -0.5, -1.0, 0.25, 0.25]
+    for player in summary["players"]:
+        assert len(player["theta_hat"]) == 6 and player["theta_error"] < 1e-9
+    assert "theta^" in out
+    code, out, err = cli("info", bag_dir)
+    assert code == 0, err
+    lines = [line for line in out.splitlines() if "|theta^ - theta|" in line]
+    assert len(lines) == 2 and "identified" in lines[0] and "NOT" not in lines[0]
+    assert float(lines[0].split("|theta^ - theta| = ")[1].split(",")[0]) < 1e-9
+
+
+def test_report_of_a_run_without_the_identifier_draws_no_identifier_plot(recorded_run, tmp_path):
+    bag_dir, _, _ = recorded_run
+    code, _, err = cli("report", bag_dir, "--out", tmp_path / "r")
+    assert code == 0, err
+    assert not (tmp_path / "r" / f"{IDENTIFIER_PLOT}.png").exists()

@@ -41,10 +41,13 @@ def _one_player_lq(tmp_path):
     return path
 
 
-@pytest.mark.parametrize("game", ["two_player", "three_player_lq", "one_player_lq"])
-def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game):
+@pytest.mark.parametrize("game, noise", [("two_player", 0.0), ("three_player_lq", 0.0), ("one_player_lq", 0.0),
+                                         ("two_player_unknown_drift", 0.0), ("two_player_unknown_drift", 1e-3)])
+def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
     """run_game.sh: every node its own process over DDS; the result equals Simulator (euler).
-    Two and three players: the coordinator leaves the state alone; one player: it takes it."""
+    Two and three players: the coordinator leaves the state alone; one player: it takes it.
+    Unknown drift: each player's identifier, fed by the plant's applied inputs, gives the
+    simulator's theta_hat; with measurement noise the plant draws the simulator's noise."""
     from nash_cl_ros.core.config import load_params_file
     from nash_cl_ros.core.simulator import Simulator
 
@@ -53,16 +56,27 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game):
     out = tmp_path / "result.json"
     result = subprocess.run(
         ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--duration", str(duration), "--no-record",
-         "--json", str(out), "--timeout", "150"],
+         "--json", str(out), "--timeout", "150"] + (["--measurement-noise", str(noise)] if noise else []),
         cwd=ROOT, capture_output=True, text=True, timeout=180,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "critic" in result.stdout and "ideal" in result.stdout  # the simulate table
     graph = json.loads(out.read_text())
-    trajectory = Simulator(load_params_file(config, {"duration": duration, "integrator": "euler"})).run()
+    overrides = {"duration": duration, "integrator": "euler", "measurement_noise": noise}
+    trajectory = Simulator(load_params_file(config, overrides)).run()
+    if trajectory.final_identifiers is not None:
+        assert graph["theta"] == pytest.approx([1.0, -2.0, -0.5, -1.0, 0.25, 0.25])
+        for i, player in enumerate(graph["players"]):
+            assert player["theta_hat"] is not None and player["theta_error"] is not None
+            assert _relative(player["theta_hat"], trajectory.final_identifiers[i].theta) < 1e-9
+    else:
+        assert all(player["theta_hat"] is None for player in graph["players"])
     assert graph["steps"] == trajectory.steps == 300
     assert graph["mode"] == "lockstep"
-    assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
+    if noise:  # the graph reports the state it saw, the measured one; the weights say whether it was the same
+        assert np.abs(np.asarray(graph["x_final"]) - trajectory.final_state).max() < 6 * noise
+    else:
+        assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
     for i, player in enumerate(graph["players"]):
         assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < 1e-9
         assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < 1e-9

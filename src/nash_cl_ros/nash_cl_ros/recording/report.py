@@ -150,7 +150,9 @@ def write_plots(rec: Recording, out_dir, config=None, game=None, ideal=None) -> 
         for player in identifying:
             diags = {k: d for k, d in rec.diagnostics[player].items() if d["theta_hat"].size}
             t, smallest = _series(diags, h, lambda d: d["identifier_lambda_min"])
-            ax.semilogy(t, np.maximum(smallest, 1e-300), color=f"C{player - 1}", label=f"player {player}")
+            # Before the stack has q pairs lambda_min is 0 (or round-off): not drawn.
+            shown = np.where(smallest > 1e-12 * max(smallest.max(), 1e-300), smallest, np.nan)
+            ax.semilogy(t, shown, color=f"C{player - 1}", label=f"player {player}")
         ax.set_title("history stack: lambda_min(sum Y_j' Y_j)  (> 0: theta identifiable)")
         ax.set_xlabel("t [s]")
         ax.legend()

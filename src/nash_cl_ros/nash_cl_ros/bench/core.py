@@ -13,7 +13,8 @@ from ..core.config import load_params_file
 from ..core.generated import lq_game_config
 from ..core.simulator import Simulator, initial_learner_state
 
-DEFAULT_CONFIG = Path(__file__).resolve().parents[3] / "config" / "two_player.yaml"
+DEFAULT_CONFIG = Path(__file__).resolve().parents[4] / "config" / "two_player.yaml"
+UNKNOWN_DRIFT_CONFIG = DEFAULT_CONFIG.with_name("two_player_unknown_drift.yaml")
 
 
 def _step_cost(config, steps: int, repeats: int) -> float:
@@ -46,6 +47,21 @@ def _naive_step_cost(config, steps: int) -> float:
     return (time.perf_counter() - started) / steps
 
 
+def _identifier_cost(config, steps: int, rounds: int) -> None:
+    """The default game with every player identifying f against the same game with f known,
+    alternating the two so that both see the same machine load; best of ``rounds`` each."""
+    unknown = load_params_file(UNKNOWN_DRIFT_CONFIG)
+    known_cost, identifier_cost = np.inf, np.inf
+    for _ in range(rounds):
+        known_cost = min(known_cost, _step_cost(config, steps, 1))
+        identifier_cost = min(identifier_cost, _step_cost(unknown, steps, 1))
+    print(f"\nunknown drift ({UNKNOWN_DRIFT_CONFIG.name}: each player's identifier on), {steps} steps from x(0), "
+          f"best of {rounds} alternating runs")
+    print(f"  f known:           {1 / known_cost:10.0f} steps/s  ({known_cost * 1e6:7.1f} us/step)")
+    print(f"  identifier on:     {1 / identifier_cost:10.0f} steps/s  ({identifier_cost * 1e6:7.1f} us/step)")
+    print(f"  step cost identifier / known: {identifier_cost / known_cost:.2f}x (target <= 1.3x)")
+
+
 def run(args) -> int:
     quick = getattr(args, "quick", False)
     config = load_params_file(DEFAULT_CONFIG)
@@ -59,6 +75,7 @@ def run(args) -> int:
     print(f"  per-point loop (core/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
     print(f"  speed-up vectorised / loop: {loop / vectorised:.0f}x;  10 s game runs "
           f"{10.0 / (config.run.num_steps * vectorised):.1f}x faster than real time")
+    _identifier_cost(config, 1000 if quick else 3000, 3 if quick else 5)
     players, points = (2, 4, 8), (25, 100, 400)
     steps = 300 if quick else 1000
     print(f"\nstep cost [us] of an N-player LQ game (n = 2, p = 3), {steps} steps, best of 3")

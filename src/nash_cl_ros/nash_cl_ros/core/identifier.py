@@ -81,6 +81,7 @@ class Identifier:
         self._latest = (np.zeros((q, q)), np.zeros(q))  # Y_l' Y_l, Y_l' y_l (instantaneous term)
         self._law_matrix = np.zeros((q, q))  # k Gamma S, the law is theta' = b - A theta
         self._law_vector = np.zeros(q)  # k Gamma b
+        self._set_step()
         self._eigenvalues = np.zeros(q)
         self.pairs_refused = 0
         self._stack_size = M
@@ -109,30 +110,35 @@ class Identifier:
         return self._law_vector - self._law_matrix @ self.theta
 
     def advance(self, time_step: float) -> None:
-        """One explicit Euler step of theta_hat (with the learner's step)."""
-        self.theta = self.theta + time_step * self.rate()
+        """One explicit Euler step of theta_hat (with the learner's step): theta + h (b - A theta),
+        as (I - h A) theta + h b with both factors formed when the stack changes."""
+        if time_step == self.time_step:
+            self.theta = self._step_matrix @ self.theta + self._step_vector
+        else:
+            self.theta = self.theta + time_step * self.rate()
 
     # -- data ----------------------------------------------------------------------------------
 
     def observe(self, state, regressor, input_term, next_state) -> bool:
         """One step of data: x_k, Y(x_k) (n, q), sum_j g_j(x_k) u_jk (n,), and x_{k+1}.
         Returns whether the stack changed."""
-        h = self.time_step
         if self.settings.pair_form == "derivative":
             return self._observe_derivative(state, regressor, input_term, next_state)
+        # Sums of Y and g u over the window, times h once at its end.
         if self._window_steps == 0:
             self._window_start = np.array(state, dtype=float)
-            self._sum_regressor = h * regressor
-            self._sum_input = h * input_term
+            self._sum_regressor = np.array(regressor, dtype=float)
+            self._sum_input = np.array(input_term, dtype=float)
         else:
-            self._sum_regressor = self._sum_regressor + h * regressor
-            self._sum_input = self._sum_input + h * input_term
+            self._sum_regressor += regressor
+            self._sum_input += input_term
         self._window_steps += 1
         if self._window_steps < self.settings.window:
             return False
         self._window_steps = 0
-        target = np.asarray(next_state, dtype=float) - self._window_start - self._sum_input
-        return self._offer(self._sum_regressor, target)
+        h = self.time_step
+        target = np.asarray(next_state, dtype=float) - self._window_start - h * self._sum_input
+        return self._offer(h * self._sum_regressor, target)
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
@@ -206,13 +212,19 @@ class Identifier:
             top = float(np.linalg.eigvalsh(total)[-1])
             if top <= 0.0:
                 self._law_matrix, self._law_vector = np.zeros_like(total), np.zeros_like(total_target)
+                self._set_step()
                 self._update_excitation()
                 return
             gamma = np.linalg.inv(total + AUTO_REGULARISATION * top * np.eye(self.num_params))
             gain = self.settings.step_fraction / self.time_step
         self._law_matrix = gain * (gamma @ total)
         self._law_vector = gain * (gamma @ total_target)
+        self._set_step()
         self._update_excitation()
+
+    def _set_step(self) -> None:
+        self._step_matrix = np.eye(self.num_params) - self.time_step * self._law_matrix
+        self._step_vector = self.time_step * self._law_vector
 
     def _weighted_lambda_max(self, information) -> float:
         """lambda_max(Gamma S) = lambda_max(L' S L) with Gamma = L L' (real: S is PSD)."""

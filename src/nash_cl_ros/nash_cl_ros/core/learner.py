@@ -193,20 +193,32 @@ class Learner:
                 jacobian = jacobians[:, 0] if jacobians.shape[1] == 1 else jacobians[:, self.players[k]]
                 self._sigma_regressor[row, 1 : 1 + len(points)] = jacobian @ model.drift_regressor(points)
         self._sigma_regressor_2d = self._sigma_regressor.reshape(len(self.identified), slots * p, q)
+        self._theta_key = None  # theta_hat whose drift terms the points' slots hold
         self._all_identified = len(self.identified) == len(self.players)
 
     def _write_identified_drift(self, terms: PointTerms, theta: np.ndarray, regressor: np.ndarray) -> None:
-        """sigma_i' Y theta_hat_i at every slot of the identified players (eq. deltaiHat with f_hat)."""
+        """sigma_i' f_hat = (sigma_i' Y) theta_hat_i at every slot of the identified players (eq.
+        deltaiHat with f_hat). The points' part changes only with theta_hat, which settles to a
+        fixed value once identified, so it is rewritten only when theta_hat changed."""
+        key = theta.tobytes()
+        if key != self._theta_key:
+            self._theta_key = key
+            drift = (self._sigma_regressor_2d @ theta[:, :, None]).reshape(self._sigma_regressor.shape[:3])
+            if self._all_identified:
+                self.regressor[:, :, :, 0] = drift
+            else:
+                self.regressor[self.identified, :, :, 0] = drift
+        # slot 0, the trajectory point: sigma_i'(x) (Y(x) theta_hat_i)
+        f_hat = theta @ regressor.T  # (P_id, n)
         jacobians = terms.jacobians[0]
-        if jacobians.shape[0] == 1:
-            self._sigma_regressor[:, 0] = jacobians[0] @ regressor
+        if jacobians.shape[0] == 1:  # one basis for all
+            slot = f_hat @ jacobians[0].T
         else:
-            self._sigma_regressor[:, 0] = jacobians[np.asarray(self.players)[self.identified]] @ regressor
-        drift = (self._sigma_regressor_2d @ theta[:, :, None]).reshape(self._sigma_regressor.shape[:3])
+            slot = (jacobians[np.asarray(self.players)[self.identified]] @ f_hat[:, :, None])[..., 0]
         if self._all_identified:
-            self.regressor[:, :, :, 0] = drift
+            self.regressor[:, 0, :, 0] = slot
         else:
-            self.regressor[self.identified, :, :, 0] = drift
+            self.regressor[self.identified, 0, :, 0] = slot
 
     def set_gains(self, local: int, gains: LearnerGains) -> None:
         """Replace one local player's gains, all or nothing (validated first)."""

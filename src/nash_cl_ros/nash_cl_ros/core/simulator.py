@@ -212,6 +212,7 @@ class Simulator:
         distinct = list({id(e): e for e in identifiers if e is not None}.values())
         identified = [i for i, e in enumerate(identifiers) if e is not None]
         q = self.learner.num_drift_params
+        theta = np.zeros((len(identified), q)) if identified else None  # theta_hat of the identified players, refilled each step
         noise = MeasurementNoise(run.measurement_noise, run.noise_seed, game.state_dim)
         state = np.array(run.initial_state, dtype=float)
         measured = noise.measure(state)
@@ -219,23 +220,24 @@ class Simulator:
         N, m = game.num_players, game.max_input_dim
         keys = ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank", "theta", "lambda_min", "excitation")
         samples = {key: [] for key in keys}
-        previous = None  # (x~_k, Y(x~_k), point terms at x~_k, u_k) of the last step
+        previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk) of the last step
         started = time.perf_counter()
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(steps + 1):
                 t = k * h
                 if previous is not None:
                     for identifier in distinct:
-                        identifier.observe(previous[0], previous[1], game.input_effect(previous[2], previous[3]), measured)
+                        identifier.observe(previous[0], previous[1], previous[2], measured)
                 terms = game.point_terms(measured[None, :])
                 regressor = drift_regressor_at(game.model, measured) if identified else None
                 controls = game.policy(terms, learner_state.actor)
                 if self._probed:
                     controls = controls + np.stack([probe.signal(t, m) for probe in self.probing])
-                if identified:
+                if identified and any([e.probing(t) for e in distinct]):
                     controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
                                                     for i, e in enumerate(identifiers)])
-                theta = np.stack([identifiers[i].theta for i in identified]) if identified else None
+                for row, i in enumerate(identified):
+                    theta[row] = identifiers[i].theta
                 evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
                 if k % every == 0 or k == steps:
                     cx, rank = self.learner.assumption1(evaluation)
@@ -252,12 +254,16 @@ class Simulator:
                         samples[key].append(value)
                 if k == steps:
                     break
-                true_terms = terms if noise.sigma == 0.0 else game.point_terms(state[None, :])
-                state = state + h * game.state_derivative(true_terms, controls)
+                if noise.sigma == 0.0:  # the players measure the true state: one g u serves both
+                    effect = game.input_effect(terms, controls)
+                    state = state + h * (terms.drift[0] + effect)  # = state_derivative, term for term
+                else:
+                    effect = game.input_effect(terms, controls)  # g at the measured state, as a player has it
+                    state = state + h * game.state_derivative(game.point_terms(state[None, :]), controls)
                 learner_state.flat += h * evaluation.rate.flat
                 for identifier in distinct:
                     identifier.advance(h)
-                previous = (measured, regressor, terms, controls)
+                previous = (measured, regressor, effect)
                 measured = noise.measure(state)
                 if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
                     state.sum() + learner_state.flat.sum() + sum(float(e.theta.sum()) for e in distinct)

@@ -71,3 +71,35 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
     assert "rejoining from the checkpoint" in nodes["player_2"].output()
     assert all(code == 0 for code in codes.values()), "\n".join(
         f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)
+
+
+def test_realtime_players_identify_the_drift_from_the_applied_inputs(ros_context, tmp_path):
+    """Realtime, every player identifying f: each State carries the inputs the plant applied,
+    so a player's data are exact whenever its timer ticks; a lost state only restarts a window."""
+    from graph_nodes import ROOT
+
+    config = ROOT / "config" / "two_player_unknown_drift.yaml"
+    params = ["run.mode:=realtime", "run.control_rate:=100.0", "run.duration:=600.0", "run.record_every:=20"]
+    probe = Probe(ros_context)
+    nodes = {}
+    try:
+        nodes["coordinator"] = NodeProcess("coordinator", ros_args(config, params), tmp_path, "coordinator")
+        for i in (1, 2):
+            nodes[f"player_{i}"] = NodeProcess.player(i, tmp_path, config=config, params=params)
+        nodes["plant"] = NodeProcess("plant", ros_args(config, params + ["expected_subscribers:=3"]), tmp_path, "plant")
+
+        def identified(player):
+            return any(d.identifier_identified and len(d.theta_hat) == 6 for d in probe.diagnostics.get(player, []))
+
+        probe.until(lambda: identified(1) and identified(2), what="both players' stacks identifying theta",
+                    processes=list(nodes.values()))
+        theta = np.array([1.0, -2.0, -0.5, -1.0, 0.25, 0.25])
+        for player in (1, 2):
+            last = next(d for d in reversed(probe.diagnostics[player]) if d.identifier_identified)
+            assert np.abs(np.array(last.theta_hat) - theta).max() < 1e-6, (player, list(last.theta_hat))
+            assert last.identifier_rank == 6 and last.identifier_lambda_min > 0
+    finally:
+        codes = {name: node.stop() for name, node in nodes.items()}
+        probe.close()
+    assert all(code == 0 for code in codes.values()), "\n".join(
+        f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

@@ -66,7 +66,7 @@ def lockstep_messages(config, num_steps: int | None = None) -> Iterator[tuple[st
         yield BUNDLE, msg
         x = plant.measured.copy()
         for pl in players:
-            pl.observe(k, x, plant.applied)
+            pl.observe(k, x, plant.applied, t)
         controls = [pl.control(x, t) for pl in players]
         for i, u in enumerate(controls):
             msg = Control(player=i + 1, step=k, u=np.asarray(u, float).tolist())

@@ -46,7 +46,7 @@ def relearn(rec: Recording, player: int) -> dict:
     while agent.step < last and agent.step in rec.states and agent.step in rec.bundles:
         k = agent.step
         # What the node does with State k: the identifier's data of step k - 1, then the update.
-        agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()))
+        agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()), rec.states[k][0])
         result = agent.update(rec.states[k][1], rec.bundles[k], h)
         recorded = diagnostics.get(k + 1)
         if recorded is not None:

@@ -51,10 +51,11 @@ class PlayerAgent:
         self._regressor = (None, None)  # (state bytes, Y(x))
         self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
 
-    def observe(self, step: int, state, applied_controls) -> None:
-        """State ``step`` arrived with the inputs the plant applied over the step before it
-        (all players', concatenated): one step of data for the identifier. A gap in the steps
-        (a lost state) or a missing input restarts the identifier's window."""
+    def observe(self, step: int, state, applied_controls, time: float | None = None) -> None:
+        """State ``step`` (at ``time``) arrived with the inputs the plant applied over the step
+        before it (all players', concatenated): one step of data for the identifier. A gap in
+        the steps (a lost state) or a missing input restarts the identifier's window. The step
+        lasted the time step h unless the states' times say otherwise (a robot's states)."""
         if self.identifier is None:
             return
         state = np.asarray(state, dtype=float)
@@ -62,10 +63,18 @@ class PlayerAgent:
         applied = np.asarray(applied_controls, dtype=float)
         if last is not None and last[0] == step - 1 and applied.size == sum(self.game.input_dims):
             padded = self.game.pad_controls(np.split(applied, np.cumsum(self.game.input_dims)[:-1]))
-            self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state)
+            duration = None
+            if time is not None and last[4] is not None:
+                elapsed = time - last[4]
+                h = self.identifier.time_step
+                duration = None if abs(elapsed - h) <= 1e-9 * h else elapsed  # the plant's own step: exactly h
+            if duration is None or duration > 0:
+                self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state, duration)
+            else:
+                self.identifier.reset_window()
         elif last is not None:
             self.identifier.reset_window()
-        self._last_sample = (step, state, self._drift_regressor(state), self._point_terms(state))
+        self._last_sample = (step, state, self._drift_regressor(state), self._point_terms(state), time)
 
     def _drift_regressor(self, state: np.ndarray):
         key = state.tobytes()

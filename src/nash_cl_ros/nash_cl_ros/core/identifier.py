@@ -119,12 +119,16 @@ class Identifier:
 
     # -- data ----------------------------------------------------------------------------------
 
-    def observe(self, state, regressor, input_term, next_state) -> bool:
-        """One step of data: x_k, Y(x_k) (n, q), sum_j g_j(x_k) u_jk (n,), and x_{k+1}.
+    def observe(self, state, regressor, input_term, next_state, duration: float | None = None) -> bool:
+        """One step of data: x_k, Y(x_k) (n, q), sum_j g_j(x_k) u_jk (n,), and x_{k+1}, reached
+        after ``duration`` seconds (default: the time step; a robot's states come when they come).
         Returns whether the stack changed."""
         if self.settings.pair_form == "derivative":
             return self._observe_derivative(state, regressor, input_term, next_state)
-        # Sums of Y and g u over the window, times h once at its end.
+        # Sums of Y and g u over the window in units of h, times h once at its end.
+        if duration is not None and duration != self.time_step:
+            weight = duration / self.time_step
+            regressor, input_term = weight * regressor, weight * input_term
         if self._window_steps == 0:
             self._window_start = np.array(state, dtype=float)
             self._sum_regressor = np.array(regressor, dtype=float)

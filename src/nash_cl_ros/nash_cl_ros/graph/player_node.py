@@ -118,7 +118,7 @@ class PlayerNode(Node):
             if state is None:
                 return
             if self.control_step < k:
-                self.agent.observe(k, state[0], state[2])  # the identifier's data of step k - 1
+                self.agent.observe(k, state[0], state[2], state[1])  # the identifier's data of step k - 1
                 self._publish_control(k, state[0], state[1])
             bundle = self.bundles.pop(k, None)
             if bundle is None:
@@ -165,7 +165,9 @@ class PlayerNode(Node):
         if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
             self.lost_messages += msg.step - self.latest_state[0] - 1
         if self.latest_state is None or msg.step > self.latest_state[0]:
-            self.latest_state = (msg.step, np.array(msg.x), msg.time, np.array(msg.applied_controls))
+            self.latest_state = (msg.step, np.array(msg.x), msg.time)
+            if self.joined:  # every state is one step of the identifier's data, whenever the tick comes
+                self.agent.observe(msg.step, self.latest_state[1], np.array(msg.applied_controls), msg.time)
             self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_bundle_rt(self, msg: ActorWeightsBundle):
@@ -217,8 +219,6 @@ class PlayerNode(Node):
 
     game_state = None
 
-    observed_step = -1
-
     def _join(self):
         self.joined = True
         self._join_timer.cancel()
@@ -232,11 +232,8 @@ class PlayerNode(Node):
         # executor's wait set under it); idle until joined.
         if not self.joined or self.latest_state is None or self.latest_bundle is None:
             return  # nothing to act on yet (not a step)
-        state_step, x, t, applied = self.latest_state
+        state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle
-        if state_step != self.observed_step:  # a new state: one step of the identifier's data
-            self.agent.observe(state_step, x, applied)
-            self.observed_step = state_step
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
         # publish once a period, so a fresh one is at most one period plus delivery old).
         now = self.clock.now().nanoseconds

@@ -79,6 +79,7 @@ class RobotBridge(Node):
         self.mixer = ControlMixer(config.input_dims, config.control_timeout, config.command_limit)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.states_published = 0
+        self._last_command = np.zeros(0)  # none yet: State.applied_controls stays empty
         self.states_rejected = 0
         self.commands_published = 0
         self._first_time = None
@@ -127,7 +128,8 @@ class RobotBridge(Node):
         now = self.get_clock().now()
         if self._first_time is None:
             self._first_time = now
-        out = State(step=self.states_published, time=(now - self._first_time).nanoseconds * 1e-9, x=x.tolist())
+        out = State(step=self.states_published, time=(now - self._first_time).nanoseconds * 1e-9, x=x.tolist(),
+                    applied_controls=self._last_command.tolist())  # what the robot was last told: the players' identifiers learn from it
         out.header.stamp = now.to_msg()
         out.header.frame_id = self.config.game_name
         self.state_pub.publish(out)
@@ -168,6 +170,7 @@ class RobotBridge(Node):
             msg.header.frame_id = self.config.command_frame_id
         self.command_pub.publish(msg)
         self.commands_published += 1
+        self._last_command = np.asarray(u, dtype=float)
         self._last_command_nonzero = bool(any(u))
 
     def _log_transitions(self, status) -> None:

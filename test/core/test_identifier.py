@@ -247,3 +247,20 @@ def test_lq_game_without_excitation_reports_the_ill_conditioned_stack(tmp_path):
     assert all(not s.identified and s.condition_ratio < 1e-4 for s in statuses)
     warnings = identifier_warnings(statuses)
     assert len(warnings) == 3 and all("ill-conditioned" in line for line in warnings)
+
+
+@pytest.mark.parametrize("num_players, state_dim, seed", [(2, 2, 3), (4, 3, 5)])
+def test_enabled_alone_identifies_generated_lq_games(num_players, state_dim, seed):
+    """`enabled: true` and nothing else, on LQ games of the shipped games' scale it was not tuned on."""
+    from nash_cl_ros.core.config import GameConfig
+    from nash_cl_ros.core.generated import lq_game_sections
+
+    shared, nodes = lq_game_sections(num_players, state_dim, num_points=25, duration=4.0, seed=seed)
+    for tree in nodes.values():
+        tree["learner"]["identifier"] = {"enabled": True}
+    config = GameConfig.from_sections(shared, nodes)
+    simulator = Simulator(config)
+    trajectory = simulator.run()
+    A = simulator.game.model.A.ravel()
+    assert np.linalg.norm(trajectory.theta[-1] - A, axis=1).max() <= 1e-3 * np.linalg.norm(A)
+    assert all(status.identified for status in trajectory.final_identifiers)

@@ -388,6 +388,10 @@ def run(args) -> int:
         },
     )
     print(format_table(summary))
+    for i, d in enumerate(diagnostics):
+        if len(d.theta_hat) and not d.identifier_identified:
+            print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
+                  f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
     if realtime:
         print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step}" for i, d in enumerate(diagnostics))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))

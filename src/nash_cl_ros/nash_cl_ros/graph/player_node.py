@@ -29,6 +29,7 @@ from rclpy.node import Node
 from . import topics
 from ..core.agents import PlayerAgent
 from ..core.errors import ConfigError
+from ..core.identifier import identifier_warnings
 from .node_util import Finisher, doubles, fill_diagnostics, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
@@ -253,6 +254,10 @@ class PlayerNode(Node):
             if not self.finisher.done:
                 self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step}, "
                                        f"lost messages {self.lost_messages}")
+                if self.agent.identifier is not None:
+                    status = self.agent.identifier.status()
+                    for line in identifier_warnings([None] * (self.index - 1) + [status]):
+                        self.get_logger().warning(line)
             self.finisher.finish(0, [self.control_pub, self.weights_pub, self.diag_pub])
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:

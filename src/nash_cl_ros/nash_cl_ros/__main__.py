@@ -15,6 +15,7 @@ COMMANDS = {
     "replay": ("nash_cl_ros.cli.replay", "republish a recorded run on its original topics"),
     "relearn": ("nash_cl_ros.cli.relearn", "re-run a player's learner on a recording"),
     "report": ("nash_cl_ros.cli.report", "write PNG plots and the summary of a recording"),
+    "nash-gap": ("nash_cl_ros.cli.nash_gap", "each player's gain from deviating alone (eps-Nash) for learned or given policies"),
 }
 
 

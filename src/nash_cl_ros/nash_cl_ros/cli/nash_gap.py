@@ -1,0 +1,120 @@
+"""nash-gap: each player's gain from deviating alone (eps-Nash) for learned or given policies."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..core.config import load_params_file
+from ..core.errors import ConfigError
+from ..core.nash_gap import STATE_SETS, check_state_set, evaluation_states, format_table, nash_gap, to_json
+from ..core.references import ideal_weights
+from ..core.simulator import Simulator
+from ..core.summary import write_json
+
+DEFAULT_CONFIG = "config/two_player.yaml"
+WEIGHT_SOURCES = ("learned", "initial", "ideal")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--config", help=f"ROS 2 params file (default: the recording's own with a recording "
+                                          f"--weights, else {DEFAULT_CONFIG})")
+    parser.add_argument(
+        "--weights", default="learned", metavar="learned|initial|ideal|FILE_OR_RUN",
+        help="actor weights: of a simulate run of the config (default), the config's initial ones, the ideal W*, "
+             "or those of a `simulate --json` file or a recording",
+    )
+    parser.add_argument("--states", default="run", metavar="|".join(STATE_SETS),
+                        help="initial states: the run's x(0) (default), a 3-per-axis grid or N seeded samples "
+                             "in the extrapolation box")
+    parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
+
+
+def progress(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _is_recording(source: str) -> bool:
+    path = Path(source)
+    return path.is_dir() or path.suffix == ".mcap"
+
+
+def _recording_weights(source: str, config):
+    from ..recording.bag import BagError
+    from ..recording.load import load_recording
+    from ..recording.report import summary
+
+    try:
+        rec = load_recording(source)
+        config = config or rec.config()
+    except (BagError, OSError) as exc:
+        raise ConfigError("--weights", f"cannot read the recording {source}: {exc}") from None
+    game = config.game.build()
+    weights = [p["actor_weights"] for p in summary(rec, config, game)["players"]]
+    return config, weights
+
+
+def _json_weights(source: str):
+    try:
+        document = json.loads(Path(source).read_text())
+        return [p["actor_weights"] for p in document["players"]]
+    except OSError as exc:
+        raise ConfigError("--weights", f"cannot read {source}: {exc.strerror}") from None
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError("--weights", f"{source} is not a `simulate --json` file (players[].actor_weights)") from None
+
+
+def load_weights(source: str, config_path):
+    """(config, game, actor weights (N, p), description) for a --weights value."""
+    config = None
+    if source not in WEIGHT_SOURCES and _is_recording(source):
+        config, weights = _recording_weights(source, load_params_file(config_path) if config_path else None)
+    else:
+        config = load_params_file(config_path or DEFAULT_CONFIG)
+    game = config.game.build()
+    if source == "learned":
+        progress(f"simulating {config.run.duration:g} s of {config.game.name} for the learned weights")
+        weights = Simulator(config).run().final_learner.actor
+    elif source == "initial":
+        weights = [p.actor_initial for p in config.players]
+    elif source == "ideal":
+        weights = ideal_weights(config.game, game)
+        if any(w is None for w in weights):
+            raise ConfigError("--weights", "the ideal weights of this game are unknown (give them in the config or use learned)")
+    elif not _is_recording(source):
+        if not Path(source).is_file():
+            raise ConfigError("--weights", f"must be learned, initial, ideal, a `simulate --json` file or a recording, got {source!r}")
+        weights = _json_weights(source)
+    try:
+        weights = np.array(weights, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError("--weights", "the players' actor weights differ in length") from None
+    if weights.shape != (game.num_players, game.basis_size) or not np.all(np.isfinite(weights)):
+        raise ConfigError("--weights", f"needs {game.num_players} x {game.basis_size} finite actor weights for this game, got {weights.tolist()}")
+    return config, game, weights
+
+
+def box_of(config):
+    """low, high of the first player's extrapolation box (grid or random), else (None, None)."""
+    for player in config.players:
+        if player is not None and player.extrapolation.kind in ("grid", "random"):
+            return player.extrapolation.low, player.extrapolation.high
+    return None, None
+
+
+def gap_of(config, game, weights, states: str = "run"):
+    """The nash gap of the weights from the config's state set, with progress on stderr."""
+    points = evaluation_states(states, config.run.initial_state, *box_of(config))
+    return nash_gap(game, weights, points, progress=progress)
+
+
+def run(args) -> int:
+    check_state_set(args.states)  # before a simulation for the learned weights
+    config, game, weights = load_weights(args.weights, args.config)
+    gap = gap_of(config, game, weights, args.states)
+    print(format_table(gap))
+    if args.json:
+        write_json(to_json(gap), args.json)
+    return 0

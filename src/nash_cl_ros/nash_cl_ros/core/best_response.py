@@ -120,33 +120,32 @@ class _ShootingBatch:
         self._own_index_b = (np.arange(self.x0.shape[0] * k), np.repeat(self.player, k))
 
     def stage(self, x: np.ndarray, v: np.ndarray):
-        """F, r, dF/dx (P, n, n), dr/dx (P, n), dF/dv = g_i (P, n, m) and dr/dv / 2 = R_ii u_i (P, m) at
+        """F, r, dF/dx (P, n, n) with [p, l, n] = dF_n/dx_l, dr/dx (P, n), dF/dv = g_i (P, n, m) and dr/dv / 2 = R_ii u_i (P, m) at
         stage states x (P, n) with the deviation v (P, m): u_i = u_i^policy(x) + v."""
         P, n, m = x.shape[0], self.n, self.m
         k = len(self.offsets)
         points = (x[:, None, :] + self.offsets[None]).reshape(-1, n)
-        terms, controls = self.closed_loop.evaluate(points)
-        pushed = np.einsum("bjnk,bjk->bjn", terms.g, controls)  # g_j u_j
-        drift = terms.drift + np.einsum("bj,bjn->bn", self._others_b, pushed)  # a = f + sum_{j!=i} g_j u_j
+        f, g, controls = self.closed_loop.evaluate(points)
+        pushed = np.einsum("bjnk,bjk->bjn", g, controls)  # g_j u_j
         weighted = np.einsum("bjkl,bjl->bjk", self._cost_rows_b, controls)  # R_ij u_j
-        cost = np.einsum("bn,bnl,bl->b", points, self._state_cost_b, points) + np.einsum(
-            "bj,bjk->b", self._others_b, controls * weighted
-        )
-        g_own, u_own = terms.g[self._own_index_b], controls[self._own_index_b]  # (B, n, m), (B, m)
-        drift, cost = drift.reshape(P, k, n), cost.reshape(P, k)
-        g_own, u_own = g_own.reshape(P, k, n, m), u_own.reshape(P, k, m)
-        h2 = 2.0 * self.step
-        d_drift = (drift[:, 1 : n + 1] - drift[:, n + 1 :]) / h2  # (P, l, n): d a_n / d x_l
-        d_cost = (cost[:, 1 : n + 1] - cost[:, n + 1 :]) / h2  # (P, l)
-        d_g = (g_own[:, 1 : n + 1] - g_own[:, n + 1 :]) / h2  # (P, l, n, m)
-        d_u = (u_own[:, 1 : n + 1] - u_own[:, n + 1 :]) / h2  # (P, l, m)
-        g0, u = g_own[:, 0], u_own[:, 0] + v
+        # One array [a (n) | c (1) | g_i (n m) | u_i (m)] per point: one central difference for all.
+        values = np.concatenate([
+            f + np.einsum("bj,bjn->bn", self._others_b, pushed),  # a = f + sum_{j!=i} g_j u_j
+            (np.einsum("bn,bnl,bl->b", points, self._state_cost_b, points)
+             + np.einsum("bj,bjk->b", self._others_b, controls * weighted))[:, None],  # c
+            g[self._own_index_b].reshape(-1, n * m), controls[self._own_index_b],
+        ], axis=1).reshape(P, k, -1)
+        derivative = (values[:, 1 : n + 1] - values[:, n + 1 :]) / (2.0 * self.step)  # (P, l, .): d / d x_l
+        d_drift, d_cost = derivative[:, :, :n], derivative[:, :, n]
+        d_g, d_u = derivative[:, :, n + 1 : n + 1 + n * m].reshape(P, n, n, m), derivative[:, :, n + 1 + n * m :]
+        center = values[:, 0]
+        g0, u = center[:, n + 1 : n + 1 + n * m].reshape(P, n, m), center[:, n + 1 + n * m :] + v
         Ru = np.einsum("pkl,pl->pk", self.own_cost, u)
-        F = drift[:, 0] + np.einsum("pnk,pk->pn", g0, u)
-        r = cost[:, 0] + np.einsum("pk,pk->p", u, Ru)
+        F = center[:, :n] + np.einsum("pnk,pk->pn", g0, u)
+        r = center[:, n] + np.einsum("pk,pk->p", u, Ru)
         F_x = d_drift + np.einsum("plnk,pk->pln", d_g, u) + np.einsum("pnk,plk->pln", g0, d_u)
         r_x = d_cost + 2.0 * np.einsum("plk,pk->pl", d_u, Ru)
-        return F, r, np.swapaxes(F_x, 1, 2), r_x, g0, Ru
+        return F, r, F_x, r_x, g0, Ru
 
     def cost_and_gradient(self, U: np.ndarray, h: float):
         """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m)."""
@@ -167,8 +166,8 @@ class _ShootingBatch:
                 records.append((F_x, r_x, g, Ru))
                 slopes.append(F)
                 costs.append(r)
-            x = x + h * sum(w * f for w, f in zip(RK4_WEIGHTS, slopes))
-            total += h * sum(w * c for w, c in zip(RK4_WEIGHTS, costs))
+            x = x + (h / 6.0) * (slopes[0] + 2.0 * (slopes[1] + slopes[2]) + slopes[3])
+            total += (h / 6.0) * (costs[0] + 2.0 * (costs[1] + costs[2]) + costs[3])
             saved.append(records)
         total += np.einsum("pn,pnl,pl->p", x, self.terminal, x)
         # Reverse sweep: the adjoint of every assignment above, in reverse order.
@@ -181,7 +180,7 @@ class _ShootingBatch:
             for s in (3, 2, 1, 0):
                 F_x, r_x, g, Ru = saved[k][s]
                 w = h * RK4_WEIGHTS[s]
-                bar_stage = np.einsum("pnl,pn->pl", F_x, bar_slope[s]) + w * r_x
+                bar_stage = np.einsum("pln,pn->pl", F_x, bar_slope[s]) + w * r_x
                 bar_u[s] = np.einsum("pnk,pn->pk", g, bar_slope[s]) + 2.0 * w * Ru
                 bar_x += bar_stage
                 if s > 0:  # x_s = x_k + fraction * h * slope_{s-1}
@@ -225,7 +224,7 @@ def numerical_best_response(
         undeviated = batch.cost_and_gradient(np.zeros_like(V), h)[0]
         result = optimize.minimize(
             objective, (V * scale).ravel(), jac=True, method="L-BFGS-B",
-            options={"maxiter": settings.max_iterations, "ftol": 1e-15, "gtol": 1e-11, "maxcor": 30},
+            options={"maxiter": settings.max_iterations, "ftol": 1e-12, "gtol": 1e-9, "maxcor": 30},
         )
         V = result.x.reshape(V.shape) / scale
         deviated = batch.cost_and_gradient(V, h)[0]
@@ -235,7 +234,7 @@ def numerical_best_response(
         change = None if previous is None else np.abs(mean - previous)
         if progress:
             detail = "" if change is None else ", change " + ", ".join(f"{c:.2e}" for c in change)
-            progress(f"  shooting grid {K} steps (h = {h:.4g} s): L-BFGS-B {result.nit} iterations, "
+            progress(f"  shooting grid {K} steps (h = {h:.4g} s): L-BFGS-B {result.nit} iterations ({result.nfev} evaluations), "
                      f"mean improvement = [{', '.join(f'{c:.6e}' for c in mean)}]{detail}")
         if change is not None and np.all(change <= target):
             converged = True

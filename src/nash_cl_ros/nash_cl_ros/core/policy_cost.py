@@ -29,20 +29,33 @@ class ClosedLoop:
         self.game = game
         self.weights = weights
         self.state_costs = np.stack(game.state_costs)  # Q_i, (N, n, n)
+        self._shared_basis = all(np.array_equal(b.exponents, game.bases[0].exponents) for b in game.bases)
 
     def evaluate(self, points: np.ndarray):
-        """(point terms, padded controls u_j (M, N, m)) at a batch of points (M, n)."""
-        terms = self.game.point_terms(points)
-        policy_gain = np.broadcast_to(terms.policy_gain, terms.g.shape[:2] + terms.policy_gain.shape[2:])
-        return terms, np.einsum("mjpk,jp->mjk", policy_gain, self.weights)  # eq. Vu
+        """f (M, n), g_j zero-padded (M, N, n, m) and the controls u_j (M, N, m) at points (M, n).
+
+        The shooting method calls this thousands of times on a few points, so it forms only
+        what u_j needs (``Game.point_terms`` also forms the learner's products)."""
+        game, M = self.game, points.shape[0]
+        drift = game.model.drift(points)
+        g = np.zeros((M, game.num_players, game.state_dim, game.max_input_dim))
+        for j, gj in enumerate(game.model.input_matrices(points)):
+            g[:, j, :, : gj.shape[-1]] = gj
+        if self._shared_basis:
+            grad = np.einsum("mpn,jp->mjn", game.bases[0].jacobian(points), self.weights)  # sigma'^T W_aj
+        else:
+            grad = np.stack([basis.jacobian(points).transpose(0, 2, 1) @ w for basis, w in zip(game.bases, self.weights)], axis=1)
+        # eq. Vu: u_j = -1/2 R_jj^-1 g_j' sigma_j'^T W_aj
+        u = np.einsum("jkl,mjl->mjk", game.half_input_cost_inv, np.einsum("mjnl,mjn->mjl", g, grad))
+        return drift, g, u
 
     def controls(self, points: np.ndarray) -> np.ndarray:
-        return self.evaluate(points)[1]
+        return self.evaluate(points)[2]
 
     def derivative_and_costs(self, points: np.ndarray):
         """x' (M, n) and every player's running cost r_i (M, N) at each point."""
-        terms, u = self.evaluate(points)
-        xdot = terms.drift + np.einsum("mjnk,mjk->mn", terms.g, u)
+        drift, g, u = self.evaluate(points)
+        xdot = drift + np.einsum("mjnk,mjk->mn", g, u)
         r = np.einsum("mn,inl,ml->mi", points, self.state_costs, points) + np.einsum(
             "mjk,ijkl,mjl->mi", u, self.game.input_cost_padded, u
         )
@@ -93,7 +106,7 @@ def policy_costs(
 ) -> PolicyCosts:
     """J_i of the closed loop's policies from each initial state (M, n), integrated with DOP853.
 
-    The horizon starts at 20 / decay rate (the cost then decays by ~e^-40) and is extended
+    The horizon starts at 12 / decay rate (the running cost then decays by ~e^-24) and is extended
     until the estimated remaining cost is below ``tail_tolerance`` relative to J_i (or
     absolute, for J_i below 1).
     """
@@ -101,7 +114,7 @@ def policy_costs(
     M, n = states.shape
     N = closed_loop.game.num_players
     values, rate = closed_loop.local_values()
-    segment = float(np.clip(20.0 / rate, 1.0, max_horizon))
+    segment = float(np.clip(12.0 / rate, 1.0, max_horizon))
 
     def rhs(_t, y):
         xdot, r = closed_loop.derivative_and_costs(y[: M * n].reshape(M, n))

@@ -38,6 +38,28 @@ def test_report_writes_pngs_and_prints_the_summary_table(recorded_run, tmp_path)
     assert "ideal" in out and "[ 0.50000,  0.00000,  1.00000]" in out
     summary = json.loads((out_dir / "summary.json").read_text())
     assert summary["steps"] == STEPS and summary["complete"] is True and len(summary["players"]) == 2
+    # The eps-Nash table of the last recorded actor weights, also as JSON beside the plots.
+    assert "nash gap over 1 initial state" in out
+    gap = json.loads((out_dir / "nash_gap.json").read_text())
+    assert gap["states"] == [[1.0, 1.0]] and [p["player"] for p in gap["players"]] == [1, 2]
+    assert all(p["epsilon"] > 0 for p in gap["players"])  # 0.12 s of learning: far from Nash
+
+
+def test_nash_gap_reads_the_weights_of_a_recording(recorded_run, tmp_path):
+    bag_dir, _, _ = recorded_run
+    out = tmp_path / "gap.json"
+    code, _, err = cli("nash-gap", "--weights", bag_dir, "--tolerance", "1e-3", "--json", out)  # the recording's own config
+    assert code == 0, err
+    # J_i of the recording's last actor weights from its x(0), computed here from the recording.
+    from nash_cl_ros.core.policy_cost import ClosedLoop, policy_costs
+    from nash_cl_ros.recording.load import load_recording
+
+    rec = load_recording(bag_dir)
+    config = rec.config()
+    game = config.game.build()
+    weights = [rec.diagnostics[i][max(rec.diagnostics[i])]["actor"] for i in (1, 2)]
+    expected = policy_costs(ClosedLoop(game, weights), [config.run.initial_state]).costs[0]
+    assert [p["cost"] for p in json.loads(out.read_text())["players"]] == pytest.approx(expected, rel=1e-9)
 
 
 def test_report_defaults_to_run_report(recorded_run):

@@ -9,7 +9,10 @@ import numpy as np
 
 from ..core.config import load_params_file
 from ..core.errors import ConfigError
-from ..core.nash_gap import STATE_SETS, check_state_set, evaluation_states, format_table, nash_gap, to_json
+from ..core.best_response import ShootingSettings
+from ..core.nash_gap import (
+    STATE_SETS, NashGapSettings, check_state_set, evaluation_states, format_table, nash_gap, to_json,
+)
 from ..core.references import ideal_weights
 from ..core.simulator import Simulator
 from ..core.summary import write_json
@@ -29,6 +32,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--states", default="run", metavar="|".join(STATE_SETS),
                         help="initial states: the run's x(0) (default), a 3-per-axis grid or N seeded samples "
                              "in the extrapolation box")
+    parser.add_argument("--tolerance", type=float, default=ShootingSettings().relative_tolerance, metavar="REL",
+                        help="refine the shooting grid until eps_i changes by less than REL * J_i (default %(default)g)")
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
 
 
@@ -87,13 +92,17 @@ def load_weights(source: str, config_path):
         if not Path(source).is_file():
             raise ConfigError("--weights", f"must be learned, initial, ideal, a `simulate --json` file or a recording, got {source!r}")
         weights = _json_weights(source)
+    return config, game, checked_weights(weights, game)
+
+
+def checked_weights(weights, game) -> np.ndarray:
     try:
         weights = np.array(weights, dtype=float)
     except (TypeError, ValueError):
         raise ConfigError("--weights", "the players' actor weights differ in length") from None
     if weights.shape != (game.num_players, game.basis_size) or not np.all(np.isfinite(weights)):
         raise ConfigError("--weights", f"needs {game.num_players} x {game.basis_size} finite actor weights for this game, got {weights.tolist()}")
-    return config, game, weights
+    return weights
 
 
 def box_of(config):
@@ -104,16 +113,23 @@ def box_of(config):
     return None, None
 
 
-def gap_of(config, game, weights, states: str = "run"):
+# report's quick look: a coarser shooting grid and tolerance (the table states the tolerance reached).
+QUICK = NashGapSettings(shooting=ShootingSettings(relative_tolerance=1e-3, step_times_rate=1.0))
+
+
+def gap_of(config, game, weights, states: str = "run", settings: NashGapSettings = NashGapSettings()):
     """The nash gap of the weights from the config's state set, with progress on stderr."""
     points = evaluation_states(states, config.run.initial_state, *box_of(config))
-    return nash_gap(game, weights, points, progress=progress)
+    return nash_gap(game, weights, points, settings, progress=progress)
 
 
 def run(args) -> int:
     check_state_set(args.states)  # before a simulation for the learned weights
+    if not args.tolerance > 0:
+        raise ConfigError("--tolerance", f"must be positive, got {args.tolerance}")
     config, game, weights = load_weights(args.weights, args.config)
-    gap = gap_of(config, game, weights, args.states)
+    settings = NashGapSettings(shooting=ShootingSettings(relative_tolerance=args.tolerance))
+    gap = gap_of(config, game, weights, args.states, settings)
     print(format_table(gap))
     if args.json:
         write_json(to_json(gap), args.json)

@@ -36,6 +36,22 @@ def run(args) -> int:
     summary = report.summary(rec, config, game)
     write_json(summary, out / "summary.json")
     print(format_table(summary))
+    if config is not None:
+        _print_nash_gap(config, game, summary, out)
     state = "complete" if rec.complete else "cut off"
     print(f"{rec.message_count} messages ({state}); {len(paths)} plots in {out}/: " + ", ".join(p.name for p in paths))
     return 0
+
+
+def _print_nash_gap(config, game, summary, out) -> None:
+    """The eps-Nash table of the last recorded actor weights (a quick look; nash-gap for more)."""
+    from . import nash_gap
+
+    try:
+        weights = [p["actor_weights"] for p in summary["players"]]
+        gap = nash_gap.gap_of(config, game, nash_gap.checked_weights(weights, game), settings=nash_gap.QUICK)
+    except ConfigError as exc:
+        print(f"warning: no nash gap for this recording ({exc})", file=sys.stderr)
+        return
+    write_json(nash_gap.to_json(gap), out / "nash_gap.json")
+    print(nash_gap.format_table(gap))

@@ -23,6 +23,8 @@ def add_arguments(parser) -> None:
         help="baseline only: add A * sum_k sin(w_k t) (w = 1, 3.7, 7.3, 11.1 rad/s) to every input for the first half of the run",
     )
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    parser.add_argument("--nash-gap", action="store_true",
+                        help="also print each player's gain from deviating alone (eps-Nash) for the learned weights")
 
 
 def run(args) -> int:
@@ -47,6 +49,10 @@ def run(args) -> int:
     print(format_table(summary))
     if args.json:
         write_json(summary, args.json)
+    if args.nash_gap:
+        from . import nash_gap
+
+        print(nash_gap.format_table(nash_gap.gap_of(config, simulator.game, trajectory.final_learner.actor)))
     return 0
 
 

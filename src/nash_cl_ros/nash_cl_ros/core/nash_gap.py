@@ -77,11 +77,11 @@ def nash_gap(game: Game, actor_weights, states, settings: NashGapSettings = Nash
     if states.shape[1] != game.state_dim or len(states) == 0:
         raise ConfigError("states", f"must be M x {game.state_dim}, got shape {states.shape}")
     closed_loop = ClosedLoop(game, actor_weights)
-    say(f"cost of the policies from {len(states)} state(s) (DOP853, rtol {settings.rtol:g})")
     costs = policy_costs(closed_loop, states, settings.rtol, settings.atol, settings.tail_tolerance)
     mean_cost = costs.costs.mean(axis=0)
     tail = float((costs.tail / np.maximum(costs.costs, 1e-300)).max())
-    say(f"  J = [{', '.join(f'{c:.8g}' for c in mean_cost)}] over {costs.horizon:.3g} s, "
+    say(f"cost of the policies from {len(states)} state(s) (DOP853, rtol {settings.rtol:g}): "
+        f"J = [{', '.join(f'{c:.8g}' for c in mean_cost)}] over {costs.horizon:.3g} s, "
         f"max |x(T)| {costs.final_state_norm.max():.2e}, remaining cost {tail:.1e} relative")
     riccati = []
     for i in range(game.num_players):

@@ -72,6 +72,52 @@ def test_closed_loop_controls_are_the_games_policy(two_player, three_player):
                 np.testing.assert_allclose(u[i, :m], expected[i], rtol=1e-13, atol=1e-14)
 
 
+def central_difference(function, points, step=1e-6):
+    """d function / d x_l, stacked last, by central differences at each point."""
+    n = points.shape[1]
+    return np.stack([(function(points + step * e) - function(points - step * e)) / (2 * step) for e in np.eye(n)], axis=-1)
+
+
+class ModelWithoutJacobians:
+    """The two-player model seen through the minimal model interface (a user model)."""
+
+    def __init__(self, model):
+        self.model, self.state_dim, self.input_dims = model, model.state_dim, model.input_dims
+
+    def drift(self, points):
+        return self.model.drift(points)
+
+    def input_matrices(self, points):
+        return self.model.input_matrices(points)
+
+
+def test_the_derivatives_of_the_shooting_method(two_player, three_player):
+    rng = np.random.default_rng(2)
+    basis = PolynomialBasis(3, (2, 4))
+    points = rng.uniform(-1.5, 1.5, size=(4, 3))
+    np.testing.assert_allclose(basis.hessian(points), central_difference(basis.jacobian, points), atol=1e-7)
+    _, game, ideal = two_player
+    points = rng.uniform(-2, 2, size=(5, 2))
+    model = game.model
+    np.testing.assert_allclose(model.drift_jacobian(points), central_difference(model.drift, points), atol=1e-7)
+    for j in range(2):
+        np.testing.assert_allclose(
+            model.input_jacobians(points)[j], central_difference(lambda x: model.input_matrices(x)[j], points), atol=1e-7
+        )
+    closed_loop = ClosedLoop(game, ideal * [[1.3], [0.7]])
+    _, _, u, f_x, g_x, u_x = closed_loop.with_jacobians(points)
+    np.testing.assert_allclose(u, closed_loop.controls(points), rtol=1e-14)
+    np.testing.assert_allclose(u_x, central_difference(closed_loop.controls, points), atol=1e-7)
+    # A model with no Jacobians of its own: central differences of drift and input matrices.
+    user = Game(ModelWithoutJacobians(model), game.state_costs, game.input_costs, game.bases)
+    _, _, _, f_x_user, g_x_user, u_x_user = ClosedLoop(user, ideal * [[1.3], [0.7]]).with_jacobians(points)
+    for analytic, differenced in ((f_x, f_x_user), (g_x, g_x_user), (u_x, u_x_user)):
+        np.testing.assert_allclose(differenced, analytic, atol=1e-7)
+    config, lq = three_player
+    points = rng.uniform(-1, 1, size=(3, 3))
+    np.testing.assert_array_equal(lq.model.drift_jacobian(points), np.broadcast_to(lq.model.A, (3, 3, 3)))
+
+
 def test_cost_of_linear_policies_is_the_lyapunov_value(three_player):
     config, game = three_player
     weights = np.array([p.actor_initial for p in config.players]) * [[1.0], [0.8], [1.3]]
@@ -93,7 +139,7 @@ def test_shooting_gradient_is_the_derivative_of_the_discrete_cost(two_player):
     closed_loop = ClosedLoop(game, ideal * [[1.3], [0.9]])
     states = np.array([[1.0, 1.0], [-0.5, 1.5]])
     costs = policy_costs(closed_loop, states)
-    batch = _ShootingBatch(closed_loop, states, costs.local_values, 1e-5)
+    batch = _ShootingBatch(closed_loop, states, costs.local_values)
     h, rng = costs.horizon / 30, np.random.default_rng(3)
     deviation = 0.3 * rng.normal(size=(4, 31, 1))
     _, gradient = batch.cost_and_gradient(deviation, h)
@@ -102,7 +148,7 @@ def test_shooting_gradient_is_the_derivative_of_the_discrete_cost(two_player):
         step = 1e-5
         plus = batch.cost_and_gradient(deviation + step * direction, h)[0].sum()
         minus = batch.cost_and_gradient(deviation - step * direction, h)[0].sum()
-        assert abs((plus - minus) / (2 * step) - (gradient * direction).sum()) < 1e-7 * abs((gradient * direction).sum())
+        assert abs((plus - minus) / (2 * step) - (gradient * direction).sum()) < 1e-8 * abs((gradient * direction).sum())
 
 
 def check_numerical_against_riccati(game, weights, states):

@@ -54,6 +54,11 @@ class PolynomialBasis:
         self._jacobian_map_t = np.ascontiguousarray(self._jacobian_map.T)
         # For a quadratic basis the lower monomials are x itself: no powers at all.
         self._lower_is_identity = np.array_equal(self._lower_exponents, np.eye(state_dim, dtype=int))
+        # d^2/dx_l dx_k x^e = e_l (e_k - [l = k]) x^(e - 1_l - 1_k): coefficients and exponents (p, n, n, .).
+        unit = np.eye(state_dim, dtype=int)
+        second = self.exponents[:, None, None, :] - unit[None, :, None, :] - unit[None, None, :, :]
+        self._hessian_coefficients = (self.exponents[:, :, None] * (self.exponents[:, None, :] - unit[None])).astype(float)
+        self._hessian_exponents = np.maximum(second, 0)
 
     @property
     def size(self) -> int:
@@ -69,6 +74,11 @@ class PolynomialBasis:
     def values(self, points: np.ndarray) -> np.ndarray:
         """sigma at each point: (M, n) -> (M, p)."""
         return np.prod(points[:, None, :] ** self.exponents[None], axis=-1)
+
+    def hessian(self, points: np.ndarray) -> np.ndarray:
+        """sigma'' at each point: (M, n) -> (M, p, n, n), entry [k, a, l, q] = d^2 sigma_a / d x_l d x_q."""
+        monomials = np.prod(points[:, None, None, None, :] ** self._hessian_exponents[None], axis=-1)
+        return self._hessian_coefficients[None] * monomials
 
     def jacobian(self, points: np.ndarray) -> np.ndarray:
         """sigma' at each point: (M, n) -> (M, p, n), entry [k, a, l] = d sigma_a / d x_l."""

@@ -9,7 +9,8 @@ u_i' R_ii u_i.
   Q~ = Q_i + sum_{j!=i} K_j' R_ij K_j, R = R_ii; J_br(x0) = x0' P x0.
 * ``numerical_best_response``: any control-affine game, by direct single shooting: u_i(t)
   piecewise linear on a time grid, the state and cost integrated by fixed-step RK4, the
-  cost's gradient by the exact discrete adjoint of that RK4 recursion, minimised by
+  cost's gradient by the exact discrete adjoint of that RK4 recursion (analytic stage
+  Jacobians; central differences only for a user model without ``drift_jacobian``), minimised by
   L-BFGS-B, the grid doubled until the optimal cost changes by less than a relative
   tolerance. Every player and every initial state is one independent problem; all of them
   are solved in one vectorised batch (the objective is their sum, which is separable).
@@ -72,7 +73,6 @@ class ShootingSettings:
     relative_tolerance: float = 1e-5  # stop when each player's mean improvement changes by less than this times J_i
     max_refinements: int = 4
     max_iterations: int = 2000  # L-BFGS-B, per grid
-    jacobian_step: float = 1e-5  # central differences of the model in the n state coordinates
 
 
 @dataclass
@@ -88,13 +88,13 @@ class NumericalBestResponse:
 class _ShootingBatch:
     """P = N*M problems (player i, initial state x0), discretised on a grid of K intervals.
 
-    Each stage of RK4 evaluates, at the stage states of all problems and at their +-delta
-    perturbations in each state coordinate (central differences for d/dx), the player's
-    drift a(x) = f + sum_{j!=i} g_j u_j, its cost c(x) = x'Q_i x + sum_{j!=i} u_j'R_ij u_j
-    and its input matrix g_i; d/du is analytic (the problem is control-affine, quadratic in u).
+    Each stage of RK4 evaluates, at the stage states of all problems at once, the player's
+    dynamics and running cost and their derivatives in x (the model's Jacobians, the basis
+    Hessian) and in the deviation v (control-affine, quadratic in u): the reverse sweep over
+    them is the exact gradient of the discrete cost.
     """
 
-    def __init__(self, closed_loop: ClosedLoop, states: np.ndarray, terminal_values: np.ndarray, jacobian_step: float):
+    def __init__(self, closed_loop: ClosedLoop, states: np.ndarray, terminal_values: np.ndarray):
         game = closed_loop.game
         self.closed_loop = closed_loop
         self.N, self.M, self.n, self.m = game.num_players, states.shape[0], game.state_dim, game.max_input_dim
@@ -109,43 +109,30 @@ class _ShootingBatch:
         self.active = np.zeros((self.x0.shape[0], self.m), dtype=bool)  # real (not padded) inputs
         for i, dim in enumerate(game.input_dims):
             self.active[self.player == i, :dim] = True
-        self.step = jacobian_step
-        n = self.n
-        self.offsets = np.concatenate([np.zeros((1, n)), np.eye(n), -np.eye(n)]) * jacobian_step  # (2n+1, n)
-        # The same per-problem data repeated for each of the 2n+1 evaluation points of a problem.
-        k = len(self.offsets)
-        self._others_b = np.repeat(self.others, k, axis=0)
-        self._state_cost_b = np.repeat(self.state_cost, k, axis=0)
-        self._cost_rows_b = np.repeat(self.cost_rows, k, axis=0)
-        self._own_index_b = (np.arange(self.x0.shape[0] * k), np.repeat(self.player, k))
 
     def stage(self, x: np.ndarray, v: np.ndarray):
-        """F, r, dF/dx (P, n, n) with [p, l, n] = dF_n/dx_l, dr/dx (P, n), dF/dv = g_i (P, n, m) and dr/dv / 2 = R_ii u_i (P, m) at
-        stage states x (P, n) with the deviation v (P, m): u_i = u_i^policy(x) + v."""
-        P, n, m = x.shape[0], self.n, self.m
-        k = len(self.offsets)
-        points = (x[:, None, :] + self.offsets[None]).reshape(-1, n)
-        f, g, controls = self.closed_loop.evaluate(points)
-        pushed = np.einsum("bjnk,bjk->bjn", g, controls)  # g_j u_j
-        weighted = np.einsum("bjkl,bjl->bjk", self._cost_rows_b, controls)  # R_ij u_j
-        # One array [a (n) | c (1) | g_i (n m) | u_i (m)] per point: one central difference for all.
-        values = np.concatenate([
-            f + np.einsum("bj,bjn->bn", self._others_b, pushed),  # a = f + sum_{j!=i} g_j u_j
-            (np.einsum("bn,bnl,bl->b", points, self._state_cost_b, points)
-             + np.einsum("bj,bjk->b", self._others_b, controls * weighted))[:, None],  # c
-            g[self._own_index_b].reshape(-1, n * m), controls[self._own_index_b],
-        ], axis=1).reshape(P, k, -1)
-        derivative = (values[:, 1 : n + 1] - values[:, n + 1 :]) / (2.0 * self.step)  # (P, l, .): d / d x_l
-        d_drift, d_cost = derivative[:, :, :n], derivative[:, :, n]
-        d_g, d_u = derivative[:, :, n + 1 : n + 1 + n * m].reshape(P, n, n, m), derivative[:, :, n + 1 + n * m :]
-        center = values[:, 0]
-        g0, u = center[:, n + 1 : n + 1 + n * m].reshape(P, n, m), center[:, n + 1 + n * m :] + v
-        Ru = np.einsum("pkl,pl->pk", self.own_cost, u)
-        F = center[:, :n] + np.einsum("pnk,pk->pn", g0, u)
-        r = center[:, n] + np.einsum("pk,pk->p", u, Ru)
-        F_x = d_drift + np.einsum("plnk,pk->pln", d_g, u) + np.einsum("pnk,plk->pln", g0, d_u)
-        r_x = d_cost + 2.0 * np.einsum("plk,pk->pl", d_u, Ru)
-        return F, r, F_x, r_x, g0, Ru
+        """F, r, dF/dx (P, n, n) with [p, n, l] = dF_n/dx_l, dr/dx (P, n), dF/dv = g_i (P, n, m) and
+        dr/dv / 2 = R_ii u_i (P, m) at stage states x (P, n) with the deviation v (P, m):
+        u_i = u_i^policy(x) + v, the others' u_j(x) fixed (eq. Vu), all derivatives analytic."""
+        f, g, controls, f_x, g_x, u_x = self.closed_loop.with_jacobians(x)
+        own = (np.arange(x.shape[0]), self.player)
+        others = self.others[:, :, None]  # 1 for j != i, 0 for player i itself
+        u_others, u_x_others = controls * others, u_x * others[..., None]
+        # Player i's drift a = f + sum_{j!=i} g_j u_j and cost c = x'Q_i x + sum_{j!=i} u_j'R_ij u_j.
+        a = f + np.einsum("pjnk,pjk->pn", g, u_others)
+        a_x = f_x + np.einsum("pjnkl,pjk->pnl", g_x, u_others) + np.einsum("pjnk,pjkl->pnl", g, u_x_others)
+        weighted = (self.cost_rows @ u_others[..., None])[..., 0]  # R_ij u_j, j != i
+        Qx = (self.state_cost @ x[..., None])[..., 0]
+        c = np.einsum("pn,pn->p", x, Qx) + np.einsum("pjk,pjk->p", u_others, weighted)
+        c_x = 2.0 * Qx + 2.0 * np.einsum("pjk,pjkl->pl", weighted, u_x)
+        g_i, g_i_x, u_i_x = g[own], g_x[own], u_x[own]
+        u = controls[own] + v
+        Ru = (self.own_cost @ u[..., None])[..., 0]
+        F = a + (g_i @ u[..., None])[..., 0]
+        F_x = a_x + np.einsum("pnkl,pk->pnl", g_i_x, u) + g_i @ u_i_x
+        r = c + np.einsum("pk,pk->p", u, Ru)
+        r_x = c_x + 2.0 * (Ru[:, None, :] @ u_i_x)[:, 0]
+        return F, r, F_x, r_x, g_i, Ru
 
     def cost_and_gradient(self, U: np.ndarray, h: float):
         """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m)."""
@@ -180,7 +167,7 @@ class _ShootingBatch:
             for s in (3, 2, 1, 0):
                 F_x, r_x, g, Ru = saved[k][s]
                 w = h * RK4_WEIGHTS[s]
-                bar_stage = np.einsum("pln,pn->pl", F_x, bar_slope[s]) + w * r_x
+                bar_stage = np.einsum("pnl,pn->pl", F_x, bar_slope[s]) + w * r_x
                 bar_u[s] = np.einsum("pnk,pn->pk", g, bar_slope[s]) + 2.0 * w * Ru
                 bar_x += bar_stage
                 if s > 0:  # x_s = x_k + fraction * h * slope_{s-1}
@@ -206,7 +193,7 @@ def numerical_best_response(
     than ``relative_tolerance`` times ``reference_costs`` (the players' mean J_i, (N,)).
     """
     states = np.atleast_2d(np.asarray(states, dtype=float))
-    batch = _ShootingBatch(closed_loop, states, terminal_values, settings.jacobian_step)
+    batch = _ShootingBatch(closed_loop, states, terminal_values)
     N, M = batch.N, batch.M
     fastest = np.abs(np.linalg.eigvals(closed_loop.linearisation()[0])).max()
     K = max(4, int(np.ceil(horizon / min(settings.initial_step, settings.step_times_rate / max(fastest, 1e-300)))))

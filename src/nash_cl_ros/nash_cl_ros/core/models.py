@@ -2,7 +2,9 @@
 
 A model exposes ``state_dim``, ``input_dims``, ``drift(X) -> (M, n)`` and
 ``input_matrices(X) -> list of (M, n, m_i)``; optionally ``at_point(x) -> (f (n,),
-g (N, n, m_max) zero-padded)``, a faster path for the one trajectory point per step. ``make_model`` builds one by name
+g (N, n, m_max) zero-padded)``, a faster path for the one trajectory point per step, and
+``drift_jacobian(X) -> (M, n, n)``, ``input_jacobians(X) -> list of (M, n, m_i, n)``
+(d/dx_l last), which the nash-gap shooting method uses (central differences without them). ``make_model`` builds one by name
 from the ``game`` parameters; ``module.path:factory`` loads a user model.
 """
 from __future__ import annotations
@@ -44,6 +46,23 @@ class VamvoudakisLewis2011:
         g2 = np.stack([zeros, np.sin(4.0 * x1 ** 2) + 2.0], axis=1)[:, :, None]
         return [g1, g2]
 
+    def drift_jacobian(self, points: np.ndarray) -> np.ndarray:
+        x1, x2 = points[:, 0], points[:, 1]
+        c1, c2 = np.cos(2.0 * x1) + 2.0, np.sin(4.0 * x1 ** 2) + 2.0
+        jacobian = np.zeros((points.shape[0], 2, 2))
+        jacobian[:, 0] = [-2.0, 1.0]
+        # d/dx1 of 0.25 x2 c1^2 is -x2 c1 sin(2 x1); of 0.25 x2 c2^2 it is 4 x1 x2 c2 cos(4 x1^2).
+        jacobian[:, 1, 0] = -0.5 - x2 * c1 * np.sin(2.0 * x1) + 4.0 * x1 * x2 * c2 * np.cos(4.0 * x1 ** 2)
+        jacobian[:, 1, 1] = -1.0 + 0.25 * c1 ** 2 + 0.25 * c2 ** 2
+        return jacobian
+
+    def input_jacobians(self, points: np.ndarray) -> list[np.ndarray]:
+        x1 = points[:, 0]
+        dg1, dg2 = np.zeros((points.shape[0], 2, 1, 2)), np.zeros((points.shape[0], 2, 1, 2))
+        dg1[:, 1, 0, 0] = -2.0 * np.sin(2.0 * x1)
+        dg2[:, 1, 0, 0] = 8.0 * x1 * np.cos(4.0 * x1 ** 2)
+        return [dg1, dg2]
+
 
 class LinearModel:
     """x' = A x + sum_i B_i u_i."""
@@ -67,6 +86,12 @@ class LinearModel:
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         return [np.broadcast_to(b, (points.shape[0],) + b.shape) for b in self.B]
+
+    def drift_jacobian(self, points: np.ndarray) -> np.ndarray:
+        return np.broadcast_to(self.A, (points.shape[0],) + self.A.shape)
+
+    def input_jacobians(self, points: np.ndarray) -> list[np.ndarray]:
+        return [np.zeros((points.shape[0],) + b.shape + (self.state_dim,)) for b in self.B]
 
 
 def matrix_param(params: dict, key: str, full_name: str, rows: int, cols: int) -> np.ndarray:

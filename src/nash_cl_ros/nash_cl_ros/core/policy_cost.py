@@ -49,6 +49,53 @@ class ClosedLoop:
         u = np.einsum("jkl,mjl->mjk", game.half_input_cost_inv, np.einsum("mjnl,mjn->mjl", g, grad))
         return drift, g, u
 
+    def with_jacobians(self, points: np.ndarray):
+        """``evaluate`` and d/dx of each: f_x (M, n, n), g_x (M, N, n, m, n), u_x (M, N, m, n), d/dx_l last.
+
+        du_j/dx = -1/2 R_jj^-1 (dg_j/dx' sigma_j'^T W_aj + g_j' sigma_j''^T W_aj) (eq. Vu
+        differentiated); the model's own Jacobians where it has them, else central differences."""
+        game, model, M = self.game, self.game.model, points.shape[0]
+        N, n, m = game.num_players, game.state_dim, game.max_input_dim
+        drift = model.drift(points)
+        g = np.zeros((M, N, n, m))
+        for j, gj in enumerate(model.input_matrices(points)):
+            g[:, j, :, : gj.shape[-1]] = gj
+        if hasattr(model, "drift_jacobian") and hasattr(model, "input_jacobians"):
+            f_x = model.drift_jacobian(points)
+            g_x = np.zeros((M, N, n, m, n))
+            for j, dg in enumerate(model.input_jacobians(points)):
+                g_x[:, j, :, : dg.shape[2]] = dg
+        else:
+            f_x, g_x = self._model_jacobians_by_differences(points)
+        if self._shared_basis:
+            basis = game.bases[0]
+            grad = np.einsum("mpn,jp->mjn", basis.jacobian(points), self.weights)  # sigma'^T W_aj
+            curvature = np.einsum("mpnl,jp->mjnl", basis.hessian(points), self.weights)  # sigma''^T W_aj
+        else:
+            grad = np.stack([np.einsum("mpn,p->mn", b.jacobian(points), w) for b, w in zip(game.bases, self.weights)], axis=1)
+            curvature = np.stack([np.einsum("mpnl,p->mnl", b.hessian(points), w) for b, w in zip(game.bases, self.weights)], axis=1)
+        g_t = np.swapaxes(g, -1, -2)  # g_j', (M, N, m, n)
+        h = game.half_input_cost_inv  # -1/2 R_jj^-1, (N, m, m)
+        u = (h @ (g_t @ grad[..., None]))[..., 0]
+        # d/dx_l (g_j' grad_j) = dg_j/dx_l' grad_j + g_j' d grad_j / dx_l
+        d_projected = np.einsum("mjnql,mjn->mjql", g_x, grad) + g_t @ curvature
+        u_x = h @ d_projected
+        return drift, g, u, f_x, g_x, u_x
+
+    def _model_jacobians_by_differences(self, points: np.ndarray, step: float = 1e-6):
+        """f_x, g_x of a model without Jacobians: central differences in the n state coordinates."""
+        game = self.game
+        M, N, n, m = points.shape[0], game.num_players, game.state_dim, game.max_input_dim
+        shifted = (points[:, None, :] + step * np.concatenate([np.eye(n), -np.eye(n)])[None]).reshape(-1, n)
+        f = game.model.drift(shifted).reshape(M, 2, n, n)  # [point, sign, l, component]
+        g = np.zeros((M * 2 * n, N, n, m))
+        for j, gj in enumerate(game.model.input_matrices(shifted)):
+            g[:, j, :, : gj.shape[-1]] = gj
+        g = g.reshape(M, 2, n, N, n, m)
+        f_x = np.moveaxis((f[:, 0] - f[:, 1]) / (2 * step), 1, 2)
+        g_x = np.moveaxis((g[:, 0] - g[:, 1]) / (2 * step), 1, -1)
+        return f_x, g_x
+
     def controls(self, points: np.ndarray) -> np.ndarray:
         return self.evaluate(points)[2]
 
@@ -61,16 +108,11 @@ class ClosedLoop:
         )
         return xdot, r
 
-    def linearisation(self, step: float = 1e-6):
-        """A_cl = d x'/dx and K_j = -d u_j/dx (N, m, n) at the origin, by central differences
-        (exact up to rounding for linear policies on a linear model)."""
-        n = self.game.state_dim
-        offsets = np.concatenate([np.eye(n), -np.eye(n)]) * step
-        xdot, _ = self.derivative_and_costs(offsets)
-        u = self.controls(offsets)
-        closed = ((xdot[:n] - xdot[n:]) / (2 * step)).T
-        gains = -np.moveaxis((u[:n] - u[n:]) / (2 * step), 0, -1)  # (N, m, n)
-        return closed, gains
+    def linearisation(self):
+        """A_cl = d x'/dx and K_j = -d u_j/dx (N, m, n) at the origin (the equilibrium, f(0) = 0)."""
+        _, g, u, f_x, g_x, u_x = self.with_jacobians(np.zeros((1, self.game.state_dim)))
+        closed = f_x[0] + np.einsum("jnkl,jk->nl", g_x[0], u[0]) + np.einsum("jnk,jkl->nl", g[0], u_x[0])
+        return closed, -u_x[0]
 
     def local_values(self):
         """P_i with x'P_i x the cost-to-go of the linearised closed loop: A_cl'P + P A_cl + Q_i +

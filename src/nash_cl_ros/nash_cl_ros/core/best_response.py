@@ -7,17 +7,19 @@ u_i' R_ii u_i.
 * ``riccati_best_response``: LQ games (linear model, linear policies of the others) exactly,
   by one algebraic Riccati equation: A_i = A - sum_{j!=i} B_j K_j,
   Q~ = Q_i + sum_{j!=i} K_j' R_ij K_j, R = R_ii; J_br(x0) = x0' P x0.
-* ``numerical_best_response``: any control-affine game, by direct single shooting: u_i(t)
-  piecewise linear on a time grid, the state and cost integrated by fixed-step RK4, the
-  cost's gradient by the exact discrete adjoint of that RK4 recursion (analytic stage
-  Jacobians; central differences only for a user model without ``drift_jacobian``), minimised by
-  L-BFGS-B, the grid doubled until the optimal cost changes by less than a relative
-  tolerance. Every player and every initial state is one independent problem; all of them
-  are solved in one vectorised batch (the objective is their sum, which is separable).
+* ``numerical_best_response``: any control-affine game, by direct single shooting: player i
+  plays u_i = u_i^policy(x) + v(t) with v piecewise linear on a time grid (a parametrisation
+  through the stabilising closed loop, far better conditioned than an open-loop u_i(t) on an
+  unstable plant), the state and cost integrated by fixed-step RK4, the cost's gradient by
+  the exact discrete adjoint of that RK4 recursion (analytic stage Jacobians; central
+  differences only for a user model without ``drift_jacobian``), minimised by L-BFGS-B, the
+  grid doubled until the improvement changes by less than a relative tolerance. Every player
+  and every initial state is one independent problem; all of them are solved in one
+  vectorised batch (the objective is their sum, which is separable).
 
-What the numerical number is: the cost of one feasible deviation (an open-loop u_i(t) on the
-horizon, then player i's own policy again), so J_i - J_br,numerical is a LOWER bound on
-eps_i (player i can gain at least this much), up to the reported discretisation tolerance.
+What the numerical number is: the improvement of one feasible deviation (v(t) on the
+horizon, then player i's own policy again), so it is a LOWER bound on eps_i (player i can
+gain at least this much), up to the reported discretisation tolerance.
 """
 from __future__ import annotations
 
@@ -135,13 +137,14 @@ class _ShootingBatch:
         return F, r, F_x, r_x, g_i, Ru
 
     def cost_and_gradient(self, U: np.ndarray, h: float):
-        """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m)."""
+        """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m),
+        v(t_k) = U[:, k] (linear in between)."""
         P, K = U.shape[0], U.shape[1] - 1
         x = self.x0.copy()
         total = np.zeros(P)
         saved = []
         for k in range(K):
-            u_mid = 0.5 * (U[:, k] + U[:, k + 1])  # piecewise-linear u_i(t) at t_k + h/2
+            u_mid = 0.5 * (U[:, k] + U[:, k + 1])  # piecewise-linear v(t) at t_k + h/2
             stage_inputs = (U[:, k], u_mid, u_mid, U[:, k + 1])
             records = []
             F, r, F_x, r_x, g, Ru = self.stage(x, stage_inputs[0])

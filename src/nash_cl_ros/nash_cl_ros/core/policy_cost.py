@@ -34,8 +34,8 @@ class ClosedLoop:
     def evaluate(self, points: np.ndarray):
         """f (M, n), g_j zero-padded (M, N, n, m) and the controls u_j (M, N, m) at points (M, n).
 
-        The shooting method calls this thousands of times on a few points, so it forms only
-        what u_j needs (``Game.point_terms`` also forms the learner's products)."""
+        solve_ivp calls this at every stage, so it forms only what u_j needs (``Game.point_terms``
+        also forms the learner's products); ``Game.controls`` is the reference it is tested against."""
         game, M = self.game, points.shape[0]
         drift = game.model.drift(points)
         g = np.zeros((M, game.num_players, game.state_dim, game.max_input_dim))

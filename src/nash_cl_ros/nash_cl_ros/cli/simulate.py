@@ -27,6 +27,8 @@ def add_arguments(parser) -> None:
     )
     parser.add_argument("--measurement-noise", type=float, metavar="SIGMA", help="override run.measurement_noise")
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    parser.add_argument("--nash-gap", action="store_true",
+                        help="also print each player's gain from deviating alone (eps-Nash) for the learned weights")
 
 
 def run(args) -> int:
@@ -56,6 +58,10 @@ def run(args) -> int:
         print(f"warning: {line}", file=sys.stderr)
     if args.json:
         write_json(summary, args.json)
+    if args.nash_gap:
+        from . import nash_gap
+
+        print(nash_gap.format_table(nash_gap.gap_of(config, simulator.game, trajectory.final_learner.actor)))
     return 0
 
 

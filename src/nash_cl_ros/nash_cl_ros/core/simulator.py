@@ -69,6 +69,9 @@ class MeasurementNoise:
         return state + self._rng.normal(0.0, self.sigma, self._n)
 
 
+SAMPLED = ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank")
+
+
 @dataclass
 class Trajectory:
     """Samples every ``record_every`` steps; arrays indexed [sample, player, ...]."""
@@ -121,13 +124,10 @@ class Simulator:
             return self._run_measured(duration, record_every)
         run = self.config.run
         h = run.time_step
-        steps = run.num_steps if duration is None else int(round(duration / h))
-        every = run.record_every if record_every is None else record_every
-        if steps < 1:
-            raise ConfigError("run.duration", f"gives no steps at time_step {h}")
+        steps, every = self._steps(duration, record_every)
         state = np.array(run.initial_state, dtype=float)
         learner_state = initial_learner_state(self.config)
-        samples = {key: [] for key in ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank")}
+        samples = {key: [] for key in SAMPLED}
         started = time.perf_counter()
         # A diverging run overflows on the way; the check below reports it as an error (numpy's
         # overflow warnings before it would only be noise).
@@ -136,14 +136,7 @@ class Simulator:
                 t = k * h
                 xdot, evaluation, controls = self.derivatives(t, state, learner_state)
                 if k % every == 0 or k == steps:
-                    cx, rank = self.learner.assumption1(evaluation)
-                    for key, value in (
-                        ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :m] for i, m in enumerate(self.game.input_dims)])),
-                        ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
-                        ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
-                        ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
-                    ):
-                        samples[key].append(value)
+                    self._sample(samples, t, state, controls, learner_state, evaluation)
                 if k == steps:
                     break
                 if run.integrator == "euler":
@@ -157,14 +150,24 @@ class Simulator:
                     state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()
                 ):
                     raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
-        wall = time.perf_counter() - started
-        stacked = {key: np.array(value) for key, value in samples.items()}
-        return Trajectory(
-            time=stacked["time"], state=stacked["state"], controls=stacked["controls"],
-            critic=stacked["critic"], actor=stacked["actor"], gamma_norm=stacked["gamma_norm"],
-            bellman_error=stacked["delta"], cx=stacked["cx"], rank=stacked["rank"],
-            steps=steps, wall_time_s=wall, final_state=state, final_learner=learner_state,
-        )
+        return _trajectory(samples, steps, time.perf_counter() - started, state, learner_state)
+
+    def _steps(self, duration, record_every) -> tuple[int, int]:
+        h = self.config.run.time_step
+        steps = self.config.run.num_steps if duration is None else int(round(duration / h))
+        if steps < 1:
+            raise ConfigError("run.duration", f"gives no steps at time_step {h}")
+        return steps, self.config.run.record_every if record_every is None else record_every
+
+    def _sample(self, samples, t, state, controls, learner_state, evaluation) -> None:
+        cx, rank = self.learner.assumption1(evaluation)
+        for key, value in (
+            ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :m] for i, m in enumerate(self.game.input_dims)])),
+            ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
+            ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
+            ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
+        ):
+            samples[key].append(value)
 
     def _rk4(self, t, h, state, learner_state, xdot1, rate1):
         x2, s2 = state + 0.5 * h * xdot1, learner_state.axpy(0.5 * h, rate1)
@@ -202,10 +205,7 @@ class Simulator:
         (x~_k, u_k, x~_{k+1}) of the step, as a player node does when State k+1 arrives."""
         run, game = self.config.run, self.game
         h = run.time_step
-        steps = run.num_steps if duration is None else int(round(duration / h))
-        every = run.record_every if record_every is None else record_every
-        if steps < 1:
-            raise ConfigError("run.duration", f"gives no steps at time_step {h}")
+        steps, every = self._steps(duration, record_every)
         identifiers = self._identifiers()
         excitations = [None if e is None else ExcitationSignal(self.config.players[i].identifier.excitation, i, game.input_dims[i])
                        for i, e in enumerate(identifiers)]
@@ -218,8 +218,7 @@ class Simulator:
         measured = noise.measure(state)
         learner_state = initial_learner_state(self.config)
         N, m = game.num_players, game.max_input_dim
-        keys = ("time", "state", "controls", "critic", "actor", "gamma_norm", "delta", "cx", "rank", "theta", "lambda_min", "excitation")
-        samples = {key: [] for key in keys}
+        samples = {key: [] for key in SAMPLED + ("theta", "lambda_min", "excitation")}
         previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk) of the last step
         started = time.perf_counter()
         with np.errstate(over="ignore", invalid="ignore"):
@@ -240,18 +239,11 @@ class Simulator:
                     theta[row] = identifiers[i].theta
                 evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
                 if k % every == 0 or k == steps:
-                    cx, rank = self.learner.assumption1(evaluation)
+                    self._sample(samples, t, state, controls, learner_state, evaluation)
                     status = [None if e is None else e.status() for e in identifiers]
-                    for key, value in (
-                        ("time", t), ("state", state.copy()), ("controls", np.concatenate([controls[i, :mi] for i, mi in enumerate(game.input_dims)])),
-                        ("critic", learner_state.critic.copy()), ("actor", learner_state.actor.copy()),
-                        ("gamma_norm", np.linalg.norm(learner_state.gamma, 2, axis=(1, 2))),
-                        ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
-                        ("theta", np.array([np.full(q, np.nan) if st is None else st.theta for st in status])),
-                        ("lambda_min", np.array([np.nan if st is None else st.lambda_min for st in status])),
-                        ("excitation", np.array([False if st is None else st.excitation_active for st in status])),
-                    ):
-                        samples[key].append(value)
+                    samples["theta"].append(np.array([np.full(q, np.nan) if st is None else st.theta for st in status]))
+                    samples["lambda_min"].append(np.array([np.nan if st is None else st.lambda_min for st in status]))
+                    samples["excitation"].append(np.array([False if st is None else st.excitation_active for st in status]))
                 if k == steps:
                     break
                 if noise.sigma == 0.0:  # the players measure the true state: one g u serves both
@@ -269,18 +261,23 @@ class Simulator:
                     state.sum() + learner_state.flat.sum() + sum(float(e.theta.sum()) for e in distinct)
                 ):
                     raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state, weights or theta_hat); reduce run.time_step or the gains")
-        wall = time.perf_counter() - started
-        stacked = {key: np.array(value) for key, value in samples.items()}
-        return Trajectory(
-            time=stacked["time"], state=stacked["state"], controls=stacked["controls"],
-            critic=stacked["critic"], actor=stacked["actor"], gamma_norm=stacked["gamma_norm"],
-            bellman_error=stacked["delta"], cx=stacked["cx"], rank=stacked["rank"],
-            steps=steps, wall_time_s=wall, final_state=state, final_learner=learner_state,
-            theta=stacked["theta"] if identified else None,
-            identifier_lambda_min=stacked["lambda_min"] if identified else None,
-            excitation_active=stacked["excitation"] if identified else None,
-            final_identifiers=[None if e is None else e.status() for e in identifiers] if identified else None,
-        )
+        trajectory = _trajectory(samples, steps, time.perf_counter() - started, state, learner_state)
+        if identified:
+            trajectory.theta = np.array(samples["theta"])
+            trajectory.identifier_lambda_min = np.array(samples["lambda_min"])
+            trajectory.excitation_active = np.array(samples["excitation"])
+            trajectory.final_identifiers = [None if e is None else e.status() for e in identifiers]
+        return trajectory
+
+
+def _trajectory(samples, steps, wall, state, learner_state) -> Trajectory:
+    stacked = {key: np.array(samples[key]) for key in SAMPLED}
+    return Trajectory(
+        time=stacked["time"], state=stacked["state"], controls=stacked["controls"],
+        critic=stacked["critic"], actor=stacked["actor"], gamma_norm=stacked["gamma_norm"],
+        bellman_error=stacked["delta"], cx=stacked["cx"], rank=stacked["rank"],
+        steps=steps, wall_time_s=wall, final_state=state, final_learner=learner_state,
+    )
 
 
 def _padded(values: np.ndarray, size: int) -> np.ndarray:

@@ -85,7 +85,7 @@ class Identifier:
         self._eigenvalues = np.zeros(q)
         self.pairs_refused = 0
         self._stack_size = M
-        # Window accumulators: start state, h sum Y, h sum g u, steps so far.
+        # Window accumulators: start state, sum Y and sum g u in units of h, steps so far.
         self._window_start = None
         self._sum_regressor = None
         self._sum_input = None
@@ -182,27 +182,28 @@ class Identifier:
             smallest = np.linalg.eigvalsh(candidates)[:, 0]
             slot = int(np.argmax(smallest))
             if smallest[slot] <= self._eigenvalues[0]:
-                self._latest = (information, information_target)
-                self._refresh(self._information, self._information_target)
+                if self.settings.instantaneous_gain > 0.0:  # the latest pair still enters the law
+                    self._latest = (information, information_target)
+                    self._refresh()
                 return False
             candidate = candidates[slot]
-        candidate_target = self._information_target + information_target
-        if self._count >= M:
-            old = self._stack_regressors[slot]
-            candidate_target = candidate_target - old.T @ self._stack_targets[slot]
         if not self._stable_with(candidate, information):
             self.pairs_refused += 1
             return False
         self._stack_regressors[slot] = regressor
         self._stack_targets[slot] = target
-        self._count = min(self._count + 1, M) if self._count < M else M
+        self._count = max(self._count, slot + 1)
         self._latest = (information, information_target)
-        self._refresh(candidate, candidate_target)
+        # S and b summed afresh from the stored pairs (no drift from hundreds of replacements).
+        stored_regressors, stored_targets = self._stack_regressors[: self._count], self._stack_targets[: self._count]
+        self._information = np.einsum("snq,snr->qr", stored_regressors, stored_regressors)
+        self._information_target = np.einsum("snq,sn->q", stored_regressors, stored_targets)
+        self._refresh()
         return True
 
-    def _refresh(self, information, information_target) -> None:
-        self._information = information
-        self._information_target = information_target
+    def _refresh(self) -> None:
+        """The law's matrices, eigenvalues and excitation state from the stack's S and b."""
+        information, information_target = self._information, self._information_target
         self._eigenvalues = np.linalg.eigvalsh(information)
         latest_information, latest_target = self._latest
         k_inst = self.settings.instantaneous_gain

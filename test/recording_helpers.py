@@ -103,3 +103,39 @@ def decoded(topic: str, payloads) -> list:
     types = {name.lstrip("/"): msg_type for name, (msg_type, _) in GRAPH_TOPICS.items()}
     msg_type = types["clock" if topic == "/clock" else topic.rsplit("/", 1)[-1]]
     return [deserialize_message(bytes(d), msg_type) for d in payloads]
+
+
+def tampered_copy(bag_dir: Path, out_dir: Path, topic_suffix: str, player: int, step: int, change) -> Path:
+    """A copy of a recording, written by BagWriter, in which the message of ``topic_suffix``
+    (``diagnostics``, ``actor_weights``) of ``player`` at ``step`` is replaced by
+    ``change(msg)``'s edit of it; every other message, the schemas, QoS and metadata as recorded."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from nash_cl_ros.recording.bag import BagReader, BagWriter
+
+    reader = BagReader(bag_dir)
+    messages = list(reader.messages())
+    writer = BagWriter(out_dir)
+    for channel in reader.channels.values():
+        schema = reader.schemas[channel.schema_id]
+        writer.add_topic(channel.topic, schema.name, yaml.safe_load(channel.metadata["offered_qos_profiles"]),
+                         definition=schema.data.decode())
+    msg_type = None
+    hits = 0
+    for message in messages:
+        data = message.data
+        if message.topic.endswith("/" + topic_suffix):
+            if msg_type is None:
+                msg_type = decoded(message.topic, [data])[0].__class__
+            msg = deserialize_message(bytes(data), msg_type)
+            if msg.player == player and msg.step == step:
+                change(msg)
+                data = serialize_message(msg)
+                hits += 1
+        writer.write(message.topic, data, message.log_time, message.publish_time)
+    assert hits == 1, f"{hits} messages of {topic_suffix}, player {player}, step {step} in {bag_dir}"
+    for name, metadata in reader.metadata.items():
+        if name != "rosbag2":  # close() writes its own
+            writer.add_metadata(name, metadata)
+    writer.close()
+    return out_dir

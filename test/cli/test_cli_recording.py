@@ -1,10 +1,11 @@
 """relearn and report on a recorded lockstep run."""
 import json
 
+import numpy as np
 import pytest
 
 from nash_cl_ros.recording.report import PLOTS
-from recording_helpers import STEPS, cli
+from recording_helpers import STEPS, cli, tampered_copy
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -45,3 +46,39 @@ def test_report_defaults_to_run_report(recorded_run):
     code, out, err = cli("report", bag_dir)
     assert code == 0, err
     assert all((bag_dir / "report" / f"{name}.png").is_file() for name in PLOTS)
+
+
+def _next_up(values, index):
+    values[index] = float(np.nextafter(values[index], np.inf))  # one ulp: the smallest change there is
+
+
+def _nan(values, index):
+    values[index] = float("nan")
+
+
+@pytest.mark.parametrize("topic, field, step, change, worst", [
+    ("diagnostics", "gamma", 37, _next_up, "gamma "),
+    ("diagnostics", "critic_weights", 64, _nan, "critic"),
+    ("actor_weights", "actor_weights", 90, _nan, "actor "),
+])
+def test_relearn_reports_a_tampered_value_as_not_reproduced(recorded_run, tmp_path, topic, field, step, change, worst):
+    """One recorded value changed (by one ulp, or to NaN) in a copy of the recording: relearn
+    says "NOT reproduced", exits non-zero and names the step and the field."""
+    bag_dir, _, _ = recorded_run
+
+    def tamper(msg):
+        values = list(getattr(msg, field))
+        change(values, 1)
+        setattr(msg, field, values)
+
+    copy = tampered_copy(bag_dir, tmp_path / "tampered", topic, 1, step, tamper)
+    code, out, err = cli("relearn", copy, "--player", 1)
+    assert code == 1, out + err
+    assert "NOT reproduced" in out and "reproduced exactly" not in out, out
+    assert f"first difference at step {step}: {topic}.{field} of player 1" in out, out
+    line = next(line for line in out.splitlines() if f"max |{worst} - recorded|" in line)
+    expected = "inf" if change is _nan else "e-"
+    assert expected in line and "0.000e+00" not in line, line
+    # the untampered player is still reproduced exactly from the same copy
+    code, out, err = cli("relearn", copy, "--player", 2)
+    assert code == 0 and "reproduced exactly" in out, out + err

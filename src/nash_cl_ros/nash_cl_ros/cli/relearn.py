@@ -8,6 +8,7 @@ did): the check that a recording is complete and the learner deterministic.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -20,6 +21,18 @@ from ..core.agents import PlayerAgent
 def add_arguments(parser) -> None:
     parser.add_argument("run", help="recording: a bag directory or its .mcap file")
     parser.add_argument("--player", type=int, required=True, metavar="I", help="player number, 1..N")
+
+
+def difference(got, recorded) -> float:
+    """max |got - recorded|; inf where the two differ in shape or either holds a non-finite
+    value (a NaN must not read as a match: Python's max(0.0, nan) is 0.0)."""
+    got, recorded = np.asarray(got, dtype=float), np.asarray(recorded, dtype=float)
+    if got.shape != recorded.shape:
+        return math.inf
+    if got.size == 0:
+        return 0.0
+    gap = np.abs(got - recorded)
+    return float(gap.max()) if np.all(np.isfinite(gap)) else math.inf
 
 
 def relearn(rec: Recording, player: int) -> dict:
@@ -37,8 +50,17 @@ def relearn(rec: Recording, player: int) -> dict:
         d = diagnostics[first]
         agent.restore(first, d["critic"], d["gamma"], d["actor"])
     start = agent.step
-    worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0}
+    worst = {"critic": 0.0, "actor": 0.0, "gamma": 0.0}  # NaN-proof: see difference()
     compared = {"diagnostics": 0, "actor_weights": 0}
+    first_difference = None  # (step, field)
+
+    def compare(step: int, field: str, key: str, got, recorded) -> None:
+        nonlocal first_difference
+        gap = difference(got, recorded)
+        worst[key] = max(worst[key], gap)
+        if gap != 0.0 and first_difference is None:
+            first_difference = (step, field)
+
     h = config.run.time_step
     # Learning updates stop where the recording does, and at the last learning state recorded
     # (the graph also publishes the final State and Bundle of step num_steps, not learned from).
@@ -49,16 +71,17 @@ def relearn(rec: Recording, player: int) -> dict:
         recorded = diagnostics.get(k + 1)
         if recorded is not None:
             compared["diagnostics"] += 1
-            worst["critic"] = max(worst["critic"], float(np.abs(result.critic_weights - recorded["critic"]).max()))
-            worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - recorded["actor"]).max()))
-            worst["gamma"] = max(worst["gamma"], float(np.abs(result.gamma.ravel() - recorded["gamma"]).max()))
+            compare(k + 1, "diagnostics.critic_weights", "critic", result.critic_weights, recorded["critic"])
+            compare(k + 1, "diagnostics.actor_weights", "actor", result.actor_weights, recorded["actor"])
+            compare(k + 1, "diagnostics.gamma", "gamma", result.gamma.ravel(), recorded["gamma"])
         if k + 1 in weights:
             compared["actor_weights"] += 1
-            worst["actor"] = max(worst["actor"], float(np.abs(result.actor_weights - weights[k + 1]).max()))
+            compare(k + 1, "actor_weights.actor_weights", "actor", result.actor_weights, weights[k + 1])
     return {
         "player": player, "first_step": start, "last_step": agent.step, "steps": agent.step - start,
         "compared": compared, "max_abs_difference": worst,
-        "exact": all(v == 0.0 for v in worst.values()) and compared["diagnostics"] > 0,
+        "first_difference": None if first_difference is None else {"step": first_difference[0], "field": first_difference[1]},
+        "exact": first_difference is None and compared["diagnostics"] > 0,
         "mode": rec.mode or config.run.mode,
     }
 
@@ -80,6 +103,9 @@ def run(args) -> int:
     if result["exact"]:
         print("  reproduced exactly")
         return 0
+    if result["first_difference"] is not None:
+        where = result["first_difference"]
+        print(f"  first difference at step {where['step']}: {where['field']} of player {result['player']}")
     if result["mode"] == "lockstep":
         print("  NOT reproduced: a lockstep recording must match exactly (incomplete or inconsistent recording)")
         return 1

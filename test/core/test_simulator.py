@@ -49,7 +49,9 @@ def test_three_player_lq_critics_match_the_riccati_solution():
     ideal = ideal_weights(config.game, simulator.game)
     for i in range(3):
         error = np.linalg.norm(trajectory.final_learner.critic[i] - ideal[i]) / np.linalg.norm(ideal[i])
-        assert error <= 1e-2, f"player {i + 1}: relative critic error {error:.3g}"
+        # measured 8.9e-5, 3.1e-5, 6.9e-5 for players 1-3 (deterministic); 3e-4 leaves a 3.4x margin
+        # and fails a regression of 100x (the README claims about 1e-4)
+        assert error <= 3e-4, f"player {i + 1}: relative critic error {error:.3g}"
 
 
 def test_rk4_agrees_with_an_adaptive_scipy_integrator_of_the_joint_ode():

@@ -62,10 +62,10 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game):
     trajectory = Simulator(load_params_file(config, {"duration": duration, "integrator": "euler"})).run()
     assert graph["steps"] == trajectory.steps == 300
     assert graph["mode"] == "lockstep"
-    assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
+    assert _relative(graph["x_final"], trajectory.final_state) < 1e-14
     for i, player in enumerate(graph["players"]):
-        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < 1e-9
-        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < 1e-9
+        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < 1e-14
+        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < 1e-14
     # the same schema as simulate --json
     for key in ("game", "config", "t_final", "x_final", "steps", "wall_time_s", "basis", "players"):
         assert key in graph

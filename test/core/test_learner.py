@@ -81,13 +81,34 @@ def test_assumption1_matches_a_direct_eigenvalue_computation():
         assert rank[i] == 3
 
 
-def test_no_extrapolation_points_reports_zero_excitation():
-    config = load_params_file(TWO_PLAYER).without_extrapolation()
+@pytest.mark.parametrize("count", [1, 2, 3])
+def test_too_few_extrapolation_points_are_rank_deficient(count):
+    """M < p points span at most M directions of omega: rank M, c_x zero to round-off; M = p
+    generic points: full rank, c_x the smallest eigenvalue, as computed directly. (With no
+    points at all c_x = 0 and rank 0 hold by construction and are not worth a test.)"""
+    from dataclasses import replace
+
+    from nash_cl_ros.core.config import ExtrapolationSpec
+
+    config = load_params_file(TWO_PLAYER)
+    points = np.array([[0.9, -0.4], [-1.2, 0.7], [0.3, 1.6]])[:count]
+    spec = ExtrapolationSpec(kind="list", points=tuple(points.ravel()))
+    config = replace(config, players=tuple(replace(p, extrapolation=spec) for p in config.players))
     game = config.game.build()
     learner = build_learner(config, game)
-    state = _random_state(np.random.default_rng(1), 2, 3)
-    cx, rank = learner.assumption1(learner.evaluate(np.array([1.0, 0.0]), state, state.actor))
-    assert np.all(cx == 0.0) and np.all(rank == 0)
+    state = _random_state(np.random.default_rng(5), 2, game.basis_size, scale=0.3)
+    cx, rank = learner.assumption1(learner.evaluate(np.array([1.0, 1.0]), state, state.actor))
+    for i in range(2):
+        gram = np.zeros((3, 3))
+        for point in points:
+            omega, _, _ = naive._omega_delta(game, i, point, state.critic[i], state.actor)
+            gram += np.outer(omega, omega) / (1.0 + config.players[i].gains.nu * omega @ state.gamma[i] @ omega)
+        eigenvalues = np.linalg.eigvalsh(gram)
+        assert rank[i] == count
+        if count < 3:
+            assert abs(cx[i]) <= 1e-12 * eigenvalues[-1]
+        else:
+            assert cx[i] == pytest.approx(eigenvalues[0] / count, rel=1e-9) and cx[i] > 1e-6 * eigenvalues[-1]
 
 
 def test_set_gains_is_validated_and_applied_whole():

@@ -39,7 +39,6 @@ def test_without_extrapolation_the_same_run_does_not_get_there(default_run):
     baseline = Simulator(load_params_file(TWO_PLAYER).without_extrapolation()).run(record_every=10)
     assert np.abs(baseline.final_learner.critic - W_STAR).max() > 1e-2
     assert _error_at(baseline, baseline.critic, 1.5) > 1e-2
-    assert np.all(baseline.cx == 0.0)
 
 
 def test_three_player_lq_critics_match_the_riccati_solution():
@@ -90,11 +89,29 @@ def test_rk4_agrees_with_an_adaptive_scipy_integrator_of_the_joint_ode():
     assert rk4_error < 1e-3 * euler_error
 
 
-def test_simulation_is_deterministic():
+def test_simulation_is_deterministic_across_processes(tmp_path):
+    """simulate --json in a second process (another hash seed) gives this process's result bit
+    for bit (JSON floats round-trip exactly)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    from helpers import ROOT
+
     config = load_params_file(TWO_PLAYER, {"duration": 0.3})
-    a, b = Simulator(config).run(), Simulator(config).run()
-    np.testing.assert_array_equal(a.final_learner.critic, b.final_learner.critic)
-    np.testing.assert_array_equal(a.final_state, b.final_state)
+    here = Simulator(config).run()
+    out = tmp_path / "other.json"
+    env = {**os.environ, "PYTHONHASHSEED": "12345",
+           "PYTHONPATH": os.pathsep.join([str(ROOT / "src" / "nash_cl_ros"), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "simulate", "--config", str(TWO_PLAYER), "--duration", "0.3",
+                           "--json", str(out)], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    other = json.loads(out.read_text())
+    assert other["steps"] == here.steps == 300
+    assert np.array_equal(np.array(other["x_final"]), here.final_state)
+    assert np.array_equal(np.array([p["critic_weights"] for p in other["players"]]), here.final_learner.critic)
+    assert np.array_equal(np.array([p["actor_weights"] for p in other["players"]]), here.final_learner.actor)
 
 
 def test_divergence_is_reported_not_returned_as_nan():

@@ -161,13 +161,24 @@ def test_a_truncated_file_gives_every_earlier_message_with_a_warning(recorded_ru
     assert "warning:" in err and "cut off" in err and "Traceback" not in err
     assert f"{before} messages (cut off)" in out and "critic" in out
     assert all((cut.parent / "report" / f"{name}.png").stat().st_size > 5000 for name in PLOTS)
-    # What is there is still exactly what the learner computed (if the cut kept any learning
-    # state of the player: the recorder's interleaving of topics is the middleware's).
-    # Whether the cut kept a state/bundle sequence of player 2 from step 0 depends on the
-    # middleware's interleaving of topics; what must never happen is a false mismatch.
-    # (Exactness itself is asserted on complete and on killed recordings elsewhere.)
-    code, out, err = cli("relearn", cut.parent, "--player", "2")
-    if "nothing to compare" in out:
-        assert code == 1, out + err
+    # What is there is still exactly what the learner computed. The recorder's interleaving
+    # of topics is the middleware's (the middle chunk may hold states but no bundle yet), so
+    # the cut for relearn is in the first chunk before which State 0, Bundle 0 and player 2's
+    # first diagnostics are all in the file: there relearn has one right outcome.
+    from mcap.reader import make_reader
+
+    from nash_cl_ros.recording.load import load_recording
+
+    (mcap_file,) = bag_dir.glob("*.mcap")
+    with open(mcap_file, "rb") as handle:
+        num_chunks = len(make_reader(handle).get_summary().chunk_indexes)
+    for chunk in range(1, num_chunks):
+        cut, _ = cut_mid_chunk(bag_dir, tmp_path / f"cut_in_chunk_{chunk}", chunk_number=chunk)
+        rec = load_recording(cut.parent)
+        if 0 in rec.states and 0 in rec.bundles and 1 in rec.diagnostics.get(2, {}):
+            break
     else:
-        assert code == 0 and "reproduced exactly" in out, out + err
+        raise AssertionError(f"no chunk of {num_chunks} is preceded by State 0, Bundle 0 and player 2's first diagnostics")
+    assert not rec.complete and rec.warning
+    code, out, err = cli("relearn", cut.parent, "--player", "2")
+    assert code == 0 and "reproduced exactly" in out and "compared with 0 recorded" not in out, out + err

@@ -105,12 +105,9 @@ def decoded(topic: str, payloads) -> list:
     return [deserialize_message(bytes(d), msg_type) for d in payloads]
 
 
-def tampered_copy(bag_dir: Path, out_dir: Path, topic_suffix: str, player: int, step: int, change) -> Path:
-    """A copy of a recording, written by BagWriter, in which the message of ``topic_suffix``
-    (``diagnostics``, ``actor_weights``) of ``player`` at ``step`` is replaced by
-    ``change(msg)``'s edit of it; every other message, the schemas, QoS and metadata as recorded."""
-    from rclpy.serialization import deserialize_message, serialize_message
-
+def copy_recording(bag_dir: Path, out_dir: Path, edit) -> Path:
+    """A copy of a recording written by BagWriter: the schemas, QoS and metadata as recorded,
+    each message passed through ``edit(message) -> (data, log_time)``, or None to leave it out."""
     from nash_cl_ros.recording.bag import BagReader, BagWriter
 
     reader = BagReader(bag_dir)
@@ -120,22 +117,35 @@ def tampered_copy(bag_dir: Path, out_dir: Path, topic_suffix: str, player: int, 
         schema = reader.schemas[channel.schema_id]
         writer.add_topic(channel.topic, schema.name, yaml.safe_load(channel.metadata["offered_qos_profiles"]),
                          definition=schema.data.decode())
-    msg_type = None
-    hits = 0
     for message in messages:
-        data = message.data
-        if message.topic.endswith("/" + topic_suffix):
-            if msg_type is None:
-                msg_type = decoded(message.topic, [data])[0].__class__
-            msg = deserialize_message(bytes(data), msg_type)
-            if msg.player == player and msg.step == step:
-                change(msg)
-                data = serialize_message(msg)
-                hits += 1
-        writer.write(message.topic, data, message.log_time, message.publish_time)
-    assert hits == 1, f"{hits} messages of {topic_suffix}, player {player}, step {step} in {bag_dir}"
+        edited = edit(message)
+        if edited is not None:
+            data, log_time = edited
+            writer.write(message.topic, data, log_time, message.publish_time)
     for name, metadata in reader.metadata.items():
         if name != "rosbag2":  # close() writes its own
             writer.add_metadata(name, metadata)
     writer.close()
+    return out_dir
+
+
+def tampered_copy(bag_dir: Path, out_dir: Path, topic_suffix: str, player: int, step: int, change) -> Path:
+    """A copy of a recording in which the message of ``topic_suffix`` (``diagnostics``,
+    ``actor_weights``) of ``player`` at ``step`` is replaced by ``change(msg)``'s edit of it."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    hits = []
+
+    def edit(message):
+        data = message.data
+        if message.topic.endswith("/" + topic_suffix):
+            msg = decoded(message.topic, [data])[0]
+            if msg.player == player and msg.step == step:
+                change(msg)
+                data = serialize_message(msg)
+                hits.append(deserialize_message(data, type(msg)))
+        return data, message.log_time
+
+    copy_recording(bag_dir, out_dir, edit)
+    assert len(hits) == 1, f"{len(hits)} messages of {topic_suffix}, player {player}, step {step} in {bag_dir}"
     return out_dir

@@ -5,7 +5,7 @@ import sys
 import time
 
 from nash_cl_ros.graph.topics import GRAPH_TOPICS
-from recording_helpers import NAMESPACE, decoded
+from recording_helpers import NAMESPACE, copy_recording, decoded
 
 
 
@@ -47,19 +47,53 @@ def test_replay_republishes_every_message_with_its_type_and_content(recorded_run
     assert f"published {total} messages" in (tmp_path / "replay.log").read_text()
 
 
-def test_replay_keeps_the_recorded_timing_scaled_by_rate(recorded_run, ros_context):
-    """Replaying only state at rate 0.5 takes twice the recorded span (within scheduling slack)."""
-    from nash_cl_ros.recording.bag import BagReader
+def test_replay_keeps_the_recorded_timing_scaled_by_rate(recorded_run, ros_context, tmp_path):
+    """The recording's 121 states re-timed 10 ms apart (a 1.2 s span) and replayed at rate 0.5:
+    the subscriber receives them over 2.4 s. Timed between the first and the last message
+    received, not from the process start: a replay that ignores --rate takes 1.2 s and fails
+    the lower bound (2.4 s less 0.5 s for a late first delivery); one that applies it twice
+    takes 4.8 s and fails the upper bound (2.4 s plus 1.5 s for a late last delivery)."""
+    from nash_cl_msgs.msg import State
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile
 
-    bag_dir, _, _ = recorded_run
-    times = [m.log_time for m in BagReader(bag_dir).messages([f"{NAMESPACE}/state"])]
-    span = (times[-1] - times[0]) / 1e9
-    started = time.monotonic()
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "replay", str(bag_dir), "--rate", "0.5",
-                           "--topics", "state"], capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 0, proc.stderr
-    assert f"published {len(times)} messages" in proc.stderr
-    assert time.monotonic() - started >= 2 * span
+    bag_dir, published, _ = recorded_run
+    states = sum(topic.endswith("/state") for topic, _ in published)
+    spacing_ns = 10_000_000
+    index = iter(range(states))
+
+    def retime(message):
+        if not message.topic.endswith("/state"):
+            return None
+        return message.data, 1_000_000_000_000 + next(index) * spacing_ns
+
+    retimed = copy_recording(bag_dir, tmp_path / "retimed", retime)
+    span = (states - 1) * spacing_ns / 1e9
+    node = Node("rate_listener", context=ros_context)
+    arrivals = []
+    node.create_subscription(State, f"{NAMESPACE}/state", lambda _msg: arrivals.append(time.monotonic()),
+                             QoSProfile(depth=5000))
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    proc = subprocess.Popen([sys.executable, "-m", "nash_cl_ros", "replay", str(retimed), "--rate", "0.5", "--topics", "state",
+                             "--wait-for-subscribers", "1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while len(arrivals) < states and time.monotonic() < deadline and proc.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        while len(arrivals) < states and time.monotonic() < deadline:  # what is still on its way
+            executor.spin_once(timeout_sec=0.05)
+        output, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        executor.shutdown()
+        node.destroy_node()
+    assert proc.returncode == 0 and f"published {states} messages" in output, output
+    assert len(arrivals) == states
+    received_span = arrivals[-1] - arrivals[0]
+    assert 2 * span - 0.5 <= received_span <= 2 * span + 1.5, f"{received_span:.3f} s for a recorded span of {span} s at rate 0.5"
 
 
 def test_replay_loop_runs_until_sigint_and_exits_cleanly(recorded_run, ros_context):

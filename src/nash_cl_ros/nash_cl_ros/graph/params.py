@@ -196,6 +196,24 @@ def _num_players(overrides: dict) -> int:
     return value
 
 
+def _name_the_node(function):
+    """A ConfigError raised while a node is being built carries the node's logger name
+    (``nash_cl.player_1``): run_node has no node then, but its one-line message names it."""
+    import functools
+
+    @functools.wraps(function)
+    def wrapper(node, *args, **kwargs):
+        try:
+            return function(node, *args, **kwargs)
+        except ConfigError as exc:
+            if getattr(exc, "logger_name", None) is None:
+                exc.logger_name = node.get_logger().name
+            raise
+
+    return wrapper
+
+
+@_name_the_node
 def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
     """Declare ``game.*``, ``run.*`` (and ``learner.*`` for ``player``, 0-based) on ``node``
     and parse them with core/config.py. Raises ConfigError naming the bad parameter."""
@@ -232,6 +250,7 @@ def warn_unused_overrides(node) -> None:
         node.get_logger().warning(f"parameter {name!r} from the params file is not used by this node")
 
 
+@_name_the_node
 def declare_node_parameter(node, name: str, default, description: str, low=None, high=None, read_only=True):
     """A node-specific parameter (player_index, expected_subscribers, ...) with a descriptor."""
     kind = {bool: None, int: "integer", float: "double", str: "string"}[type(default)]
@@ -275,7 +294,8 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
         node = factory()
         code = int(node.run() or 0)
     except ConfigError as exc:
-        rclpy.logging.get_logger(name if node is None else node.get_name()).fatal(f"bad parameter {exc}")
+        logger = getattr(exc, "logger_name", None) or (name if node is None else node.get_logger().name)
+        rclpy.logging.get_logger(logger).fatal(f"bad parameter {exc}")
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0

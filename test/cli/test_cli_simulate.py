@@ -45,3 +45,49 @@ def test_compare_baseline_shows_what_the_extrapolation_buys():
     row = next(line for line in result.stdout.splitlines() if line.strip().startswith("2.00"))
     cl_1, base_1, cl_2, base_2 = (float(v) for v in row.split("|", 1)[1].replace("|", " ").split())
     assert cl_1 < 1e-3 < base_1 and cl_2 < 1e-3 < base_2
+
+
+def _table(stdout):
+    """{t: (CL p1, base p1, CL p2, base p2)} of the --compare-baseline table."""
+    rows = {}
+    for line in stdout.splitlines():
+        head, _, rest = line.partition("|")
+        try:
+            t = float(head)
+        except ValueError:
+            continue
+        rows[t] = tuple(float(v) for v in rest.replace("|", " ").split())
+    return rows
+
+
+def test_probing_excites_the_baseline_only_as_documented():
+    """--probing A adds A * sum_k sin(w_k t), w = 1, 3.7, 7.3, 11.1 rad/s, to every input of the
+    baseline for the first half of the run; the concurrent-learning run is untouched."""
+    import numpy as np
+
+    sys.path.insert(0, ENV_PATH)
+    from nash_cl_ros.core.config import ProbingSettings, load_params_file
+    from nash_cl_ros.core.simulator import Simulator
+
+    plain = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "2", "--compare-baseline")
+    probed = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "2", "--compare-baseline", "--probing", "0.5")
+    assert plain.returncode == 0 and probed.returncode == 0, plain.stderr + probed.stderr
+    plain, probed = _table(plain.stdout), _table(probed.stdout)
+    assert plain.keys() == probed.keys() and 2.0 in probed
+    for t in probed:
+        assert (probed[t][0], probed[t][2]) == (plain[t][0], plain[t][2]), t  # CL: no probing
+    assert probed[0.0] == plain[0.0]
+    assert all(probed[t][1] != plain[t][1] for t in probed if t > 0), "the baseline was not probed"
+
+    # The same baseline in-process, with the signal written out here.
+    frequencies = np.array([1.0, 3.7, 7.3, 11.1])
+    probing = ProbingSettings(0.5, tuple(frequencies), 1.0)
+    for t in (0.0, 0.3, 0.999, 1.0, 1.7):
+        expected = 0.5 * np.sin(frequencies * t).sum() if t < 1.0 else 0.0
+        assert probing.signal(t, 1) == [expected]
+    config = load_params_file(TWO_PLAYER, {"duration": 2.0})
+    baseline = Simulator(config.without_extrapolation(probing)).run()
+    ideal = np.array(config.game.ideal_weights)
+    k = int(np.argmin(np.abs(baseline.time - 2.0)))
+    for i, column in ((0, 1), (1, 3)):
+        assert f"{np.abs(baseline.critic[k, i] - ideal[i]).max():.2e}" == f"{probed[2.0][column]:.2e}"

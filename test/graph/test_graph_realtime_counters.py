@@ -3,10 +3,10 @@ counts as a late step, a gap in received steps as lost messages, and a restarted
 checkpoint does not come within checkpoint_wait starts from the initial weights, with a warning.
 Synchronised on messages and process exits only."""
 import signal
+import time
 
 import numpy as np
-from nash_cl_msgs.msg import ActorWeightsBundle, LearningDiagnostics
-from rclpy.qos import QoSProfile
+from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
@@ -15,6 +15,10 @@ from graph_nodes import NAMESPACE, NodeProcess, Probe, ros_args
 RATE = 400.0  # Hz: the players' subscriptions keep 1000 samples, so a 4 s freeze overflows them
 REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20"]
 INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def _first_after(probe, player, step, processes, what):
@@ -27,7 +31,7 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
     bundles = probe.subscribe(ActorWeightsBundle, topics.BUNDLE, topics.MONITOR_QOS)
     # A publisher of a checkpoint topic that never sends: what a restarted player finds when
     # the coordinator has no checkpoint of it to give.
-    silent = probe.node.create_publisher(LearningDiagnostics, f"{NAMESPACE}/silent_checkpoint", QoSProfile(depth=1))
+    silent = probe.node.create_publisher(LearningDiagnostics, f"{NAMESPACE}/silent_checkpoint", topics.CHECKPOINT_QOS)
     nodes = {}
     try:
         nodes["coordinator"] = NodeProcess("coordinator", ros_args(params=REALTIME + ["stale_timeout:=600.0"]), tmp_path, "coordinator")
@@ -35,8 +39,8 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
         nodes["plant"] = NodeProcess("plant", ros_args(params=REALTIME + ["expected_subscribers:=3"]), tmp_path, "plant")
         everyone = list(nodes.values())
-        probe.until(lambda: probe.last_step(1) >= 200 and probe.last_step(2) >= 200, what="both players learning",
-                    processes=everyone)
+        probe.until(lambda: probe.last_step(1) >= 200 and probe.last_step(2) >= 200 and probe.states and bundles,
+                    what="both players learning, states and bundles here", processes=everyone)
 
         # late_steps: with the coordinator frozen every tick of player 1 acts on a bundle older
         # than 1.5 control periods, so from 40 ticks after the freeze on, each step is late.
@@ -70,26 +74,33 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         assert 2 * (1600 - 1000) <= lost <= published_meanwhile + 2 * 40, (lost, published_meanwhile)
 
         # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
+        # What it starts from is its first ActorWeights, published on joining; that topic is
+        # transient local with 1000 samples, so a late-matched subscriber still gets it.
         nodes["player_2"].stop(signal.SIGKILL)
-        seen = len(probe.diagnostics[2])
-        args = ros_args(params=REALTIME + ["checkpoint_wait:=1.0"]) + [
+        old_step = probe.last_step(2)
+        weights = probe.subscribe(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+        restarted_ns = time.time_ns()
+        args = ros_args(params=REALTIME + ["checkpoint_wait:=2.0"]) + [
             "-r", "__node:=player_2", "-p", "player_index:=2", "-r", f"checkpoints/player_2:={NAMESPACE}/silent_checkpoint"]
         nodes["player_2"] = NodeProcess("player", args, tmp_path, "player_2_restarted")
         others = [nodes[n] for n in ("coordinator", "player_1", "plant")]
-        probe.until(lambda: len(probe.diagnostics[2]) > seen, what="diagnostics of the restarted player 2",
+
+        def restarted():
+            return sorted((w for w in weights if w.player == 2 and _stamp_ns(w) >= restarted_ns), key=lambda w: w.step)
+
+        probe.until(lambda: len(restarted()) >= 40, what="the restarted player 2's weights",
                     processes=others + [nodes["player_2"]])
-        resumed = probe.diagnostics[2][seen]
-        assert resumed.step == 20, f"first diagnostics at step {resumed.step}: not a fresh start from step 0"
-        # Not the weights it had before the kill (which a checkpoint would have continued):
-        # 20 steps from the initial ones, far from where the killed player had got to.
-        last = probe.diagnostics[2][seen - 1]
-        assert np.abs(np.array(resumed.critic_weights) - np.array(last.critic_weights)).max() > 0.5, (resumed, last)
+        first = restarted()[0]
+        assert first.step == 0 and list(first.actor_weights) == INITIAL.tolist(), (first.step, list(first.actor_weights))
+        assert old_step > 200  # a checkpoint would have continued from there
     finally:
-        codes = {name: node.stop() for name, node in nodes.items()}
+        # (stopped first: a player restarted from the initial weights into this running game
+        # has been seen to diverge later; see the branch's note)
+        codes = {name: nodes[name].stop() for name in ("player_2", "player_1", "plant", "coordinator") if name in nodes}
         silent.destroy()
         probe.close()
     output = nodes["player_2"].output()
-    assert "no checkpoint of this player arrived within 1 s of finding the coordinator; starting from the initial weights" in output, output
+    assert "no checkpoint of this player arrived within 2 s of finding the coordinator; starting from the initial weights" in output, output
     assert "rejoining from the checkpoint" not in output
     assert all(code == 0 for code in codes.values()), "\n".join(
         f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

@@ -26,7 +26,12 @@ def _first_after(probe, player, step, processes, what):
     return next(d for d in probe.diagnostics[player] if d.step >= step)
 
 
-def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, tmp_path):
+def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, tmp_path, monkeypatch):
+    # The nodes talk over UDP only. Over the default transports (shared memory first) player 1
+    # once made no step in 60 s while the coordinator was frozen (1 run in about 10), presumably
+    # a shared-memory lock held by the frozen process; with UDPv4 only, 8 runs of 8 passed.
+    # Counting does not depend on the transport.
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
     probe = Probe(ros_context)
     bundles = probe.subscribe(ActorWeightsBundle, topics.BUNDLE, topics.MONITOR_QOS)
     # A publisher of a checkpoint topic that never sends: what a restarted player finds when

@@ -64,11 +64,15 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
     graph = json.loads(out.read_text())
     overrides = {"duration": duration, "integrator": "euler", "measurement_noise": noise}
     trajectory = Simulator(load_params_file(config, overrides)).run()
+    # Known f: the graph repeats the simulator to the last bit or two. With identifiers the joint
+    # learner's products differ from one player's in the last bit and the stack's least-squares
+    # gain amplifies that while it holds few pairs: 1e-11 measured with noise (the bound: 1e-9).
+    tolerance = 1e-14 if trajectory.final_identifiers is None else 1e-9
     if trajectory.final_identifiers is not None:
         assert graph["theta"] == pytest.approx([1.0, -2.0, -0.5, -1.0, 0.25, 0.25])
         for i, player in enumerate(graph["players"]):
             assert player["theta_hat"] is not None and player["theta_error"] is not None
-            assert _relative(player["theta_hat"], trajectory.final_identifiers[i].theta) < 1e-9
+            assert _relative(player["theta_hat"], trajectory.final_identifiers[i].theta) < tolerance
     else:
         assert all(player["theta_hat"] is None for player in graph["players"])
     assert graph["steps"] == trajectory.steps == 300
@@ -76,10 +80,10 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
     if noise:  # the graph reports the state it saw, the measured one; the weights say whether it was the same
         assert np.abs(np.asarray(graph["x_final"]) - trajectory.final_state).max() < 6 * noise
     else:
-        assert _relative(graph["x_final"], trajectory.final_state) < 1e-9
+        assert _relative(graph["x_final"], trajectory.final_state) < tolerance
     for i, player in enumerate(graph["players"]):
-        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < 1e-9
-        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < 1e-9
+        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < tolerance
+        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < tolerance
     # the same schema as simulate --json
     for key in ("game", "config", "t_final", "x_final", "steps", "wall_time_s", "basis", "players"):
         assert key in graph

@@ -1,0 +1,111 @@
+"""Realtime promises of the README, over DDS with real node processes: a tick on a stale input
+counts as a late step, a gap in received steps as lost messages, and a restarted player whose
+checkpoint does not come within checkpoint_wait starts from the initial weights, with a warning.
+Synchronised on messages and process exits only."""
+import signal
+import time
+
+import numpy as np
+from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, LearningDiagnostics
+
+from nash_cl_ros.graph import topics
+
+from graph_nodes import NAMESPACE, NodeProcess, Probe, ros_args
+
+RATE = 400.0  # Hz: the players' subscriptions keep 1000 samples, so a 4 s freeze overflows them
+REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20"]
+INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
+
+
+def _stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _first_after(probe, player, step, processes, what):
+    probe.until(lambda: probe.last_step(player) >= step, what=what, processes=processes)
+    return next(d for d in probe.diagnostics[player] if d.step >= step)
+
+
+def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, tmp_path, monkeypatch):
+    # The nodes talk over UDP only. Over the default transports (shared memory first) player 1
+    # once made no step in 60 s while the coordinator was frozen (1 run in about 10), presumably
+    # a shared-memory lock held by the frozen process; with UDPv4 only, 8 runs of 8 passed.
+    # Counting does not depend on the transport.
+    monkeypatch.setenv("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+    probe = Probe(ros_context)
+    bundles = probe.subscribe(ActorWeightsBundle, topics.BUNDLE, topics.MONITOR_QOS)
+    # A publisher of a checkpoint topic that never sends: what a restarted player finds when
+    # the coordinator has no checkpoint of it to give.
+    silent = probe.node.create_publisher(LearningDiagnostics, f"{NAMESPACE}/silent_checkpoint", topics.CHECKPOINT_QOS)
+    nodes = {}
+    try:
+        nodes["coordinator"] = NodeProcess("coordinator", ros_args(params=REALTIME + ["stale_timeout:=600.0"]), tmp_path, "coordinator")
+        nodes["player_1"] = NodeProcess.player(1, tmp_path, params=REALTIME)
+        nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME)
+        nodes["plant"] = NodeProcess("plant", ros_args(params=REALTIME + ["expected_subscribers:=3"]), tmp_path, "plant")
+        everyone = list(nodes.values())
+        probe.until(lambda: probe.last_step(1) >= 200 and probe.last_step(2) >= 200 and probe.states and bundles,
+                    what="both players learning, states and bundles here", processes=everyone)
+
+        # late_steps: with the coordinator frozen every tick of player 1 acts on a bundle older
+        # than 1.5 control periods, so from 40 ticks after the freeze on, each step is late.
+        nodes["coordinator"].process.send_signal(signal.SIGSTOP)
+        try:
+            seen = probe.last_step(1)
+            first = _first_after(probe, 1, seen + 60, [nodes["player_1"], nodes["plant"]], "player 1 going on, coordinator frozen")
+            second = _first_after(probe, 1, first.step + 100, [nodes["player_1"], nodes["plant"]], "100 more steps")
+        finally:
+            nodes["coordinator"].process.send_signal(signal.SIGCONT)
+        assert second.late_steps - first.late_steps == second.step - first.step, (first, second)
+        assert second.late_steps <= second.step
+
+        # lost_messages: player 1 frozen while the plant and the coordinator publish 1600 steps;
+        # its subscriptions (1000 samples, as the publishers' histories) cannot hold them all,
+        # so it sees gaps in the step numbers of state and bundle.
+        before = probe.diagnostics[1][-1]
+        nodes["player_1"].process.send_signal(signal.SIGSTOP)
+        try:
+            state_at_stop = probe.states[-1].step
+            bundles_at_stop = len(bundles)
+            probe.until(lambda: probe.states[-1].step >= state_at_stop + 1600 and len(bundles) >= bundles_at_stop + 1600,
+                        what="1600 states and bundles while player 1 is frozen", processes=[nodes["plant"], nodes["coordinator"]])
+            published_meanwhile = (probe.states[-1].step - state_at_stop) + (len(bundles) - bundles_at_stop)
+        finally:
+            nodes["player_1"].process.send_signal(signal.SIGCONT)
+        after = _first_after(probe, 1, before.step + 40, everyone, "player 1 back")
+        lost = after.lost_messages - before.lost_messages
+        # at least what overflowed one 1000-sample history per topic, no more than was published
+        # (measured: 1223 of 3207, i.e. all but the 2 x 1000 kept)
+        assert 2 * (1600 - 1000) <= lost <= published_meanwhile + 2 * 40, (lost, published_meanwhile)
+
+        # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
+        # What it starts from is its first ActorWeights, published on joining; that topic is
+        # transient local with 1000 samples, so a late-matched subscriber still gets it.
+        nodes["player_2"].stop(signal.SIGKILL)
+        old_step = probe.last_step(2)
+        weights = probe.subscribe(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+        restarted_ns = time.time_ns()
+        args = ros_args(params=REALTIME + ["checkpoint_wait:=2.0"]) + [
+            "-r", "__node:=player_2", "-p", "player_index:=2", "-r", f"checkpoints/player_2:={NAMESPACE}/silent_checkpoint"]
+        nodes["player_2"] = NodeProcess("player", args, tmp_path, "player_2_restarted")
+        others = [nodes[n] for n in ("coordinator", "player_1", "plant")]
+
+        def restarted():
+            return sorted((w for w in weights if w.player == 2 and _stamp_ns(w) >= restarted_ns), key=lambda w: w.step)
+
+        probe.until(lambda: len(restarted()) >= 40, what="the restarted player 2's weights",
+                    processes=others + [nodes["player_2"]])
+        first = restarted()[0]
+        assert first.step == 0 and list(first.actor_weights) == INITIAL.tolist(), (first.step, list(first.actor_weights))
+        assert old_step > 200  # a checkpoint would have continued from there
+    finally:
+        # (stopped first: a player restarted from the initial weights into this running game
+        # has been seen to diverge later; see the branch's note)
+        codes = {name: nodes[name].stop() for name in ("player_2", "player_1", "plant", "coordinator") if name in nodes}
+        silent.destroy()
+        probe.close()
+    output = nodes["player_2"].output()
+    assert "no checkpoint of this player arrived within 2 s of finding the coordinator; starting from the initial weights" in output, output
+    assert "rejoining from the checkpoint" not in output
+    assert all(code == 0 for code in codes.values()), "\n".join(
+        f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

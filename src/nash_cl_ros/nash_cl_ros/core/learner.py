@@ -174,6 +174,7 @@ class Learner:
         so that the drift term sigma_i' f_hat = (sigma_i' Y) theta_hat stays one product a step."""
         self.identified = np.flatnonzero(identified)
         self.num_drift_params = 0
+        self._all_identified = len(self.identified) == len(self.players)
         if not len(self.identified):
             return
         model, n, p = self.game.model, self.game.state_dim, self.game.basis_size
@@ -194,7 +195,6 @@ class Learner:
                 self._sigma_regressor[row, 1 : 1 + len(points)] = jacobian @ model.drift_regressor(points)
         self._sigma_regressor_2d = self._sigma_regressor.reshape(len(self.identified), slots * p, q)
         self._theta_key = None  # theta_hat whose drift terms the points' slots hold
-        self._all_identified = len(self.identified) == len(self.players)
 
     def _write_identified_drift(self, terms: PointTerms, theta: np.ndarray, regressor: np.ndarray) -> None:
         """sigma_i' f_hat = (sigma_i' Y) theta_hat_i at every slot of the identified players (eq.
@@ -268,7 +268,8 @@ class Learner:
         else:
             jac = terms.jacobians[0, self.players]
             left = jac[:, None] @ terms.half_gain[0]  # [i, j, a, m]
-        self._slot_drift[...] = jac @ terms.drift[0]
+        if not self._all_identified:  # an identified player's drift term is sigma' Y theta_hat instead
+            self._slot_drift[...] = jac @ terms.drift[0]
         # [i, j, a, b] -> [i, a, j, b]
         self._slot_coupling[...] = (left @ terms.sigma_g[0].swapaxes(-1, -2)).swapaxes(-3, -2)
         gain = terms.policy_gain[0]

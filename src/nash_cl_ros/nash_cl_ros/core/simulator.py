@@ -213,6 +213,7 @@ class Simulator:
         identified = [i for i, e in enumerate(identifiers) if e is not None]
         q = self.learner.num_drift_params
         theta = np.zeros((len(identified), q)) if identified else None  # theta_hat of the identified players, refilled each step
+        shared = distinct[0] if len(distinct) == 1 else None
         noise = MeasurementNoise(run.measurement_noise, run.noise_seed, game.state_dim)
         state = np.array(run.initial_state, dtype=float)
         measured = noise.measure(state)
@@ -235,8 +236,11 @@ class Simulator:
                 if identified and any([e.probing(t) for e in distinct]):
                     controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
                                                     for i, e in enumerate(identifiers)])
-                for row, i in enumerate(identified):
-                    theta[row] = identifiers[i].theta
+                if shared is not None:  # one identifier for every player: its theta_hat for each row
+                    theta = np.broadcast_to(shared.theta, (len(identified), q))
+                else:
+                    for row, i in enumerate(identified):
+                        theta[row] = identifiers[i].theta
                 evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
                 if k % every == 0 or k == steps:
                     self._sample(samples, t, state, controls, learner_state, evaluation)

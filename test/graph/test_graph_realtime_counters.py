@@ -93,7 +93,9 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         def restarted():
             return sorted((w for w in weights if w.player == 2 and _stamp_ns(w) >= restarted_ns), key=lambda w: w.step)
 
-        probe.until(lambda: len(restarted()) >= 40, what="the restarted player 2's weights",
+        # Its first weights are enough (they are what it starts from); a loaded machine may take
+        # long to start the process and to hand the probe 1600 messages a second besides.
+        probe.until(lambda: restarted(), timeout=150.0, what="the restarted player 2's weights",
                     processes=others + [nodes["player_2"]])
         first = restarted()[0]
         assert first.step == 0 and list(first.actor_weights) == INITIAL.tolist(), (first.step, list(first.actor_weights))

@@ -27,8 +27,24 @@ import numpy as np
 
 from .core.config import load_params_file
 from .core.errors import ConfigError
-from .core.references import ideal_weights
+from .core.progress import ProgressLine, progress_text
 from .core.summary import format_table, summarize, write_json
+from .graph.dds import use_graph_profiles
+
+def process_start_time() -> float:
+    """Wall time (time.time()) at which this process was started: the user's command.
+
+    ``scripts/run_game.sh`` execs this interpreter, and the venv's bootstrapper re-executes it
+    once, both in the same process, so its start time (/proc/self/stat) is the command's."""
+    try:
+        with open("/proc/self/stat") as f:
+            start_ticks = int(f.read().rsplit(")", 1)[1].split()[19])
+        with open("/proc/uptime") as f:
+            uptime = float(f.read().split()[0])
+        return time.time() - (uptime - start_ticks / os.sysconf("SC_CLK_TCK"))
+    except (OSError, ValueError, IndexError):
+        return time.time()
+
 
 FINISH_GRACE_S = 10.0  # wall seconds a node may take to exit by itself after "finished"
 STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
@@ -121,6 +137,7 @@ class Monitor:
         self.first_state = None  # (step, stamp) of the first state seen, on the plant's clock
         self.received = 0
         self.finished_wall = None
+        self.last_state_wall = None  # time.time() when the newest state was taken
         self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
         # The result: the coordinator's latched last learning state of each player (transient
@@ -148,6 +165,7 @@ class Monitor:
         self.status = msg
         if msg.state == "finished" and self.finished_wall is None:
             self.finished_wall = time.perf_counter()
+            self.finished_time = time.time()
 
     def _on_diag(self, msg):
         self.received += 1
@@ -164,8 +182,10 @@ class Monitor:
         self.received += 1
         if self.first_state is None:
             self.first_state = (msg.step, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            self.first_state_wall = time.time() - msg.time  # wall time of simulated time 0, about
         if self.state is None or msg.step >= self.state.step:
             self.state = msg
+            self.last_state_wall = time.time()
 
     def spin_for(self, seconds: float) -> None:
         end = time.perf_counter() + seconds
@@ -185,6 +205,25 @@ class Monitor:
             executor.remove_node(node)
             executor.shutdown()
             node.destroy_node()
+
+
+def compact_progress(monitor: Monitor, ideal, duration: float) -> str:
+    """The terminal's one line: simulated time, rate, ETA, the worst player's delta and weight error."""
+    status, state = monitor.status, monitor.state
+    t = state.time if state is not None else (status.time if status is not None else 0.0)
+    elapsed = time.time() - monitor.first_state_wall if monitor.first_state is not None else 0.0
+    deltas = [d.bellman_error if d is not None else None for d in monitor.diagnostics]
+    errors = [np.abs(np.asarray(d.critic_weights) - ideal[i]).max() if d is not None and ideal[i] is not None else None
+              for i, d in enumerate(monitor.diagnostics)]
+    extra = [] if status is None else [status.state]
+    if status is not None and status.missing_players:
+        extra.append(f"missing {list(status.missing_players)}")
+    if status is not None and status.stale_players:
+        extra.append(f"stale {list(status.stale_players)}")
+    late = sum(d.late_steps for d in monitor.diagnostics if d is not None)
+    if late:
+        extra.append(f"late steps {late}")
+    return progress_text(t, duration, elapsed, deltas, errors, "  ".join(extra))
 
 
 def progress_line(monitor: Monitor, ideal, duration: float) -> str:
@@ -210,6 +249,8 @@ def progress_line(monitor: Monitor, ideal, duration: float) -> str:
 
 
 def run(args) -> int:
+    command_wall = process_start_time()
+    marks = {"imported": time.time()}  # wall times of the run's phases (NASH_CL_TIMELINE=1 prints them)
     overrides = {}
     if args.duration is not None:
         overrides["duration"] = args.duration
@@ -263,51 +304,52 @@ def run(args) -> int:
     subscribers = N + int(coordinator_takes_state(realtime, N)) + int(record) + 1
     nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={subscribers}"]))
 
-    import rclpy
-    from rclpy.context import Context
-
-    from .graph import topics
-    from rclpy.signals import SignalHandlerOptions
-
     interrupted = []
 
     def on_signal(signum, frame):
         interrupted.append(signum)
 
-    context = Context()
-    rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    monitor = Monitor(context, namespace, N, realtime)
-    ideal = ideal_weights(config.game, game)
     children: list[Child] = []
     failed = []
     lingering = []  # nodes stopped after the run had finished
     started = time.perf_counter()
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
-          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/")
+          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/",
+          flush=True)
+    # Every node at once, the plant too: each takes about a second to import and join the
+    # graph, and they do it in parallel. Nothing waits on a fixed delay: the plant holds State 0
+    # until every expected subscriber of `state` is matched, this launcher among them (its
+    # subscriptions are made below, before any node can have started), and the result comes
+    # from the coordinator's latched checkpoints, which a late match still receives.
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    context = Context()
+    monitor = None
+    # On a terminal one line updated in place; piped, a line every 0.5 s as before.
+    terminal = ProgressLine(period=0.2, enabled=False if args.quiet else None)
     try:
-        for name, command in nodes[:-1]:
+        use_graph_profiles()  # the nodes inherit it, and this launcher's participant uses it
+        for name, command in nodes:
             children.append(Child(name, command, log_dir))
-        # The plant last, once this launcher has discovered every player's diagnostics and
-        # the coordinator's status and checkpoints: the plant itself only waits for the
-        # subscribers of `state`, and a short run could end before slow discovery here.
-        wanted = {topics.DIAGNOSTICS: N, topics.STATUS: 1, **{topics.checkpoint_topic(i + 1): 1 for i in range(N)}}
-        while not interrupted and not all(
-            monitor.node.count_publishers(f"{namespace.rstrip('/')}/{topic}") >= count for topic, count in wanted.items()
-        ):
-            monitor.spin_for(0.05)
-            dead = [c for c in children if c.poll() is not None]
-            if dead or (args.timeout is not None and time.perf_counter() - started > args.timeout):
-                failed.extend(dead or [None])
-                break
-        if not failed and not interrupted:
-            children.append(Child(nodes[-1][0], nodes[-1][1], log_dir))
+        marks["spawned"] = time.time()
+        rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
+        monitor = Monitor(context, namespace, N, realtime)
+        marks["monitor"] = time.time()
+        from .core.references import ideal_weights  # scipy: after the nodes have been started
+
+        ideal = ideal_weights(config.game, game)
         last_line = 0.0
         final_line_printed = False
         while not interrupted and not failed:
-            monitor.spin_for(0.1)
+            # Once finished, look at the processes often: their exits are the run's end.
+            monitor.spin_for(0.1 if monitor.finished_wall is None else 0.01)
             for child in children:
                 code = child.poll()
+                if code is not None:
+                    marks.setdefault(f"exit:{child.name}", time.time())
                 if code is not None and child.name != "recorder" and code != 0 and child not in failed:
                     failed.append(child)
                 elif code is not None and child.name == "recorder" and code != 0 and child not in failed:
@@ -316,12 +358,19 @@ def run(args) -> int:
                 break
             graph = [c for c in children if c.name != "recorder"]
             now = time.perf_counter()
+            if monitor.finished_wall is None and all(c.poll() == 0 for c in graph):
+                marks["graph_exited"] = time.time()  # a `finished` this launcher did not see
+                break
             if monitor.finished_wall is not None:
                 if not final_line_printed and not args.quiet:
-                    print(progress_line(monitor, ideal, run_settings.duration), flush=True)
+                    if terminal.enabled:
+                        terminal.done(compact_progress(monitor, ideal, run_settings.duration))
+                    else:
+                        print(progress_line(monitor, ideal, run_settings.duration), flush=True)
                 final_line_printed = True
                 running = [c.name for c in graph if c.poll() is None]
                 if not running:
+                    marks["graph_exited"] = time.time()
                     break
                 # The result is complete once the coordinator says finished; a node that hangs
                 # in its own teardown afterwards is stopped, with a warning, not a failure.
@@ -334,21 +383,26 @@ def run(args) -> int:
                           f"run finished; stopping them (their stacks are in {log_dir}/)", file=sys.stderr)
                     break
                 continue  # finished: no more progress lines while the nodes exit
-            if not args.quiet and now - last_line >= 0.5:
+            if not args.quiet and terminal.enabled:
+                terminal.show(compact_progress(monitor, ideal, run_settings.duration))
+            elif not args.quiet and now - last_line >= 0.5:
                 last_line = now
                 print(progress_line(monitor, ideal, run_settings.duration), flush=True)
             if args.timeout is not None and now - started > args.timeout:
                 print(f"run_game: timeout after {args.timeout:g} s", file=sys.stderr)
                 failed.append(None)
                 break
-        if monitor.finished_wall is not None:
-            monitor.spin_for(0.1)  # what is still on its way (the last diagnostics)
+        if monitor.finished_wall is not None and any(f is None for f in monitor.final):
+            monitor.spin_for(0.1)  # what is still on its way (the last checkpoints)
     finally:
+        terminal.done()  # a failure or Ctrl-C mid-run: end the line before the messages
         # Graph nodes first (they have finished or are told to), the recorder last.
         codes = {}
         for child in sorted(children, key=lambda c: c.name == "recorder"):
             codes[child.name] = child.stop()
-        monitor.close()
+        marks["all_exited"] = time.time()
+        if monitor is not None:
+            monitor.close()
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -372,6 +426,17 @@ def run(args) -> int:
     last_stamp = state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec
     first_step, first_stamp = monitor.first_state
     wall = (last_stamp - first_stamp) * state.step / (state.step - first_step) if state.step > first_step else 0.0
+    # Start-up: the command to State 0 (its stamp, from the first state seen and the step
+    # rate); shut-down: the last state to the last node process's exit (recorder included).
+    first_state_stamp = first_stamp - (wall / state.step * first_step if state.step else 0.0)
+    startup_s = first_state_stamp - command_wall
+    shutdown_s = marks["all_exited"] - last_stamp
+    if os.environ.get("NASH_CL_TIMELINE"):
+        events = {"command": command_wall, **marks, "first_state": first_state_stamp, "last_state": last_stamp}
+        if monitor.finished_wall is not None:
+            events["finished_seen"] = monitor.finished_time
+        print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
+              file=sys.stderr)
     summary = summarize(
         config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],
@@ -385,6 +450,8 @@ def run(args) -> int:
             "learning_steps": [int(d.step) for d in diagnostics],
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],
+            "startup_s": round(startup_s, 3),
+            "shutdown_s": round(shutdown_s, 3),
         },
     )
     print(format_table(summary))
@@ -416,4 +483,8 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    code = main()
+    # Every node has exited and the table is printed: skip the interpreter's finalisation.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

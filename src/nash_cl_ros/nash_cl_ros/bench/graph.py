@@ -7,6 +7,10 @@
    from State 0 to the last state. Each is printed as a ratio to the round trip.
 3. Realtime: the highest control rate (a ladder of rates) at which every player has under
    1 % late steps.
+4. The default game as a user runs it (``python -m nash_cl_ros.launch_game``, recorder on),
+   2 s and 6 s of simulated time alternating: the command's wall time, its ``startup_s``
+   (command to the first state) and ``shutdown_s`` (last state to the last node's exit), and
+   the wall time per simulated second from the difference of the two durations.
 
 Each part runs on its own ROS_DOMAIN_ID with localhost discovery. Numbers, not a test.
 """
@@ -187,30 +191,79 @@ def realtime_late_fraction(num_players: int, rate: float, seconds: float) -> flo
     return max(fractions)
 
 
+def user_run(duration: float, domain: str) -> dict | None:
+    """One run of the default game through the launcher: wall s of the command and its JSON."""
+    import json
+
+    env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "summary.json"
+        command = [sys.executable, "-m", "nash_cl_ros.launch_game", "--duration", f"{duration:g}", "--quiet",
+                   "--json", str(out), "--out", str(Path(tmp) / "run"), "--namespace", "/bench_user",
+                   "--timeout", str(60 + 20 * duration)]
+        started = time.perf_counter()
+        result = subprocess.run(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        wall = time.perf_counter() - started
+        if result.returncode != 0 or not out.exists():
+            print(f"  run_game --duration {duration:g}: exit code {result.returncode}\n{result.stdout[-800:]}", file=sys.stderr)
+            return None
+        summary = json.loads(out.read_text())
+    return {"wall": wall, "startup_s": summary["startup_s"], "shutdown_s": summary["shutdown_s"]}
+
+
+def user_runs(pairs: int) -> None:
+    print("\nthe default game through run_game (recorder on), as a user starts it; 2 s and 6 s alternating")
+    print(f"{'duration':>9} {'wall s':>8} {'startup_s':>10} {'shutdown_s':>11} {'sum':>6}")
+    walls = {2.0: [], 6.0: []}
+    sums = []
+    for pair in range(pairs):
+        for duration in (2.0, 6.0):
+            result = user_run(duration, _domain(200 + pair))
+            if result is None:
+                continue
+            walls[duration].append(result["wall"])
+            sums.append(result["startup_s"] + result["shutdown_s"])
+            print(f"{duration:>8g}s {result['wall']:>8.2f} {result['startup_s']:>10.2f} {result['shutdown_s']:>11.2f} "
+                  f"{sums[-1]:>6.2f}", flush=True)
+    if sums:
+        print(f"start-up + shut-down: median {np.median(sums):.2f} s over {len(sums)} runs (target <= 3 s)")
+    if walls[2.0] and walls[6.0]:
+        per_second = [(long - short) / 4.0 for short, long in zip(walls[2.0], walls[6.0])]
+        print(f"lockstep with the recorder: {np.median(per_second):.2f} wall s per simulated s "
+              f"((wall of 6 s - wall of 2 s) / 4, each pair: {', '.join(f'{v:.2f}' for v in per_second)}; target < 1.0)")
+
+
 def run(args) -> int:
     quick = getattr(args, "quick", False)
+    parts = set(getattr(args, "only", None) or ("round-trip", "lockstep", "realtime", "startup"))
     samples = 300 if quick else 2000
     print("graph benchmark (real rclpy over DDS, localhost; one process per node)")
-    median, p99 = round_trip(samples)
-    print(f"loopback round trip, two rclpy processes: median {median:.0f} us, p99 {p99:.0f} us ({samples} samples)")
-    steps = 500 if quick else 3000
-    print(f"\nlockstep cycle ({steps} steps of a generated N-player LQ game, 9 extrapolation points per player)")
-    print(f"{'players':>8} {'us/step':>10} {'x round trip':>13} {'steps/s':>9}")
-    for n in ((2, 4) if quick else (2, 4, 8)):
-        cycle = lockstep_cycle(n, steps)
-        if cycle is None:
-            continue
-        print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
-    print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
-    seconds = 2.0 if quick else 5.0
-    best = None
-    for rate in ((100, 500) if quick else (100, 200, 300, 400, 500, 1000)):
-        late = realtime_late_fraction(2, rate, seconds)
-        if late is None:
-            print(f"{rate:>8} Hz  no result")
-            continue
-        print(f"{rate:>8} Hz  {100 * late:6.2f} % late", flush=True)
-        if late < 0.01:
-            best = rate
-    print(f"highest realtime rate with < 1 % late steps: {best if best else 'none of those tried'} Hz")
+    median = None
+    if parts & {"round-trip", "lockstep"}:
+        median, p99 = round_trip(samples)
+        print(f"loopback round trip, two rclpy processes: median {median:.0f} us, p99 {p99:.0f} us ({samples} samples)")
+    if "lockstep" in parts:
+        steps = 500 if quick else 3000
+        print(f"\nlockstep cycle ({steps} steps of a generated N-player LQ game, 9 extrapolation points per player)")
+        print(f"{'players':>8} {'us/step':>10} {'x round trip':>13} {'steps/s':>9}")
+        for n in ((2, 4) if quick else (2, 4, 8)):
+            cycle = lockstep_cycle(n, steps)
+            if cycle is None:
+                continue
+            print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
+    if "realtime" in parts:
+        print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
+        seconds = 2.0 if quick else 5.0
+        best = None
+        for rate in ((100, 500) if quick else (100, 200, 300, 400, 500, 1000)):
+            late = realtime_late_fraction(2, rate, seconds)
+            if late is None:
+                print(f"{rate:>8} Hz  no result")
+                continue
+            print(f"{rate:>8} Hz  {100 * late:6.2f} % late", flush=True)
+            if late < 0.01:
+                best = rate
+        print(f"highest realtime rate with < 1 % late steps: {best if best else 'none of those tried'} Hz")
+    if "startup" in parts:
+        user_runs(1 if quick else 3)
     return 0

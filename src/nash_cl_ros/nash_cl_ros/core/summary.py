@@ -5,7 +5,6 @@ import json
 
 import numpy as np
 
-from .references import ideal_weights
 
 
 def true_drift_parameters(game):
@@ -17,6 +16,8 @@ def true_drift_parameters(game):
 def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None, theta_hat=None) -> dict:
     """Learned weights against W_i* where known; errors are max-abs and relative 2-norm.
     ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta."""
+    from .references import ideal_weights  # scipy: only once there is a result to compare
+
     ideal = ideal_weights(config.game, game)
     theta = true_drift_parameters(game)
     players = []

@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import sys
+import time
 from array import array
 
 import numpy as np
@@ -132,8 +134,11 @@ class Finisher:
     def finish(self, code: int = 0, publishers=()) -> None:
         if self.done:
             return
+        started = time.time()
         for publisher in publishers:
             publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
+        if os.environ.get("NASH_CL_TIMELINE"):
+            print(f"finish: {started:.3f}, acknowledged +{time.time() - started:.3f} s", file=sys.stderr, flush=True)
         self.code = code
         self.done = True
 

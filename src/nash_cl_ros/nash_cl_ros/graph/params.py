@@ -15,6 +15,7 @@ names the parameter), and only then declared with ``ignore_override=True``.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from dataclasses import dataclass
 from typing import Optional
@@ -281,8 +282,11 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
+    from .dds import use_graph_profiles
     from .node_util import STOP
     from .teardown import shut_down
+
+    use_graph_profiles()
 
     # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
     # a node that does not exit after the run finished, before stopping it.
@@ -305,4 +309,8 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
         code = 0
     finally:
         shut_down(node, code)
-    return code
+    # Everything is published, acknowledged and torn down: skip the interpreter's own
+    # finalisation of rclpy, numpy and the modules (about 0.3 s of every node's exit here).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

@@ -102,9 +102,17 @@ def bounded(code: int, timeout: float = TEARDOWN_TIMEOUT_S):
 
 def shut_down(node, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> None:
     """Destroy ``node`` (if any) and shut rclpy down, within ``timeout`` seconds (see above)."""
+    import os
+    import time
+
     import rclpy
 
+    started = time.time()
     with bounded(code, timeout):
         if node is not None:
             node.destroy_node()
+        destroyed = time.time()
         rclpy.try_shutdown()
+    if os.environ.get("NASH_CL_TIMELINE"):  # development aid: where a node's exit goes
+        print(f"teardown: started {started:.3f}, node destroyed +{destroyed - started:.3f} s, "
+              f"rclpy shut down +{time.time() - started:.3f} s", file=sys.stderr, flush=True)

@@ -35,12 +35,13 @@ from rclpy.node import Node
 
 from .. import __version__
 from .bag import BagError, BagWriter, header_stamp_ns, qos_dict
+from ..graph.dds import use_graph_profiles
 from ..graph.node_util import batch_scheduling
 from ..graph.teardown import shut_down
 from ..graph.topics import CLOCK, GRAPH_TOPICS, STATE
 
 # After the stop signal: keep taking messages until none came for this long ...
-QUIET_S = 0.3
+QUIET_S = 0.15
 # ... but no longer than this (the launcher sends SIGTERM after its own timeout).
 DRAIN_LIMIT_S = 5.0
 # Our subscriptions keep at least this many samples per topic (the contract's /clock has 10):
@@ -208,6 +209,7 @@ class _Stop:
 
 
 def main(args=None) -> int:
+    use_graph_profiles()
     # Own signal handling: rclpy's would shut the context down at once and lose what is in flight.
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = _Stop()
@@ -252,7 +254,10 @@ def main(args=None) -> int:
         code = 2
     finally:
         shut_down(node, code)
-    return code
+    # The bag is closed and the node torn down: skip the interpreter's finalisation (~0.3 s).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 if __name__ == "__main__":

@@ -66,15 +66,21 @@ def run(args) -> int:
     quick = getattr(args, "quick", False)
     config = load_params_file(DEFAULT_CONFIG)
     print(f"# bench core ({'quick' if quick else 'full'})")
-    full = Simulator(config).run(duration=1.0 if quick else None)
+    # The headline: what a user of `simulate` gets, its own loop with its recording (a sample
+    # every run.record_every steps), best of 3 runs of the default game.
+    simulator = Simulator(config)
+    runs = [simulator.run(duration=1.0 if quick else None) for _ in range(3)]
+    full = min(runs, key=lambda r: r.wall_time_s)
+    user = full.wall_time_s / full.steps
     vectorised = _step_cost(config, 2000 if quick else 5000, 3)
     loop = _naive_step_cost(config, 50 if quick else 200)
-    print(f"default game ({config.source}): {full.steps} steps of {config.run.time_step * 1e3:g} ms in "
-          f"{full.wall_time_s:.3f} s wall (with recording every {config.run.record_every} steps)")
-    print(f"  vectorised: {1 / vectorised:10.0f} steps/s  ({vectorised * 1e6:7.1f} us/step)")
-    print(f"  per-point loop (core/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
-    print(f"  speed-up vectorised / loop: {loop / vectorised:.0f}x;  10 s game runs "
-          f"{10.0 / (config.run.num_steps * vectorised):.1f}x faster than real time")
+    print(f"simulate, default game ({config.source}), with its recording every {config.run.record_every} steps: "
+          f"{1 / user:.0f} steps/s ({user * 1e6:.1f} us/step; {full.steps} steps of {config.run.time_step * 1e3:g} ms in "
+          f"{full.wall_time_s:.3f} s wall, {full.steps * config.run.time_step / full.wall_time_s:.1f}x faster than real time; "
+          f"best of 3; config loading and the summary table not counted)")
+    print(f"  without the recording (the step alone): {1 / vectorised:10.0f} steps/s  ({vectorised * 1e6:7.1f} us/step)")
+    print(f"  without the recording, per-point loop (core/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
+    print(f"  speed-up vectorised / loop, both without the recording: {loop / vectorised:.0f}x")
     _identifier_cost(config, 1000 if quick else 3000, 3 if quick else 5)
     players, points = (2, 4, 8), (25, 100, 400)
     steps = 300 if quick else 1000

@@ -2,12 +2,14 @@
 from __future__ import annotations
 
 import sys
+import time
 
 import numpy as np
 
 from ..core.config import ProbingSettings, load_params_file
 from ..core.references import ideal_weights
 from ..core.identifier import identifier_warnings
+from ..core.progress import ProgressLine, progress_text
 from ..core.simulator import Simulator
 from ..core.summary import format_table, summarize, write_json
 
@@ -46,7 +48,9 @@ def run(args) -> int:
         print(compare_with_baseline(config, _baseline(config, args.probing)))
         return 0
     simulator = Simulator(config)
-    trajectory = simulator.run()
+    line = ProgressLine(stream=sys.stderr)  # a terminal only; nothing when piped
+    trajectory = simulator.run(progress=_progress(line, config, simulator.game) if line.enabled else None)
+    line.done()
     summary = summarize(
         config, simulator.game, trajectory.final_learner.critic, trajectory.final_learner.actor,
         trajectory.final_state, trajectory.steps * config.run.time_step, trajectory.steps, trajectory.wall_time_s,
@@ -63,6 +67,22 @@ def run(args) -> int:
 
         print(nash_gap.format_table(nash_gap.gap_of(config, simulator.game, trajectory.final_learner.actor)))
     return 0
+
+
+def _progress(line, config, game, after_s: float = 1.0):
+    """The run_game progress line, shown once the run has taken ``after_s`` wall seconds."""
+    ideal = ideal_weights(config.game, game)
+    started = time.perf_counter()
+    duration = config.run.duration
+
+    def show(t, delta, critic):
+        elapsed = time.perf_counter() - started
+        if elapsed < after_s or not line.due():
+            return
+        errors = [None if w is None else float(np.abs(critic[i] - w).max()) for i, w in enumerate(ideal)]
+        line.show(progress_text(t, duration, elapsed, [float(d) for d in delta], errors), force=True)
+
+    return show
 
 
 PROBING_FREQUENCIES = (1.0, 3.7, 7.3, 11.1)

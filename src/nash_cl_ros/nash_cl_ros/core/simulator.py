@@ -116,9 +116,10 @@ class Simulator:
         evaluation = self.learner.evaluate(state, learner_state, learner_state.actor, terms)
         return self.game.state_derivative(terms, controls), evaluation, controls
 
-    def run(self, duration: float | None = None, record_every: int | None = None) -> Trajectory:
+    def run(self, duration: float | None = None, record_every: int | None = None, progress=None) -> Trajectory:
+        """``progress(t, delta, critic)``, if given, is called at every recorded sample."""
         if any(self.identified) or self.config.run.measurement_noise > 0:
-            return self._run_measured(duration, record_every)
+            return self._run_measured(duration, record_every, progress)
         run = self.config.run
         h = run.time_step
         steps = run.num_steps if duration is None else int(round(duration / h))
@@ -144,6 +145,8 @@ class Simulator:
                         ("delta", evaluation.delta[:, 0].copy()), ("cx", cx), ("rank", rank),
                     ):
                         samples[key].append(value)
+                    if progress is not None:
+                        progress(t, evaluation.delta[:, 0], learner_state.critic)
                 if k == steps:
                     break
                 if run.integrator == "euler":
@@ -192,7 +195,7 @@ class Simulator:
             identifiers.append(by_settings.setdefault(settings.identifier, own))
         return identifiers
 
-    def _run_measured(self, duration, record_every) -> Trajectory:
+    def _run_measured(self, duration, record_every, progress=None) -> Trajectory:
         """Explicit Euler, as the graph runs it, with what a player measures: the state with the
         plant's measurement noise, and (players that identify f) theta_hat from the data.
 
@@ -252,6 +255,8 @@ class Simulator:
                         ("excitation", np.array([False if st is None else st.excitation_active for st in status])),
                     ):
                         samples[key].append(value)
+                    if progress is not None:
+                        progress(t, evaluation.delta[:, 0], learner_state.critic)
                 if k == steps:
                     break
                 if noise.sigma == 0.0:  # the players measure the true state: one g u serves both

@@ -125,8 +125,21 @@ def _exe(name: str) -> str:
     return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
 
 
-def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=()) -> dict:
-    """Start coordinator, players and plant; wait for them to finish; parse their logs."""
+def _cpu_seconds(pid: int) -> float | None:
+    """utime + stime of a live process (/proc/PID/stat), None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=(), cpu=None) -> dict:
+    """Start coordinator, players and plant; wait for them to finish; parse their logs.
+
+    ``cpu``: a dict to fill with each node's CPU samples [(wall time, CPU s)], taken every
+    0.1 s while it runs (realtime_run makes the CPU per tick of them)."""
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     common = ["--ros-args", "-r", "__ns:=/bench", "--params-file", str(params_file), *extra]
     commands = [("coordinator", [_exe("coordinator"), *common])]
@@ -141,6 +154,14 @@ def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, 
             processes.append((name, subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT), log))
         deadline = time.monotonic() + timeout
         try:
+            if cpu is not None:
+                while time.monotonic() < deadline and any(p.poll() is None for _, p, _ in processes):
+                    now = time.monotonic()
+                    for name, process, log in processes:
+                        used = _cpu_seconds(process.pid) if process.poll() is None else None
+                        if used is not None:
+                            cpu.setdefault(name, []).append((now, used))
+                    time.sleep(0.1)
             for name, process, log in processes:
                 process.wait(max(1.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
@@ -173,14 +194,27 @@ def lockstep_cycle(num_players: int, steps: int) -> float | None:
     return float(match.group(1))
 
 
-def realtime_late_fraction(num_players: int, rate: float, seconds: float) -> float | None:
-    """Largest fraction of late steps over the players at ``rate`` Hz."""
+def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_per_tick=None) -> float | None:
+    """Largest fraction of late steps over the players at ``rate`` Hz.
+
+    ``cpu_per_tick``: a dict to fill with each node's CPU microseconds per control tick, over
+    the middle of the run (from 0.2 s before the first node's exit back over 0.6 ``seconds``:
+    start-up and teardown left out)."""
+    cpu = {}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "lq.yaml"
         path.write_text(yaml.safe_dump(lq_params(num_players, seconds, "realtime", rate)))
         # Diagnostics once per 1/10 s, so the log has the counts near the end.
         logs = run_graph(path, num_players, _domain(100 + int(rate) % 50), timeout=30 + 3 * seconds,
-                         extra=["-p", f"run.record_every:={max(1, int(rate / 10))}"])
+                         extra=["-p", f"run.record_every:={max(1, int(rate / 10))}"], cpu=cpu)
+    if cpu_per_tick is not None and cpu:
+        end = min(samples[-1][0] for samples in cpu.values()) - 0.2
+        start = end - 0.6 * seconds
+        for name, samples in cpu.items():
+            inside = [(t, c) for t, c in samples if start <= t <= end]
+            if len(inside) >= 2 and inside[-1][0] > inside[0][0]:
+                (t0, c0), (t1, c1) = inside[0], inside[-1]
+                cpu_per_tick[name] = 1e6 * (c1 - c0) / (rate * (t1 - t0))
     fractions = []
     for i in range(1, num_players + 1):
         match = re.findall(r"late (\d+)/(\d+)", logs[f"player_{i}"])
@@ -252,18 +286,34 @@ def run(args) -> int:
                 continue
             print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
     if "realtime" in parts:
-        print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
-        seconds = 2.0 if quick else 5.0
-        best = None
-        for rate in ((100, 500) if quick else (100, 200, 300, 400, 500, 1000)):
-            late = realtime_late_fraction(2, rate, seconds)
-            if late is None:
-                print(f"{rate:>8} Hz  no result")
-                continue
-            print(f"{rate:>8} Hz  {100 * late:6.2f} % late", flush=True)
-            if late < 0.01:
-                best = rate
-        print(f"highest realtime rate with < 1 % late steps: {best if best else 'none of those tried'} Hz")
+        seconds = 2.0 if quick else 4.0
+        print(f"\nrealtime ({seconds:g} s runs): fraction of late steps per control rate, rising until two rates "
+              "fail; the highest rate under 1 % late steps; CPU us per control tick of each node at that rate "
+              "(clock ticks of /proc, over the middle of the run)")
+        ladder = (200, 500, 1000) if quick else (100, 200, 300, 500, 700, 1000, 1500)
+        for num_players in ((2,) if quick else (2, 4, 8)):
+            best, best_cpu, failures, cells, last = None, {}, 0, [], None
+            for rate in ladder:
+                cpu_per_tick = {}
+                late = realtime_late_fraction(num_players, rate, seconds, cpu_per_tick)
+                cells.append(f"{rate} Hz " + ("no result" if late is None else f"{100 * late:.2f} %"))
+                last = (rate, cpu_per_tick)
+                if late is not None and late < 0.01:
+                    best, best_cpu = rate, cpu_per_tick
+                else:
+                    failures += 1
+                    if failures >= 2:
+                        break
+            print(f"{num_players} players: " + ", ".join(cells), flush=True)
+            cpu_text = ", ".join(f"{name} {value:.0f}" for name, value in sorted(best_cpu.items()))
+            print(f"  highest rate with < 1 % late steps: {best if best else 'none of those tried'} Hz"
+                  + (f"; CPU us per tick there: {cpu_text} (sum {sum(best_cpu.values()):.0f}; "
+                     f"{os.cpu_count()} cores give {1e6 * os.cpu_count() / best:.0f} per tick at {best} Hz)" if cpu_text else ""),
+                  flush=True)
+            if last is not None and last[1] and last[0] != best:
+                rate, used = last
+                print(f"  at {rate} Hz (late): CPU us per tick sum {sum(used.values()):.0f} of the "
+                      f"{1e6 * os.cpu_count() / rate:.0f} that {os.cpu_count()} cores give", flush=True)
     if "startup" in parts:
         user_runs(1 if quick else 3)
     return 0

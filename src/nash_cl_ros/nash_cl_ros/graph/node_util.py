@@ -51,16 +51,18 @@ def fill_diagnostics(msg, diag) -> None:
 def make_executor(context=None, events: bool = True):
     """The executor the nodes spin in.
 
-    Lockstep: rclpy's C++ EventsExecutor (``rclpy.experimental``), which dispatches a message
-    without rebuilding a wait set in Python and cuts the lockstep cycle several-fold.
-    Realtime (``events=False``): the SingleThreadedExecutor, because Jazzy's experimental
-    EventsExecutor was seen to raise from ``spin_once`` ("Unable to convert call argument")
-    in a timer-driven player while a peer was killed; realtime needs robustness, not speed.
-    NASH_CL_EXECUTOR=single|events overrides both.
+    rclpy's C++ EventsExecutor (``rclpy.experimental``), which dispatches a message without
+    rebuilding a wait set in Python: it cuts the lockstep cycle several-fold, and in realtime
+    it holds 500 Hz where the SingleThreadedExecutor is late on most ticks (bench graph).
+    Jazzy's EventsExecutor was seen to raise from ``spin_once`` ("Unable to convert call
+    argument", a pybind11 cast error, i.e. a RuntimeError) in a timer-driven realtime player
+    while a peer was killed; realtime nodes give the Finisher ``on_take_error``, which counts
+    that as a lost message and spins on (test_graph_realtime kills a peer of such a player).
+    ``events`` is kept for the callers' sake; NASH_CL_EXECUTOR=single|events overrides.
     """
     from rclpy.executors import SingleThreadedExecutor
 
-    choice = os.environ.get("NASH_CL_EXECUTOR", "events" if events else "single")
+    choice = os.environ.get("NASH_CL_EXECUTOR", "events")
     if choice == "single":
         return SingleThreadedExecutor(context=context)
     try:

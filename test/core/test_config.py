@@ -89,3 +89,17 @@ def test_extrapolation_points_grid_random_and_list():
     np.testing.assert_array_equal(listed, [[0.0, 1.0], [2.0, 3.0]])
     with pytest.raises(ConfigError, match="M x 2"):
         ExtrapolationSpec.from_params({"kind": "list", "points": [0.0, 1.0, 2.0]}, 2, "x.extrapolation")
+
+
+def test_learning_rate_divides_the_control_rate():
+    from nash_cl_ros.core.config import RunSettings
+
+    base = {"time_step": 0.001, "duration": 1.0, "initial_state": [1.0, -1.0], "mode": "realtime"}
+    assert RunSettings.from_params(base, 2).learning_every == 1  # default: every tick, as before
+    assert RunSettings.from_params({**base, "learning_rate": 0.0}, 2).learning_every == 1
+    assert RunSettings.from_params({**base, "learning_rate": 1000.0}, 2).learning_every == 1
+    assert RunSettings.from_params({**base, "learning_rate": 100.0}, 2).learning_every == 10
+    assert RunSettings.from_params({**base, "control_rate": 500.0, "learning_rate": 50.0}, 2).learning_every == 10
+    for bad in (300.0, 2000.0, -1.0):
+        with pytest.raises(ConfigError, match="run.learning_rate"):
+            RunSettings.from_params({**base, "learning_rate": bad}, 2)

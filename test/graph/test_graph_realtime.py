@@ -103,3 +103,32 @@ def test_realtime_players_identify_the_drift_from_the_applied_inputs(ros_context
         probe.close()
     assert all(code == 0 for code in codes.values()), "\n".join(
         f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)
+
+
+def test_a_learning_rate_below_the_control_rate(ros_context, tmp_path):
+    """run.learning_rate = control_rate / 5: the control law acts on every state, the players
+    learn (and exchange weights) on every fifth tick, each update integrating over five."""
+    params = ["run.mode:=realtime", "run.control_rate:=100.0", "run.learning_rate:=20.0", "run.duration:=600.0",
+              "run.record_every:=4"]
+    probe = Probe(ros_context)
+    nodes = {}
+    try:
+        nodes["coordinator"] = NodeProcess("coordinator", ros_args(params=params), tmp_path, "coordinator")
+        for i in (1, 2):
+            nodes[f"player_{i}"] = NodeProcess.player(i, tmp_path, params=params)
+        nodes["plant"] = NodeProcess("plant", ros_args(params=params + ["expected_subscribers:=3"]), tmp_path, "plant")
+        probe.until(lambda: probe.last_step(1) >= 40 and probe.last_step(2) >= 40, what="both players learning",
+                    processes=list(nodes.values()))
+        # The coordinator's step is the newest state's. A player ticks at most once per state
+        # and learns on every fifth tick, so the states run ahead of its learning steps by
+        # about five to one (at equal rates they would be one to one).
+        probe.until(lambda: probe.status and probe.status[-1].step >= 3 * probe.last_step(1) >= 120,
+                    what="the states at least three times as many as player 1's learning steps",
+                    processes=list(nodes.values()))
+        initial = np.array([3.0, 3.0, 3.0])  # critic_initial of the params file
+        assert np.abs(np.array(probe.diagnostics[1][-1].critic_weights) - initial).max() > 1e-3
+    finally:
+        codes = {name: node.stop() for name, node in nodes.items()}
+        probe.close()
+    assert all(code == 0 for code in codes.values()), "\n".join(
+        f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)

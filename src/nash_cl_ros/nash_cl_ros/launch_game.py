@@ -55,6 +55,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--duration", type=float, help="simulated seconds (default: run.duration)")
     parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override run.mode")
     parser.add_argument("--control-rate", type=float, help="realtime: timer rate in Hz (default: run.control_rate)")
+    parser.add_argument("--learning-rate", type=float,
+                        help="realtime: learning updates and weight exchanges per second, a divisor of the control rate "
+                             "(default: run.learning_rate, else every control tick)")
     parser.add_argument("--measurement-noise", type=float, metavar="SIGMA",
                         help="standard deviation of the noise the plant adds to the state it publishes (run.measurement_noise)")
     parser.add_argument("--out", metavar="DIR", help="recording directory to create (default runs/<UTC timestamp>/)")
@@ -260,6 +263,8 @@ def run(args) -> int:
         overrides["control_rate"] = args.control_rate
     if args.measurement_noise is not None:
         overrides["measurement_noise"] = args.measurement_noise
+    if args.learning_rate is not None:
+        overrides["learning_rate"] = args.learning_rate
     config_path = os.path.abspath(args.config)
     try:
         config = load_params_file(config_path, overrides)  # fail fast, before any process
@@ -460,9 +465,10 @@ def run(args) -> int:
             print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
                   f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
     if realtime:
-        print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step}" for i, d in enumerate(diagnostics))
+        ticks = run_settings.learning_every  # control ticks per learning step (run.learning_rate)
+        print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step * ticks}" for i, d in enumerate(diagnostics))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
-        worst = max((d.late_steps / d.step for d in diagnostics if d.step), default=0.0)
+        worst = max((d.late_steps / (d.step * ticks) for d in diagnostics if d.step), default=0.0)
         if worst > 0.1:
             print(f"run_game: warning: {100 * worst:.0f} % of a player's steps were late; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate "

@@ -194,7 +194,8 @@ def lockstep_cycle(num_players: int, steps: int) -> float | None:
     return float(match.group(1))
 
 
-def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_per_tick=None) -> float | None:
+def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_per_tick=None,
+                           learning_every: int = 1) -> float | None:
     """Largest fraction of late steps over the players at ``rate`` Hz.
 
     ``cpu_per_tick``: a dict to fill with each node's CPU microseconds per control tick, over
@@ -206,7 +207,8 @@ def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_pe
         path.write_text(yaml.safe_dump(lq_params(num_players, seconds, "realtime", rate)))
         # Diagnostics once per 1/10 s, so the log has the counts near the end.
         logs = run_graph(path, num_players, _domain(100 + int(rate) % 50), timeout=30 + 3 * seconds,
-                         extra=["-p", f"run.record_every:={max(1, int(rate / 10))}"], cpu=cpu)
+                         extra=["-p", f"run.record_every:={max(1, int(rate / 10 / learning_every))}",
+                                "-p", f"run.learning_rate:={rate / learning_every}"], cpu=cpu)
     if cpu_per_tick is not None and cpu:
         end = min(samples[-1][0] for samples in cpu.values()) - 0.2
         start = end - 0.6 * seconds
@@ -220,7 +222,7 @@ def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_pe
         match = re.findall(r"late (\d+)/(\d+)", logs[f"player_{i}"])
         if not match:
             return None
-        late, total = map(int, match[-1])
+        late, total = map(int, match[-1])  # late control ticks / control ticks
         fractions.append(late / max(total, 1))
     return max(fractions)
 
@@ -267,6 +269,9 @@ def user_runs(pairs: int) -> None:
               f"((wall of 6 s - wall of 2 s) / 4, each pair: {', '.join(f'{v:.2f}' for v in per_second)}; target < 1.0)")
 
 
+LEARNING_EVERY = 10  # the decoupled series: run.learning_rate = control rate / 10
+
+
 def run(args) -> int:
     quick = getattr(args, "quick", False)
     parts = set(getattr(args, "only", None) or ("round-trip", "lockstep", "realtime", "startup"))
@@ -291,11 +296,12 @@ def run(args) -> int:
               "fail; the highest rate under 1 % late steps; CPU us per control tick of each node at that rate "
               "(clock ticks of /proc, over the middle of the run)")
         ladder = (200, 500, 1000) if quick else (100, 200, 300, 500, 700, 1000, 1500)
-        for num_players in ((2,) if quick else (2, 4, 8)):
+        series = [(n, 1) for n in ((2,) if quick else (2, 4, 8))] + [(2, LEARNING_EVERY)]
+        for num_players, learning_every in series:
             best, best_cpu, failures, cells, last = None, {}, 0, [], None
             for rate in ladder:
                 cpu_per_tick = {}
-                late = realtime_late_fraction(num_players, rate, seconds, cpu_per_tick)
+                late = realtime_late_fraction(num_players, rate, seconds, cpu_per_tick, learning_every)
                 cells.append(f"{rate} Hz " + ("no result" if late is None else f"{100 * late:.2f} %"))
                 last = (rate, cpu_per_tick)
                 if late is not None and late < 0.01:
@@ -304,7 +310,8 @@ def run(args) -> int:
                     failures += 1
                     if failures >= 2:
                         break
-            print(f"{num_players} players: " + ", ".join(cells), flush=True)
+            learning = "" if learning_every == 1 else f", learning at 1/{learning_every} of the control rate"
+            print(f"{num_players} players{learning}: " + ", ".join(cells), flush=True)
             cpu_text = ", ".join(f"{name} {value:.0f}" for name, value in sorted(best_cpu.items()))
             print(f"  highest rate with < 1 % late steps: {best if best else 'none of those tried'} Hz"
                   + (f"; CPU us per tick there: {cpu_text} (sum {sum(best_cpu.values()):.0f}; "

@@ -285,13 +285,15 @@ class RunSettings:
     initial_state: tuple
     record_every: int = 1
     control_rate: Optional[float] = None  # realtime mode, Hz; None means 1 / time_step
+    learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None: the control rate
     measurement_noise: float = 0.0  # standard deviation added to the published state
     noise_seed: int = 0
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
         rate = params.get("control_rate")
-        return cls(
+        learning = params.get("learning_rate")
+        settings = cls(
             time_step=_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
             duration=_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
             integrator=_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
@@ -301,12 +303,24 @@ class RunSettings:
             control_rate=None if rate in (None, 0, 0.0) else _number(params, "control_rate", f"{prefix}.control_rate", positive=True),
             measurement_noise=_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
             noise_seed=int(_number(params, "noise_seed", f"{prefix}.noise_seed", default=0, nonnegative=True)),
+            learning_rate=None if learning in (None, 0, 0.0) else _number(params, "learning_rate", f"{prefix}.learning_rate", positive=True),
         )
+        if settings.learning_rate is not None:
+            ratio = settings.rate / settings.learning_rate
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise ConfigError(f"{prefix}.learning_rate", f"must divide the control rate {settings.rate:g} Hz "
+                                  f"(control rate / learning rate a whole number), got {settings.learning_rate:g}")
+        return settings
 
     @property
     def rate(self) -> float:
         """Realtime control rate in Hz (run.control_rate, default 1 / run.time_step)."""
         return self.control_rate if self.control_rate is not None else 1.0 / self.time_step
+
+    @property
+    def learning_every(self) -> int:
+        """Realtime: control ticks per learning update and weights exchange (1: every tick)."""
+        return 1 if self.learning_rate is None else int(round(self.rate / self.learning_rate))
 
     @property
     def num_steps(self) -> int:

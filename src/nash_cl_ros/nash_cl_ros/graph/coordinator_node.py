@@ -75,7 +75,7 @@ class CoordinatorNode(Node):
         self.create_timer(self.status_period, self._on_status_timer)
         self.create_timer(0.5, self._publish_checkpoints)
         if self.realtime:
-            self.create_timer(1.0 / run.rate, self._on_tick)
+            self.create_timer(run.learning_every / run.rate, self._on_tick)  # one bundle per learning update
         warn_unused_overrides(self)
         self.get_logger().info(f"{self.mode} coordinator of {self.N} players, {self.num_steps} steps")
 

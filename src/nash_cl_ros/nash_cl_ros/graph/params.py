@@ -77,6 +77,8 @@ RUN_SPECS = [
     Spec("initial_state", "double_array", "Initial state x(0), n values."),
     Spec("record_every", "integer", "Diagnostics are published every this many steps (and at the last).", 1, 1, INT_MAX),
     Spec("control_rate", "double", "Realtime mode: timer rate in Hz (0 = 1 / time_step).", 0.0, 0.0, math.inf),
+    Spec("learning_rate", "double", "Realtime mode: rate of the learning update and the actor-weights exchange in Hz, "
+         "a divisor of control_rate (0 = control_rate).", 0.0, 0.0, math.inf),
     Spec("measurement_noise", "double", "Standard deviation of the noise the plant adds to the state it publishes.", 0.0, 0.0, math.inf),
     Spec("noise_seed", "integer", "Seed of the measurement noise.", 0, 0, INT_MAX),
 ]

@@ -79,6 +79,11 @@ class PlayerNode(Node):
             self.latest_state = None
             self.latest_bundle = None
             self.late_ns = int(1.5e9 / run.rate)
+            # run.learning_rate: the update (and the weights it sends) every learn_every-th tick,
+            # integrating over the ticks since the last one; a bundle comes once per update.
+            self.learn_every = run.learning_every
+            self.bundle_late_ns = self.late_ns * self.learn_every
+            self.ticks = 0
             self.create_subscription(State, topics.STATE, self._on_state_rt, topics.MONITOR_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
             self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
@@ -238,11 +243,14 @@ class PlayerNode(Node):
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
         # publish once a period, so a fresh one is at most one period plus delivery old).
         now = self.clock.now().nanoseconds
-        if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.late_ns:
+        if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.bundle_late_ns:
             self.late_steps += 1
         self._publish_control(state_step, x, t)
+        self.ticks += 1
+        if self.ticks % self.learn_every:
+            return  # control only: the next update integrates over this tick too
         publish = (self.agent.step + 1) % self.record_every == 0
-        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish)
         self._publish_weights()
         if publish:
             self._publish_diagnostics(diag)
@@ -252,7 +260,7 @@ class PlayerNode(Node):
         self.game_state = msg.state
         if msg.state == "finished":
             if not self.finisher.done:
-                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step}, "
+                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step * getattr(self, 'learn_every', 1)} ticks, "
                                        f"lost messages {self.lost_messages}")
                 if self.agent.identifier is not None:
                     status = self.agent.identifier.status()

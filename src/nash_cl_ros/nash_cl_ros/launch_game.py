@@ -31,6 +31,7 @@ from .core.progress import ProgressLine, progress_text
 from .core.summary import format_table, summarize, write_json
 from .graph.dds import use_graph_profiles
 
+
 def process_start_time() -> float:
     """Wall time (time.time()) at which this process was started: the user's command.
 

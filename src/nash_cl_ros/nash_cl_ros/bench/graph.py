@@ -7,6 +7,10 @@
    from State 0 to the last state. Each is printed as a ratio to the round trip.
 3. Realtime: the highest control rate (a ladder of rates) at which every player has under
    1 % late steps.
+4. The default game as a user runs it (``python -m nash_cl_ros.launch_game``, recorder on),
+   2 s and 6 s of simulated time alternating: the command's wall time, its ``startup_s``
+   (command to the first state) and ``shutdown_s`` (last state to the last node's exit), and
+   the wall time per simulated second from the difference of the two durations.
 
 Each part runs on its own ROS_DOMAIN_ID with localhost discovery. Numbers, not a test.
 """
@@ -121,8 +125,21 @@ def _exe(name: str) -> str:
     return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
 
 
-def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=()) -> dict:
-    """Start coordinator, players and plant; wait for them to finish; parse their logs."""
+def _cpu_seconds(pid: int) -> float | None:
+    """utime + stime of a live process (/proc/PID/stat), None once it is gone."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=(), cpu=None) -> dict:
+    """Start coordinator, players and plant; wait for them to finish; parse their logs.
+
+    ``cpu``: a dict to fill with each node's CPU samples [(wall time, CPU s)], taken every
+    0.1 s while it runs (realtime_run makes the CPU per tick of them)."""
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     common = ["--ros-args", "-r", "__ns:=/bench", "--params-file", str(params_file), *extra]
     commands = [("coordinator", [_exe("coordinator"), *common])]
@@ -137,6 +154,14 @@ def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, 
             processes.append((name, subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT), log))
         deadline = time.monotonic() + timeout
         try:
+            if cpu is not None:
+                while time.monotonic() < deadline and any(p.poll() is None for _, p, _ in processes):
+                    now = time.monotonic()
+                    for name, process, log in processes:
+                        used = _cpu_seconds(process.pid) if process.poll() is None else None
+                        if used is not None:
+                            cpu.setdefault(name, []).append((now, used))
+                    time.sleep(0.1)
             for name, process, log in processes:
                 process.wait(max(1.0, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
@@ -169,48 +194,133 @@ def lockstep_cycle(num_players: int, steps: int) -> float | None:
     return float(match.group(1))
 
 
-def realtime_late_fraction(num_players: int, rate: float, seconds: float) -> float | None:
-    """Largest fraction of late steps over the players at ``rate`` Hz."""
+def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_per_tick=None,
+                           learning_every: int = 1) -> float | None:
+    """Largest fraction of late steps over the players at ``rate`` Hz.
+
+    ``cpu_per_tick``: a dict to fill with each node's CPU microseconds per control tick, over
+    the middle of the run (from 0.2 s before the first node's exit back over 0.6 ``seconds``:
+    start-up and teardown left out)."""
+    cpu = {}
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "lq.yaml"
         path.write_text(yaml.safe_dump(lq_params(num_players, seconds, "realtime", rate)))
         # Diagnostics once per 1/10 s, so the log has the counts near the end.
         logs = run_graph(path, num_players, _domain(100 + int(rate) % 50), timeout=30 + 3 * seconds,
-                         extra=["-p", f"run.record_every:={max(1, int(rate / 10))}"])
+                         extra=["-p", f"run.record_every:={max(1, int(rate / 10 / learning_every))}",
+                                "-p", f"run.learning_rate:={rate / learning_every}"], cpu=cpu)
+    if cpu_per_tick is not None and cpu:
+        end = min(samples[-1][0] for samples in cpu.values()) - 0.2
+        start = end - 0.6 * seconds
+        for name, samples in cpu.items():
+            inside = [(t, c) for t, c in samples if start <= t <= end]
+            if len(inside) >= 2 and inside[-1][0] > inside[0][0]:
+                (t0, c0), (t1, c1) = inside[0], inside[-1]
+                cpu_per_tick[name] = 1e6 * (c1 - c0) / (rate * (t1 - t0))
     fractions = []
     for i in range(1, num_players + 1):
         match = re.findall(r"late (\d+)/(\d+)", logs[f"player_{i}"])
         if not match:
             return None
-        late, total = map(int, match[-1])
+        late, total = map(int, match[-1])  # late control ticks / control ticks
         fractions.append(late / max(total, 1))
     return max(fractions)
 
 
+def user_run(duration: float, domain: str) -> dict | None:
+    """One run of the default game through the launcher: wall s of the command and its JSON."""
+    import json
+
+    env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "summary.json"
+        command = [sys.executable, "-m", "nash_cl_ros.launch_game", "--duration", f"{duration:g}", "--quiet",
+                   "--json", str(out), "--out", str(Path(tmp) / "run"), "--namespace", "/bench_user",
+                   "--timeout", str(60 + 20 * duration)]
+        started = time.perf_counter()
+        result = subprocess.run(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        wall = time.perf_counter() - started
+        if result.returncode != 0 or not out.exists():
+            print(f"  run_game --duration {duration:g}: exit code {result.returncode}\n{result.stdout[-800:]}", file=sys.stderr)
+            return None
+        summary = json.loads(out.read_text())
+    return {"wall": wall, "startup_s": summary["startup_s"], "shutdown_s": summary["shutdown_s"]}
+
+
+def user_runs(pairs: int) -> None:
+    print("\nthe default game through run_game (recorder on), as a user starts it; 2 s and 6 s alternating")
+    print(f"{'duration':>9} {'wall s':>8} {'startup_s':>10} {'shutdown_s':>11} {'sum':>6}")
+    walls = {2.0: [], 6.0: []}
+    sums = []
+    for pair in range(pairs):
+        for duration in (2.0, 6.0):
+            result = user_run(duration, _domain(200 + pair))
+            if result is None:
+                continue
+            walls[duration].append(result["wall"])
+            sums.append(result["startup_s"] + result["shutdown_s"])
+            print(f"{duration:>8g}s {result['wall']:>8.2f} {result['startup_s']:>10.2f} {result['shutdown_s']:>11.2f} "
+                  f"{sums[-1]:>6.2f}", flush=True)
+    if sums:
+        print(f"start-up + shut-down: median {np.median(sums):.2f} s over {len(sums)} runs (target <= 3 s)")
+    if walls[2.0] and walls[6.0]:
+        per_second = [(long - short) / 4.0 for short, long in zip(walls[2.0], walls[6.0])]
+        print(f"lockstep with the recorder: {np.median(per_second):.2f} wall s per simulated s "
+              f"((wall of 6 s - wall of 2 s) / 4, each pair: {', '.join(f'{v:.2f}' for v in per_second)}; target < 1.0)")
+
+
+LEARNING_EVERY = 10  # the decoupled series: run.learning_rate = control rate / 10
+
+
 def run(args) -> int:
     quick = getattr(args, "quick", False)
+    parts = set(getattr(args, "only", None) or ("round-trip", "lockstep", "realtime", "startup"))
     samples = 300 if quick else 2000
     print("graph benchmark (real rclpy over DDS, localhost; one process per node)")
-    median, p99 = round_trip(samples)
-    print(f"loopback round trip, two rclpy processes: median {median:.0f} us, p99 {p99:.0f} us ({samples} samples)")
-    steps = 500 if quick else 3000
-    print(f"\nlockstep cycle ({steps} steps of a generated N-player LQ game, 9 extrapolation points per player)")
-    print(f"{'players':>8} {'us/step':>10} {'x round trip':>13} {'steps/s':>9}")
-    for n in ((2, 4) if quick else (2, 4, 8)):
-        cycle = lockstep_cycle(n, steps)
-        if cycle is None:
-            continue
-        print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
-    print("\nrealtime, 2 players: fraction of late steps per control rate (target < 1 %)")
-    seconds = 2.0 if quick else 5.0
-    best = None
-    for rate in ((100, 500) if quick else (100, 200, 300, 400, 500, 1000)):
-        late = realtime_late_fraction(2, rate, seconds)
-        if late is None:
-            print(f"{rate:>8} Hz  no result")
-            continue
-        print(f"{rate:>8} Hz  {100 * late:6.2f} % late", flush=True)
-        if late < 0.01:
-            best = rate
-    print(f"highest realtime rate with < 1 % late steps: {best if best else 'none of those tried'} Hz")
+    median = None
+    if parts & {"round-trip", "lockstep"}:
+        median, p99 = round_trip(samples)
+        print(f"loopback round trip, two rclpy processes: median {median:.0f} us, p99 {p99:.0f} us ({samples} samples)")
+    if "lockstep" in parts:
+        steps = 500 if quick else 3000
+        print(f"\nlockstep cycle ({steps} steps of a generated N-player LQ game, 9 extrapolation points per player)")
+        print(f"{'players':>8} {'us/step':>10} {'x round trip':>13} {'steps/s':>9}")
+        for n in ((2, 4) if quick else (2, 4, 8)):
+            cycle = lockstep_cycle(n, steps)
+            if cycle is None:
+                continue
+            print(f"{n:>8} {cycle:>10.0f} {cycle / median:>13.2f} {1e6 / cycle:>9.0f}", flush=True)
+    if "realtime" in parts:
+        seconds = 2.0 if quick else 4.0
+        print(f"\nrealtime ({seconds:g} s runs): fraction of late steps per control rate, rising until two rates "
+              "fail; the highest rate under 1 % late steps; CPU us per control tick of each node at that rate "
+              "(clock ticks of /proc, over the middle of the run)")
+        ladder = (200, 500, 1000) if quick else (100, 200, 300, 500, 700, 1000, 1500)
+        series = [(n, 1) for n in ((2,) if quick else (2, 4, 8))] + [(2, LEARNING_EVERY)]
+        for num_players, learning_every in series:
+            best, best_cpu, failures, cells, last = None, {}, 0, [], None
+            for rate in ladder:
+                cpu_per_tick = {}
+                late = realtime_late_fraction(num_players, rate, seconds, cpu_per_tick, learning_every)
+                cells.append(f"{rate} Hz " + ("no result" if late is None else f"{100 * late:.2f} %"))
+                last = (rate, cpu_per_tick)
+                if late is not None and late < 0.01:
+                    best, best_cpu = rate, cpu_per_tick
+                else:
+                    failures += 1
+                    if failures >= 2:
+                        break
+            learning = "" if learning_every == 1 else f", learning at 1/{learning_every} of the control rate"
+            print(f"{num_players} players{learning}: " + ", ".join(cells), flush=True)
+            cpu_text = ", ".join(f"{name} {value:.0f}" for name, value in sorted(best_cpu.items()))
+            print(f"  highest rate with < 1 % late steps: {best if best else 'none of those tried'} Hz"
+                  + (f"; CPU us per tick there: {cpu_text} (sum {sum(best_cpu.values()):.0f}; "
+                     f"{os.cpu_count()} cores give {1e6 * os.cpu_count() / best:.0f} per tick at {best} Hz)" if cpu_text else ""),
+                  flush=True)
+            if last is not None and last[1] and last[0] != best:
+                rate, used = last
+                print(f"  at {rate} Hz (late): CPU us per tick sum {sum(used.values()):.0f} of the "
+                      f"{1e6 * os.cpu_count() / rate:.0f} that {os.cpu_count()} cores give", flush=True)
+    if "startup" in parts:
+        user_runs(1 if quick else 3)
     return 0

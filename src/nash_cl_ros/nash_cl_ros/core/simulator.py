@@ -119,9 +119,10 @@ class Simulator:
         evaluation = self.learner.evaluate(state, learner_state, learner_state.actor, terms)
         return self.game.state_derivative(terms, controls), evaluation, controls
 
-    def run(self, duration: float | None = None, record_every: int | None = None) -> Trajectory:
+    def run(self, duration: float | None = None, record_every: int | None = None, progress=None) -> Trajectory:
+        """``progress(t, delta, critic)``, if given, is called at every recorded sample."""
         if any(self.identified) or self.config.run.measurement_noise > 0:
-            return self._run_measured(duration, record_every)
+            return self._run_measured(duration, record_every, progress)
         run = self.config.run
         h = run.time_step
         steps, every = self._steps(duration, record_every)
@@ -137,6 +138,8 @@ class Simulator:
                 xdot, evaluation, controls = self.derivatives(t, state, learner_state)
                 if k % every == 0 or k == steps:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
+                    if progress is not None:
+                        progress(t, evaluation.delta[:, 0], learner_state.critic)
                 if k == steps:
                     break
                 if run.integrator == "euler":
@@ -195,7 +198,7 @@ class Simulator:
             identifiers.append(by_settings.setdefault(settings.identifier, own))
         return identifiers
 
-    def _run_measured(self, duration, record_every) -> Trajectory:
+    def _run_measured(self, duration, record_every, progress=None) -> Trajectory:
         """Explicit Euler, as the graph runs it, with what a player measures: the state with the
         plant's measurement noise, and (players that identify f) theta_hat from the data.
 
@@ -248,6 +251,8 @@ class Simulator:
                     samples["theta"].append(np.array([np.full(q, np.nan) if st is None else st.theta for st in status]))
                     samples["lambda_min"].append(np.array([np.nan if st is None else st.lambda_min for st in status]))
                     samples["excitation"].append(np.array([False if st is None else st.excitation_active for st in status]))
+                    if progress is not None:
+                        progress(t, evaluation.delta[:, 0], learner_state.critic)
                 if k == steps:
                     break
                 if noise.sigma == 0.0:  # the players measure the true state: one g u serves both

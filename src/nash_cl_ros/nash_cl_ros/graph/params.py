@@ -15,6 +15,7 @@ names the parameter), and only then declared with ``ignore_override=True``.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from dataclasses import dataclass
 from typing import Optional
@@ -76,6 +77,8 @@ RUN_SPECS = [
     Spec("initial_state", "double_array", "Initial state x(0), n values."),
     Spec("record_every", "integer", "Diagnostics are published every this many steps (and at the last).", 1, 1, INT_MAX),
     Spec("control_rate", "double", "Realtime mode: timer rate in Hz (0 = 1 / time_step).", 0.0, 0.0, math.inf),
+    Spec("learning_rate", "double", "Realtime mode: rate of the learning update and the actor-weights exchange in Hz, "
+         "a divisor of control_rate (0 = control_rate).", 0.0, 0.0, math.inf),
     Spec("measurement_noise", "double", "Standard deviation of the noise the plant adds to the state it publishes.", 0.0, 0.0, math.inf),
     Spec("noise_seed", "integer", "Seed of the measurement noise.", 0, 0, INT_MAX),
 ]
@@ -300,8 +303,11 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
+    from .dds import use_graph_profiles
     from .node_util import STOP
     from .teardown import shut_down
+
+    use_graph_profiles()
 
     # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
     # a node that does not exit after the run finished, before stopping it.
@@ -325,4 +331,8 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
         code = 0
     finally:
         shut_down(node, code)
-    return code
+    # Everything is published, acknowledged and torn down: skip the interpreter's own
+    # finalisation of rclpy, numpy and the modules (about 0.3 s of every node's exit here).
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

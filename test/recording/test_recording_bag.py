@@ -46,8 +46,8 @@ def test_counts_content_and_schemas_read_back_with_mcap(recorded_run):
     # Every schema carries its dependencies and decodes.
     for schema in summary.schemas.values():
         if schema.name.startswith("nash_cl_msgs/"):
-            assert "MSG: std_msgs/msg/Header" in schema.data.decode()
-            assert "MSG: builtin_interfaces/msg/Time" in schema.data.decode()
+            assert "MSG: std_msgs/Header\n" in schema.data.decode()
+            assert "MSG: builtin_interfaces/Time\n" in schema.data.decode()
     assert decoded_types == {s.name for s in summary.schemas.values()}
     # Nothing dropped, nothing changed, in publishing order per topic. (The wire form may end
     # in up to 3 bytes of CDR padding that serialize_message leaves out: compare content.)

@@ -95,19 +95,28 @@ def _interface_file(type_name: str, suffix: str) -> Path:
 
 
 def _normalise(type_token: str, package: str) -> Optional[str]:
-    """'std_msgs/Header' -> 'std_msgs/msg/Header'; primitives -> None."""
+    """A field's type as a dependency section names it: 'std_msgs/Header' stays as written
+    (so does 'std_msgs/msg/Header'), a bare 'Foo' of the same package becomes 'pkg/Foo';
+    primitives -> None. rosbag2 (local_message_definition_source.cpp) heads each section with
+    the name exactly as the field line writes it, and Foxglove's parser (@foxglove/rosmsg)
+    requires that exact match."""
     base = re.sub(r"\[.*\]$", "", type_token)  # arrays
     base = re.sub(r"<=\d+$", "", base)  # bounded strings
     if base in PRIMITIVES:
         return None
     if "/" not in base:
-        return f"{package}/msg/{base}"
-    pkg, _, rest = base.partition("/")
+        return f"{package}/{base}"
+    return base
+
+
+def _full_name(type_name: str) -> str:
+    """'std_msgs/Header' or 'std_msgs/msg/Header' -> 'std_msgs/msg/Header' (the interface)."""
+    pkg, _, rest = type_name.partition("/")
     return f"{pkg}/msg/{rest.split('/')[-1]}"
 
 
 def dependencies(text: str, package: str) -> list[str]:
-    """Non-primitive field types of a .msg text, in order of first use."""
+    """Non-primitive field types of a .msg text, as written (see _normalise), in order of first use."""
     found = []
     for line in text.splitlines():
         tokens = line.split("#", 1)[0].strip().split(None, 1)
@@ -121,17 +130,18 @@ def dependencies(text: str, package: str) -> list[str]:
 
 def message_definition(type_name: str) -> str:
     """Full ros2msg text of ``pkg/msg/Type`` with every dependency (recursively) appended as
-    rosbag2 does: ``====...==== / MSG: pkg/msg/Dep`` sections, each type once."""
+    rosbag2 does: ``====...==== / MSG: pkg/Dep`` sections (the name as the field line writes
+    it), each type once."""
     root = _interface_file(type_name, ".msg").read_text()
-    parts, seen, pending = [root.rstrip("\n")], {type_name}, dependencies(root, type_name.split("/")[0])
+    parts, seen, pending = [root.rstrip("\n")], {_full_name(type_name)}, dependencies(root, type_name.split("/")[0])
     while pending:
         dep = pending.pop(0)
-        if dep in seen:
+        if _full_name(dep) in seen:
             continue
-        seen.add(dep)
-        text = _interface_file(dep, ".msg").read_text()
+        seen.add(_full_name(dep))
+        text = _interface_file(_full_name(dep), ".msg").read_text()
         parts.append(f"{SEPARATOR}\nMSG: {dep}\n{text.rstrip(chr(10))}")
-        pending.extend(d for d in dependencies(text, dep.split("/")[0]) if d not in seen)
+        pending.extend(d for d in dependencies(text, dep.split("/")[0]) if _full_name(d) not in seen)
     return "\n".join(parts) + "\n"
 
 

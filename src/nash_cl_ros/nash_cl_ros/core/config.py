@@ -63,12 +63,51 @@ def _vector(params, key, name, length=None, default=None, required=False) -> np.
     return array
 
 
-def _integers(params, key, name, default=None, required=False) -> tuple[int, ...]:
+# Upper bounds of the structural integers: beyond them a file is a typo (or an attack), and
+# building what it asks for would exhaust memory before any error could be reported.
+INT_LIMIT = 2 ** 63 - 1  # what a ROS integer parameter holds
+MAX_STATE_DIM = 1000
+MAX_PLAYERS = 64
+MAX_INPUT_DIM = 1000
+MAX_DEGREE = 20
+MAX_POINTS = 1_000_000  # extrapolation points, history stack entries
+MAX_STEPS = 10 ** 10
+
+
+def _as_integer(value, name, low, high, what):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ConfigError(name, f"must be {what}, got {value!r}")
+    if isinstance(value, (float, np.floating)) and (not np.isfinite(value) or value != int(value)):
+        raise ConfigError(name, f"must be {what}, got {value!r}")
+    value = int(value)
+    if value < low or value > high:
+        raise ConfigError(name, f"must be in {low}..{high}, got {value}")
+    return value
+
+
+def _integers(params, key, name, default=None, required=False, high=INT_LIMIT) -> tuple[int, ...]:
+    """One positive integer or a flat, non-empty list of them."""
     value = _get(params, key, name, default, required)
-    values = np.atleast_1d(value)
-    if values.size == 0 or not all(float(v) == int(v) and int(v) > 0 for v in values):
+    values = list(value) if isinstance(value, (list, tuple)) else [value]
+    if not values or any(isinstance(v, (list, tuple, dict)) for v in values):
         raise ConfigError(name, f"must be positive integers, got {value!r}")
-    return tuple(int(v) for v in values)
+    return tuple(_as_integer(v, name, 1, high, "a positive integer" if len(values) == 1 else "positive integers")
+                 for v in values)
+
+
+def _integer(params, key, name, default=None, required=False, low=0, high=INT_LIMIT) -> int:
+    """One integer in low..high (a seed, an order)."""
+    return _as_integer(_get(params, key, name, default, required), name, low, high, "an integer")
+
+
+def _section(params, key, name) -> dict:
+    """A nested mapping of the params tree; {} where absent."""
+    value = params.get(key)
+    if value is None and key not in params:
+        return {}
+    if not isinstance(value, dict):
+        raise ConfigError(name, f"must be a mapping of settings, got {value!r}")
+    return value
 
 
 def _flag(params, key, name, default=False) -> bool:
@@ -78,11 +117,8 @@ def _flag(params, key, name, default=False) -> bool:
     return value
 
 
-def _count(params, key, name, default) -> int:
-    value = _get(params, key, name, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value != int(value) or value < 1:
-        raise ConfigError(name, f"must be a positive integer, got {value!r}")
-    return int(value)
+def _count(params, key, name, default, high=MAX_POINTS) -> int:
+    return _as_integer(_get(params, key, name, default), name, 1, high, "a positive integer")
 
 
 def _choice(params, key, name, choices, default) -> str:
@@ -119,14 +155,14 @@ class ExtrapolationSpec:
         if np.any(high <= low):
             raise ConfigError(f"{prefix}.high", f"must exceed {prefix}.low in every coordinate, got {high.tolist()} vs {low.tolist()}")
         if kind == "grid":
-            counts = _integers(params, "counts", f"{prefix}.counts", required=True)
+            counts = _integers(params, "counts", f"{prefix}.counts", required=True, high=MAX_POINTS)
             if len(counts) == 1:
                 counts = counts * state_dim
             if len(counts) != state_dim:
                 raise ConfigError(f"{prefix}.counts", f"must have 1 or {state_dim} values, got {len(counts)}")
             return cls(kind=kind, low=tuple(low), high=tuple(high), counts=counts)
-        num_points = _integers(params, "num_points", f"{prefix}.num_points", required=True)[0]
-        seed = int(_number(params, "seed", f"{prefix}.seed", default=0, nonnegative=True))
+        num_points = _integers(params, "num_points", f"{prefix}.num_points", required=True, high=MAX_POINTS)[0]
+        seed = _integer(params, "seed", f"{prefix}.seed", default=0)
         return cls(kind=kind, low=tuple(low), high=tuple(high), num_points=num_points, seed=seed)
 
     def build(self, state_dim: int) -> np.ndarray:
@@ -190,7 +226,7 @@ class ExcitationSettings:
             frequencies=tuple(frequencies),
             duration=_number(params, "duration", f"{prefix}.duration", default=cls.duration, nonnegative=True),
             threshold=threshold,
-            seed=int(_number(params, "seed", f"{prefix}.seed", default=0, nonnegative=True)),
+            seed=_integer(params, "seed", f"{prefix}.seed", default=0),
         )
 
 
@@ -220,12 +256,10 @@ class IdentifierSettings:
             raise ConfigError(f"{prefix}.step_fraction", f"must be below 2 (explicit Euler is unstable beyond), got {step_fraction}")
         form = _choice(params, "pair_form", f"{prefix}.pair_form", PAIR_FORMS, cls.pair_form)
         frame = _count(params, "derivative_window", f"{prefix}.derivative_window", cls.derivative_window)
-        order = int(_number(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, nonnegative=True))
+        order = _integer(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, high=MAX_POINTS)
         if frame % 2 == 0 or order >= frame or order < 1:
             raise ConfigError(f"{prefix}.derivative_window", f"must be odd and above derivative_order ({order} >= 1), got {frame}")
-        excitation = params.get("excitation", {})
-        if not isinstance(excitation, dict):
-            raise ConfigError(f"{prefix}.excitation", f"must be a mapping, got {excitation!r}")
+        excitation = _section(params, "excitation", f"{prefix}.excitation")
         return cls(
             enabled=_flag(params, "enabled", f"{prefix}.enabled", False),
             theta_initial=tuple(_vector(params, "theta_initial", f"{prefix}.theta_initial", default=[])),
@@ -270,9 +304,9 @@ class PlayerSettings:
             raise ConfigError(f"{prefix}.gamma_initial", f"must not exceed gamma_max ({gains.gamma_max}), got {gamma_initial}")
         critic = _vector(params, "critic_initial", f"{prefix}.critic_initial", length=basis_size, required=True)
         actor = _vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
-        extrapolation = ExtrapolationSpec.from_params(params.get("extrapolation", {}), state_dim, f"{prefix}.extrapolation")
-        probing = ProbingSettings.from_params(params.get("probing", {}), f"{prefix}.probing")
-        identifier = IdentifierSettings.from_params(params.get("identifier", {}), f"{prefix}.identifier")
+        extrapolation = ExtrapolationSpec.from_params(_section(params, "extrapolation", f"{prefix}.extrapolation"), state_dim, f"{prefix}.extrapolation")
+        probing = ProbingSettings.from_params(_section(params, "probing", f"{prefix}.probing"), f"{prefix}.probing")
+        identifier = IdentifierSettings.from_params(_section(params, "identifier", f"{prefix}.identifier"), f"{prefix}.identifier")
         return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing, identifier)
 
 
@@ -291,7 +325,7 @@ class RunSettings:
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
         rate = params.get("control_rate")
-        return cls(
+        settings = cls(
             time_step=_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
             duration=_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
             integrator=_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
@@ -300,8 +334,14 @@ class RunSettings:
             record_every=_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
             control_rate=None if rate in (None, 0, 0.0) else _number(params, "control_rate", f"{prefix}.control_rate", positive=True),
             measurement_noise=_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
-            noise_seed=int(_number(params, "noise_seed", f"{prefix}.noise_seed", default=0, nonnegative=True)),
+            noise_seed=_integer(params, "noise_seed", f"{prefix}.noise_seed", default=0),
         )
+
+        steps = settings.duration / settings.time_step
+        if not 1 <= round(steps) <= MAX_STEPS:
+            raise ConfigError(f"{prefix}.duration", f"must be 1 to {MAX_STEPS:.0e} steps of {prefix}.time_step "
+                              f"({settings.time_step:g} s), got {settings.duration:g} s")
+        return settings
 
     @property
     def rate(self) -> float:
@@ -330,12 +370,12 @@ class GameSpec:
     @classmethod
     def from_params(cls, params: dict, prefix: str = "game") -> "GameSpec":
         model = str(_get(params, "model", f"{prefix}.model", required=True))
-        state_dim = _integers(params, "state_dim", f"{prefix}.state_dim", required=True)[0]
-        input_dims = _integers(params, "input_dims", f"{prefix}.input_dims", required=True)
-        num_players = _integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims))[0]
+        state_dim = _integers(params, "state_dim", f"{prefix}.state_dim", required=True, high=MAX_STATE_DIM)[0]
+        input_dims = _integers(params, "input_dims", f"{prefix}.input_dims", required=True, high=MAX_INPUT_DIM)
+        num_players = _integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims), high=MAX_PLAYERS)[0]
         if num_players != len(input_dims):
             raise ConfigError(f"{prefix}.input_dims", f"must have one entry per player ({num_players}), got {len(input_dims)}")
-        degrees = _integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,))
+        degrees = _integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,), high=MAX_DEGREE)
         basis_size = PolynomialBasis(state_dim, degrees).size
         state_costs, input_costs, ideal = [], [], []
         for i in range(num_players):
@@ -392,13 +432,20 @@ class GameConfig:
         ``players_required`` (0-based indices, default all) must have a ``learner`` section;
         the settings of any other absent player are None (a player node knows only its own).
         """
-        game = GameSpec.from_params(shared.get("game", {}))
-        run = RunSettings.from_params(shared.get("run", {}), game.state_dim)
+        if not isinstance(shared, dict):
+            raise ConfigError("/**", f"must be a mapping of parameters, got {shared!r}")
+        game = GameSpec.from_params(_section(shared, "game", "game"))
+        run = RunSettings.from_params(_section(shared, "run", "run"), game.state_dim)
         required = range(game.num_players) if players_required is None else players_required
         players = []
         for i in range(game.num_players):
             node = f"player_{i + 1}"
-            section = nodes.get(node, {}).get("learner")
+            tree = nodes.get(node, {})
+            if not isinstance(tree, dict):
+                raise ConfigError(node, f"must be a mapping of parameters, got {tree!r}")
+            section = tree.get("learner")
+            if section is not None and not isinstance(section, dict):
+                raise ConfigError(f"{node}.learner", f"must be a mapping of settings, got {section!r}")
             if section is None and i not in required:
                 players.append(None)
                 continue

@@ -15,7 +15,9 @@ names the parameter), and only then declared with ``ignore_override=True``.
 from __future__ import annotations
 
 import math
+import re
 import sys
+import time
 from dataclasses import dataclass
 from typing import Optional
 
@@ -268,6 +270,44 @@ def declare_node_parameter(node, name: str, default, description: str, low=None,
     return value
 
 
+def _rcl_reason(exc) -> str:
+    """rcl's error text without its C source locations (', at /path/file.c:123')."""
+    text = str(exc).replace("failed to initialize rcl: ", "")
+    return re.sub(r", at [^,]*\.c:\d+", "", text).strip()
+
+
+def _params_file_problem(args) -> Optional[str]:
+    """What rcl's params-file parser would refuse with its own error log (and a traceback
+    from rclpy.init) that can be named here first: a key whose value is a list holding
+    lists or mappings. None if nothing is found (rcl still has the last word)."""
+    import yaml
+
+    paths = [args[i + 1] for i, arg in enumerate(args[:-1]) if arg == "--params-file"]
+
+    def walk(tree, prefix):
+        if isinstance(tree, dict):
+            for key, value in tree.items():
+                found = walk(value, f"{prefix}.{key}" if prefix else str(key))
+                if found:
+                    return found
+        elif isinstance(tree, list) and any(isinstance(v, (list, dict)) for v in tree):
+            return f"{prefix}: must be a flat list (matrices are row-major lists), got {tree!r}"
+        return None
+
+    for path in paths:
+        try:
+            with open(path) as handle:
+                document = yaml.safe_load(handle)
+        except (OSError, yaml.YAMLError):
+            continue  # rcl reports it
+        if isinstance(document, dict):
+            for section in document.values():
+                found = walk(section.get("ros__parameters") if isinstance(section, dict) else None, "")
+                if found:
+                    return f"{path}: {found}"
+    return None
+
+
 def run_node(factory, args=None, name: str = "nash_cl") -> int:
     """rclpy.init, build the node, spin it until it finishes; exit code 2 on a ConfigError.
 
@@ -279,6 +319,7 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
 
     import rclpy
     from rclpy.executors import ExternalShutdownException
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.signals import SignalHandlerOptions
 
     from .node_util import STOP
@@ -290,7 +331,16 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     faulthandler.enable(all_threads=True)  # a crash (SIGSEGV, SIGABRT) leaves the stacks there too
     # Signals set a flag that the spin loop sees (node_util.StopRequest), instead of rclpy's
     # handler shutting the context down under the executor.
-    rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    argv = list(sys.argv if args is None else args)
+    problem = _params_file_problem(argv)
+    if problem:
+        print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file {problem}", file=sys.stderr, flush=True)
+        return 2
+    try:
+        rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:  # rcl's own YAML parser refused the params file
+        print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file: {_rcl_reason(exc)}", file=sys.stderr, flush=True)
+        return 2
     signal.signal(signal.SIGINT, STOP)
     signal.signal(signal.SIGTERM, STOP)
     node = None

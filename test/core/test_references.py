@@ -79,3 +79,50 @@ def test_hj_residual_of_a_linear_game_matches_the_riccati_residual_form():
     residual = riccati_residuals(A, B, Q, R, P)
     expected = np.stack([np.einsum("mi,ij,mj->m", x, r, x) for r in residual], axis=1)
     np.testing.assert_allclose(hj_residual(game, weights, x), expected, rtol=1e-10, atol=1e-12)
+
+
+def _unstable_three_player(tmp_path, shift=1.3):
+    """config/three_player_lq.yaml with A + shift I: largest real eigenvalue +0.56, while the
+    initial actor weights (u_i = -x_i) still stabilise it."""
+    import yaml
+
+    document = yaml.safe_load(THREE_PLAYER_LQ.read_text())
+    game = document["/**"]["ros__parameters"]["game"]
+    A = np.array(game["A"]).reshape(3, 3) + shift * np.eye(3)
+    game["A"] = A.ravel().tolist()
+    path = tmp_path / "three_player_lq_unstable.yaml"
+    path.write_text(yaml.safe_dump(document))
+    return path, A
+
+
+def test_an_open_loop_unstable_game_has_a_stabilising_nash_solution(tmp_path):
+    _, A = _unstable_three_player(tmp_path)
+    assert np.linalg.eigvals(A).real.max() >= 0.3
+    config = load_params_file(THREE_PLAYER_LQ)
+    game = config.game.build()
+    solution = solve_coupled_riccati(A, game.model.B, game.state_costs, game.input_costs)
+    assert solution.residual < 1e-10
+    assert np.linalg.eigvals(solution.closed_loop).real.max() < 0
+    assert all(np.linalg.eigvalsh(P).min() > 0 for P in solution.P)
+
+
+def test_one_unstable_player_riccati_equals_scipys_care():
+    A = np.array([[0.5, 1.0], [0.0, 0.3]])
+    B, Q, R = np.array([[0.0], [1.0]]), np.eye(2), np.array([[1.0]])
+    solution = solve_coupled_riccati(A, [B], [Q], [[R]])
+    assert np.allclose(solution.P[0], linalg.solve_continuous_are(A, B, Q, R), atol=1e-10)
+
+
+def test_a_game_with_no_stabilising_solution_runs_without_ideal_weights(tmp_path):
+    import yaml
+
+    document = yaml.safe_load(THREE_PLAYER_LQ.read_text())
+    game = document["/**"]["ros__parameters"]["game"]
+    game["A"] = [1.0, 0, 0, 0, -1.0, 0, 0, 0, -1.0]  # x1 unstable ...
+    game["player_1"]["B"] = [0.0, 1.0, 0.0]  # ... and no input reaches it
+    game["player_3"]["B"] = [0.0, 0.0, 1.0]
+    path = tmp_path / "uncontrollable.yaml"
+    path.write_text(yaml.safe_dump(document))
+    config = load_params_file(path)
+    with pytest.warns(RuntimeWarning, match="no ideal weights"):
+        assert ideal_weights(config.game, config.game.build()) == [None, None, None]

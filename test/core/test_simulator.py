@@ -99,3 +99,17 @@ def test_divergence_is_reported_not_returned_as_nan():
     config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0})
     with pytest.raises(FloatingPointError, match="non-finite"):
         Simulator(config).run()
+
+
+def test_an_open_loop_unstable_three_player_lq_game_is_learned(tmp_path):
+    from test_references import _unstable_three_player
+
+    path, A = _unstable_three_player(tmp_path)
+    assert np.linalg.eigvals(A).real.max() >= 0.3
+    config = load_params_file(path)
+    simulator = Simulator(config)
+    trajectory = simulator.run(record_every=1000)
+    ideal = ideal_weights(config.game, simulator.game)
+    for i in range(3):
+        error = np.linalg.norm(trajectory.final_learner.critic[i] - ideal[i]) / np.linalg.norm(ideal[i])
+        assert error <= 1e-2, f"player {i + 1}: relative critic error {error:.3g}"

@@ -9,6 +9,7 @@
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,22 +44,63 @@ def riccati_residuals(A, B, Q, R, P) -> list[np.ndarray]:
     ]
 
 
+def _hurwitz(M) -> bool:
+    return bool(np.linalg.eigvals(M).real.max() < 0)
+
+
+def _stabilising_start(A, B, Q, R, S, S_cost):
+    """P_i at a stabilising point, for an A that is not Hurwitz: each player's own CARE
+    solution (A, B_i, Q_i, R_ii), if together they stabilise A; else the value of every
+    player under the team's CARE policy (all inputs, sum of the Q_i, R_jj blocks), which
+    stabilises any stabilisable (A, [B_1 .. B_N])."""
+    N = len(B)
+    own = [linalg.solve_continuous_are(A, B[i], Q[i], np.atleast_2d(R[i][i])) for i in range(N)]
+    if _hurwitz(A - sum(s @ p for s, p in zip(S, own))):
+        return own
+    B_all = np.hstack(B)
+    R_all = linalg.block_diag(*[np.atleast_2d(R[j][j]) for j in range(N)])
+    team = linalg.solve_continuous_are(A, B_all, sum(Q) + 1e-9 * np.eye(A.shape[0]), R_all)
+    K_all = np.linalg.solve(R_all, B_all.T @ team)
+    K, offset = [], 0
+    for b in B:
+        K.append(K_all[offset:offset + b.shape[1]])
+        offset += b.shape[1]
+    closed = A - B_all @ K_all
+    # The value of player i under those policies: a Lyapunov equation of the closed loop.
+    return [linalg.solve_continuous_lyapunov(closed.T, -(Q[i] + sum(K[j].T @ np.atleast_2d(R[i][j]) @ K[j] for j in range(N))))
+            for i in range(N)]
+
+
 def solve_coupled_riccati(A, B, Q, R, tol=1e-13, max_iterations=1000) -> RiccatiSolution:
-    """Feedback-Nash P_i of an N-player LQ game. A must be Hurwitz (the iteration starts at P = 0)."""
+    """Feedback-Nash P_i of an N-player LQ game with a stabilising closed loop.
+
+    A Hurwitz: the Lyapunov iteration starts at P = 0. Otherwise it starts from a
+    stabilising point (see _stabilising_start), and stops early if an iterate's closed loop
+    loses stability; Newton polishes either way. Raises ConfigError("game.A", ...) if no
+    solution with a Hurwitz closed loop is found."""
     A = np.asarray(A, float)
+    B = [np.atleast_2d(np.asarray(b, float)).reshape(A.shape[0], -1) for b in B]
     n, N = A.shape[0], len(B)
-    if np.linalg.eigvals(A).real.max() >= 0:
-        raise ConfigError("game.A", "must be Hurwitz for the Lyapunov iteration to start from P = 0")
     S, S_cost = _couplings(B, R)
-    P = [np.zeros((n, n)) for _ in range(N)]
+    if _hurwitz(A):
+        P = [np.zeros((n, n)) for _ in range(N)]
+    else:
+        try:
+            P = _stabilising_start(A, B, Q, R, S, S_cost)
+        except (np.linalg.LinAlgError, ValueError) as exc:
+            raise ConfigError("game.A", f"is not Hurwitz and no stabilising policy was found ({exc})") from None
     iterations = 0
     for iterations in range(1, max_iterations + 1):
         closed = A - sum(s @ p for s, p in zip(S, P))
+        if not _hurwitz(closed):
+            break  # the iteration has left the stabilising set: Newton from the last good P
         new = []
         for i in range(N):
             rhs = Q[i] + sum(P[j] @ S_cost[i][j] @ P[j] for j in range(N))
             new.append(linalg.solve_continuous_lyapunov(closed.T, -rhs))
         change = max(np.abs(a - b).max() for a, b in zip(new, P))
+        if not _hurwitz(A - sum(s @ p for s, p in zip(S, new))):
+            break
         P = [0.5 * (p + p.T) for p in new]
         if change < tol:
             break
@@ -81,6 +123,10 @@ def solve_coupled_riccati(A, B, Q, R, tol=1e-13, max_iterations=1000) -> Riccati
         P = unpack(polished.x)
     residual_max = max(np.abs(r).max() for r in riccati_residuals(A, B, Q, R, P))
     closed = A - sum(s @ p for s, p in zip(S, P))
+    scale = max(1.0, max(np.abs(q).max() for q in Q))
+    if not _hurwitz(closed) or residual_max > 1e-6 * scale:
+        raise ConfigError("game.A", f"no feedback-Nash solution with a stabilising closed loop was found "
+                          f"(residual {residual_max:.3g}, closed-loop eigenvalues up to {np.linalg.eigvals(closed).real.max():.3g})")
     return RiccatiSolution(P, closed, residual_max, iterations)
 
 
@@ -122,6 +168,11 @@ def ideal_weights(spec, game: Game):
     with a quadratic basis; None where unknown."""
     known = list(spec.ideal_weights)
     if spec.model == "linear" and all(w is None for w in known) and tuple(spec.basis_degrees) == (2,):
-        solution = solve_coupled_riccati(game.model.A, game.model.B, game.state_costs, game.input_costs)
+        try:
+            solution = solve_coupled_riccati(game.model.A, game.model.B, game.state_costs, game.input_costs)
+        except ConfigError as exc:
+            # A valid game whose reference is out of reach: it runs, reported without W*.
+            warnings.warn(f"no ideal weights for {spec.name}: {exc}", RuntimeWarning, stacklevel=2)
+            return [None] * len(known)
         return [quadratic_weights(P, basis.exponents) for P, basis in zip(solution.P, game.bases)]
     return [None if w is None else np.asarray(w, float) for w in known]

@@ -15,3 +15,10 @@ uint32 num_players
 uint32[] missing_players
 # Numbers (1..N) of players with no weights within the staleness limit.
 uint32[] stale_players
+# Messages the coordinator refused before use (nash_cl_ros.core.message_checks), by reason:
+# rejected_counts[k] messages for reason rejected_reasons[k], since its start.
+string[] rejected_reasons
+uint64[] rejected_counts
+# Publishers on a stream other than its own source ("topic: node (gid)"): actor_weights of
+# player i from a node other than player_i, a second state publisher, a second coordinator.
+string[] source_conflicts

@@ -40,3 +40,10 @@ uint32 identifier_stack_count
 bool identifier_excitation_active
 # Whether the stack identifies theta: full rank and lambda_min / lambda_max at least the threshold.
 bool identifier_identified
+# Messages this player refused before use (nash_cl_ros.core.message_checks), by reason:
+# rejected_counts[k] messages for reason rejected_reasons[k] (wrong_size, non_finite,
+# bad_player, step_out_of_window, step_jump, duplicate_conflict, bad_stamp), since its start.
+string[] rejected_reasons
+uint64[] rejected_counts
+# Publishers seen on a stream besides the one this player locked onto ("topic: node (gid)").
+string[] source_conflicts

@@ -12,3 +12,7 @@ float64[] x
 # player's concatenated in player order (sum of m_i values); empty in State 0. A player's
 # drift identifier learns from these, so it needs no other player's control or identifier.
 float64[] applied_controls
+# Controls the plant refused before use (nash_cl_ros.core.message_checks), by reason:
+# rejected_counts[k] messages for reason rejected_reasons[k], since its start (empty if none).
+string[] rejected_reasons
+uint64[] rejected_counts

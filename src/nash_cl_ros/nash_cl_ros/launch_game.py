@@ -106,7 +106,7 @@ class Child:
 class Monitor:
     """The launcher's view of the graph: latest status, diagnostics per player, state."""
 
-    def __init__(self, context, namespace: str, num_players: int, realtime: bool):
+    def __init__(self, context, namespace: str, num_players: int, realtime: bool, config=None):
         from nash_cl_msgs.msg import GameStatus, LearningDiagnostics, State
         from rclpy.node import Node
         from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -121,6 +121,13 @@ class Monitor:
         self.first_state = None  # (step, stamp) of the first state seen, on the plant's clock
         self.received = 0
         self.finished_wall = None
+        # A state is believed only if it fits the game (core.message_checks) and a step the
+        # plant can reach: a foreign State must not become the run's result.
+        self.state_dim = None if config is None else config.game.state_dim
+        self.input_total = None if config is None else sum(config.game.input_dims)
+        self.max_step = None if config is None else (
+            2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_steps)
+        self.refused_states = 0
         self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
         # The result: the coordinator's latched last learning state of each player (transient
@@ -162,6 +169,13 @@ class Monitor:
 
     def _on_state(self, msg):
         self.received += 1
+        if self.state_dim is not None:
+            from .core import message_checks as checks
+
+            if checks.check_state(msg.x, msg.applied_controls, self.state_dim, self.input_total, msg.time) \
+                    or msg.step > self.max_step:
+                self.refused_states += 1
+                return
         if self.first_state is None:
             self.first_state = (msg.step, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
         if self.state is None or msg.step >= self.state.step:
@@ -185,6 +199,27 @@ class Monitor:
             executor.remove_node(node)
             executor.shutdown()
             node.destroy_node()
+
+
+def rejection_report(monitor: Monitor, diagnostics) -> dict:
+    """What the nodes refused (core.message_checks), by node and reason, and the publishers
+    they reported beside their sources: from the plant's last state, the coordinator's
+    status and each player's final diagnostics."""
+    from .core.message_checks import merge_counts
+
+    by_node = {}
+    if monitor.state is not None:
+        by_node["plant"] = merge_counts((monitor.state.rejected_reasons, monitor.state.rejected_counts))
+    if monitor.status is not None:
+        by_node["coordinator"] = merge_counts((monitor.status.rejected_reasons, monitor.status.rejected_counts))
+    conflicts = list(monitor.status.source_conflicts) if monitor.status is not None else []
+    for i, d in enumerate(diagnostics):
+        by_node[f"player_{i + 1}"] = merge_counts((d.rejected_reasons, d.rejected_counts))
+        conflicts += [c for c in d.source_conflicts if c not in conflicts]
+    if monitor.refused_states:
+        by_node["run_game"] = {"state": monitor.refused_states}
+    total = merge_counts(*[(list(c), list(c.values())) for c in by_node.values()])
+    return {"rejected": by_node, "rejected_total": total, "source_conflicts": conflicts}
 
 
 def progress_line(monitor: Monitor, ideal, duration: float) -> str:
@@ -277,7 +312,7 @@ def run(args) -> int:
     context = Context()
     rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
-    monitor = Monitor(context, namespace, N, realtime)
+    monitor = Monitor(context, namespace, N, realtime, config)
     ideal = ideal_weights(config.game, game)
     children: list[Child] = []
     failed = []
@@ -385,6 +420,7 @@ def run(args) -> int:
             "learning_steps": [int(d.step) for d in diagnostics],
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],
+            **rejection_report(monitor, diagnostics),
         },
     )
     print(format_table(summary))

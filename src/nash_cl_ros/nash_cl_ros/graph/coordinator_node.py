@@ -22,7 +22,8 @@ from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, GameStatus, Learn
 from rclpy.node import Node
 
 from . import topics
-from .node_util import Finisher, doubles, stamp
+from ..core import message_checks as checks
+from .node_util import Finisher, InputGuard, doubles, stamp
 from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -35,7 +36,7 @@ class CoordinatorNode(Node):
         self.status_period = declare_node_parameter(
             self, "status_period", 0.2, "Seconds between GameStatus messages (wall clock).", 0.001, 60.0)
         game, run = self.config.game, self.config.run
-        self.N, self.p = game.num_players, game.basis_size
+        self.N, self.p, self.n = game.num_players, game.basis_size, game.state_dim
         self.frame_id = game.name
         self.mode = run.mode
         self.realtime = run.mode == "realtime"
@@ -55,6 +56,10 @@ class CoordinatorNode(Node):
         self.next_bundle = 0
         self.checkpoints: dict = {}
         self.checkpoint_dirty = set()
+        self.guard = InputGuard(self)
+        self.max_step_jump = declare_node_parameter(
+            self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
+            "Realtime: weights or a state more than this many steps past the newest taken are refused.", 1, 2 ** 62)
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
 
@@ -76,6 +81,11 @@ class CoordinatorNode(Node):
         self.create_timer(0.5, self._publish_checkpoints)
         if self.realtime:
             self.create_timer(1.0 / run.rate, self._on_tick)
+        players = {f"player_{i + 1}" for i in range(self.N)}
+        self.guard.watch(topics.ACTOR_WEIGHTS, players)
+        self.guard.watch(topics.DIAGNOSTICS, players)
+        if self.takes_state:
+            self.guard.watch(topics.STATE)
         warn_unused_overrides(self)
         self.get_logger().info(f"{self.mode} coordinator of {self.N} players, {self.num_steps} steps")
 
@@ -84,8 +94,20 @@ class CoordinatorNode(Node):
 
     def _on_weights(self, msg: ActorWeights):
         i = msg.player - 1
-        if not 0 <= i < self.N or len(msg.actor_weights) != self.p:
-            self.get_logger().warning(f"ignoring weights from player {msg.player} with {len(msg.actor_weights)} values")
+        reason = checks.check_player(msg.player, self.N) or checks.check_vector(msg.actor_weights, self.p) or \
+            checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+        if reason is None and self.present[i]:
+            if self.realtime:
+                if checks.check_realtime_step(msg.step, int(self.latest_step[i]), self.max_step_jump):
+                    reason = checks.STEP_JUMP
+            elif checks.check_lockstep_step(msg.step, self.next_bundle):
+                reason = checks.STEP_OUT_OF_WINDOW
+        if reason is None and not self.realtime and msg.step >= self.next_bundle:
+            held = self.pending.get(msg.step)
+            if held is not None and held[0][i] is not None and not np.array_equal(held[0][i], msg.actor_weights):
+                reason = checks.DUPLICATE_CONFLICT  # a second, different ActorWeights k of player i
+        if reason:
+            self.guard.reject(reason, "actor_weights", f"player {msg.player}, step {msg.step}, {len(msg.actor_weights)} values")
             return
         self.heard_ns[i] = self._now()
         if not self.present[i]:
@@ -134,6 +156,16 @@ class CoordinatorNode(Node):
             self._finish()
 
     def _on_state(self, msg: State):
+        reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
+            msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+        if reason is None and self.realtime and checks.check_realtime_step(
+                msg.step, self.last_state_step if self.last_state_step >= 0 else None, self.max_step_jump):
+            reason = checks.STEP_JUMP
+        if reason is None and not self.realtime and checks.check_lockstep_step(msg.step, self.last_state_step + 1):
+            reason = checks.STEP_OUT_OF_WINDOW
+        if reason:
+            self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
+            return
         if msg.step >= self.step:
             self.step = msg.step
         if self.started_ns is None:
@@ -158,11 +190,21 @@ class CoordinatorNode(Node):
         self.state = "finished"
         self._publish_checkpoints()
         self._publish_status()
-        self.get_logger().info(f"finished at step {self.step}")
+        self.get_logger().info(f"finished at step {self.step}; refused {self.guard.rejections.counts or 'nothing'}"
+                               + (f"; other publishers: {self.guard.conflicts}" if self.guard.conflicts else ""))
         self.finisher.finish(0, [self.status_pub, self.bundle_pub, *self.checkpoint_pubs])
 
     def _on_diagnostics(self, msg: LearningDiagnostics):
         i = msg.player - 1
+        p = self.p
+        if checks.check_player(msg.player, self.N) or len(msg.critic_weights) != p or len(msg.actor_weights) != p \
+                or len(msg.gamma) != p * p:
+            self.guard.reject(checks.BAD_PLAYER if checks.check_player(msg.player, self.N) else checks.WRONG_SIZE,
+                              "diagnostics", f"player {msg.player}")
+            return
+        if not self.realtime and self.present[i] and checks.check_lockstep_step(msg.step, int(self.latest_step[i])):
+            self.guard.reject(checks.STEP_OUT_OF_WINDOW, "diagnostics", f"player {msg.player}, step {msg.step}")
+            return
         if 0 <= i < self.N:
             old = self.checkpoints.get(i)
             if old is None or msg.step >= old.step:
@@ -203,6 +245,7 @@ class CoordinatorNode(Node):
         msg.time = float(self.step * self.h)
         msg.missing_players = [i + 1 for i in range(self.N) if not self.present[i]]
         msg.stale_players = self._stale()
+        self.guard.fill(msg)
         self.status_pub.publish(msg)
 
     def _on_status_timer(self):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import time
 from array import array
 
 import numpy as np
@@ -178,3 +179,76 @@ class Finisher:
             if hasattr(executor, "shutdown"):
                 executor.shutdown()
         return self.code
+
+
+class InputGuard:
+    """A node's side of core.message_checks: counts a refused message by reason, warns about
+    it (once per reason per few seconds, naming the stream and the message's claimed sender),
+    and fills the rejected_* / source_conflicts fields of the node's status messages.
+
+    It also watches who publishes the node's input streams (discovery, once a second): the
+    first publisher of a stream found is its source (or: only the named nodes may publish
+    it); any other is a conflict, reported by node name and GID. When the source leaves the
+    graph, the next publisher found takes over (a restarted plant or bridge). rclpy of Jazzy gives no publisher GID with a message (MessageInfo has
+    only timestamps and sequence numbers), so a conflicting publisher's messages are refused
+    by their content (the checks), not by their sender.
+    """
+
+    def __init__(self, node, warn_period: float = 5.0):
+        from ..core.message_checks import Rejections
+
+        self.node = node
+        self.rejections = Rejections(warn_period)
+        self.sources: dict = {}  # resolved topic -> (node, gid) locked onto
+        self.allowed: dict = {}  # resolved topic -> set of node names that may publish it
+        self.conflicts: list = []  # "topic: /ns/node (gid)"
+        self._watch: list = []
+
+    def reject(self, reason: str, stream: str, detail: str = "") -> None:
+        now = time.monotonic()
+        if self.rejections.reject(reason, now):
+            count = self.rejections.counts[reason]
+            self.node.get_logger().warning(
+                f"refused a message on {stream} ({reason}{': ' + detail if detail else ''}); "
+                f"{count} refused for this reason so far")
+
+    def watch(self, topic: str, allowed_nodes=None) -> None:
+        """Report every publisher of ``topic`` but its first (or those not in allowed_nodes)."""
+        resolved = self.node.resolve_topic_name(topic)
+        self._watch.append(resolved)
+        if allowed_nodes is not None:
+            self.allowed[resolved] = set(allowed_nodes)
+        if len(self._watch) == 1:
+            self.node.create_timer(1.0, self.check_sources)
+
+    def check_sources(self) -> None:
+        own = self.node.get_name()
+        for topic in self._watch:
+            try:
+                infos = self.node.get_publishers_info_by_topic(topic)
+            except Exception:  # noqa: BLE001 - a graph query during shutdown
+                return
+            gids = {"".join(f"{b:02x}" for b in info.endpoint_gid[:16]) for info in infos}
+            if topic in self.sources and self.sources[topic] not in gids:
+                del self.sources[topic]  # the source left the graph: the next one takes over
+            for info in infos:
+                if info.node_name == own and info.node_namespace == self.node.get_namespace():
+                    continue
+                gid = "".join(f"{b:02x}" for b in info.endpoint_gid[:16])
+                who = f"{info.node_namespace.rstrip('/')}/{info.node_name} ({gid})"
+                allowed = self.allowed.get(topic)
+                if allowed is not None:
+                    ok = info.node_name in allowed
+                else:
+                    self.sources.setdefault(topic, gid)
+                    ok = self.sources[topic] == gid
+                entry = f"{topic}: {who}"
+                if not ok and entry not in self.conflicts:
+                    self.conflicts.append(entry)
+                    self.node.get_logger().warning(f"a second publisher on {topic}: {who}; its messages are checked, "
+                                                   "not believed")
+
+    def fill(self, msg, conflicts: bool = True) -> None:
+        msg.rejected_reasons, msg.rejected_counts = self.rejections.fields()
+        if conflicts:
+            msg.source_conflicts = list(self.conflicts)

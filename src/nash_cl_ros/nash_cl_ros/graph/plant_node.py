@@ -22,7 +22,8 @@ from rosgraph_msgs.msg import Clock
 
 from . import topics
 from ..core.agents import PlantAgent
-from .node_util import Finisher, doubles, stamp
+from ..core import message_checks as checks
+from .node_util import Finisher, InputGuard, doubles, stamp
 from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -49,6 +50,11 @@ class PlantNode(Node):
         self.controls = [None] * self.num_players
         self.received = 0
         self.lost_controls = 0
+        self.guard = InputGuard(self)
+        self.max_step_jump = declare_node_parameter(
+            self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
+            "Realtime: a control more than this many steps past the newest one of its player is refused.", 1, 2 ** 62)
+        self.control_steps = [None] * self.num_players  # realtime: step of each player's latest control
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
@@ -58,6 +64,7 @@ class PlantNode(Node):
         self.started = False
         # Start-up only: poll the match count (10 ms, wall clock); the hot path has no timer.
         self._wait_timer = self.create_timer(0.01, self._try_start)
+        self.guard.watch(topics.CONTROL, {f"player_{i + 1}" for i in range(self.num_players)})
         warn_unused_overrides(self)
         self.get_logger().info(
             f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.time_step} s; "
@@ -85,6 +92,8 @@ class PlantNode(Node):
         msg.time = t
         msg.x = doubles(self.plant.measured)  # the state plus the measurement noise, if any
         msg.applied_controls = doubles(self.plant.applied)
+        if self.guard.rejections.counts:
+            self.guard.fill(msg, conflicts=False)
         self.state_pub.publish(msg)
         clock = Clock()
         seconds = int(t)
@@ -92,17 +101,34 @@ class PlantNode(Node):
         self.clock_pub.publish(clock)
 
     def _on_control(self, msg: Control):
+        # Checked before use: player number, size, finite values (a non-finite control is
+        # never applied), stamp, and a step that fits the plant's own.
         i = msg.player - 1
-        if not 0 <= i < self.num_players or len(msg.u) != self.input_dims[i]:
-            self.get_logger().warning(f"ignoring a control from player {msg.player} with {len(msg.u)} values")
+        reason = checks.check_player(msg.player, self.num_players)
+        if reason is None:
+            reason = checks.check_vector(msg.u, self.input_dims[i]) or checks.check_stamp(
+                msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+        if reason is None:
+            if self.realtime:
+                if checks.check_realtime_step(msg.step, self.control_steps[i], self.max_step_jump):
+                    reason = checks.STEP_JUMP
+            elif checks.check_lockstep_step(msg.step, self.plant.step):
+                reason = checks.STEP_OUT_OF_WINDOW
+        if reason:
+            self.guard.reject(reason, "control", f"player {msg.player}, step {msg.step}, {len(msg.u)} values")
             return
         if self.realtime:
-            self.controls[i] = np.array(msg.u)
+            if self.control_steps[i] is None or msg.step >= self.control_steps[i]:
+                self.controls[i] = np.array(msg.u)
+                self.control_steps[i] = msg.step
             return
         if msg.step != self.plant.step or not self.started:
             return  # an old sample (transient-local history), not this step's
         if self.controls[i] is None:
             self.received += 1
+        elif not np.array_equal(self.controls[i], msg.u):  # a second, different Control k of player i
+            self.guard.reject(checks.DUPLICATE_CONFLICT, "control", f"player {msg.player}, step {msg.step}")
+            return
         self.controls[i] = np.array(msg.u)
         if self.received == self.num_players and self.plant.step < self.num_steps:
             self.plant.advance(self.controls)
@@ -130,6 +156,7 @@ class PlantNode(Node):
         wall = time.perf_counter() - self.started_wall if self.started else 0.0
         self.get_logger().info(
             f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
+            f"refused controls {self.guard.rejections.counts or 'none'}; "
             f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
         )
         self.finisher.finish(0, [self.state_pub])

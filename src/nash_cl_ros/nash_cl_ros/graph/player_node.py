@@ -30,7 +30,8 @@ from . import topics
 from ..core.agents import PlayerAgent
 from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
-from .node_util import Finisher, doubles, fill_diagnostics, stamp
+from ..core import message_checks as checks
+from .node_util import Finisher, InputGuard, doubles, fill_diagnostics, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
 
 
@@ -59,6 +60,11 @@ class PlayerNode(Node):
         self.bundles: dict = {}
         self.late_steps = 0
         self.lost_messages = 0
+        self.max_step_jump = declare_node_parameter(
+            self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
+            "Realtime: a state or bundle more than this many steps past the last one taken is refused.", 1, 2 ** 62)
+        self.guard = InputGuard(self)
+        self.n, self.m_total = game.state_dim, sum(game.input_dims)
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
         self.clock = self.get_clock()
 
@@ -91,6 +97,8 @@ class PlayerNode(Node):
             self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
+        self.guard.watch(topics.STATE)
+        self.guard.watch(topics.BUNDLE, {"coordinator"})
         warn_unused_overrides(self)
         self.get_logger().info(
             f"player {index} of {self.num_players} ({run.mode}), p = {self.basis_size}, "
@@ -98,13 +106,47 @@ class PlayerNode(Node):
         )
 
     # -- lockstep -------------------------------------------------------------------------
+    def _state_refused(self, msg: State) -> bool:
+        """Checks of a State (sizes, finite values, stamp), counted and warned about."""
+        reason = checks.check_state(msg.x, msg.applied_controls, self.n, self.m_total, msg.time) or checks.check_stamp(
+            msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+        if reason:
+            self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
+        return reason is not None
+
+    def _bundle_refused(self, msg: ActorWeightsBundle) -> bool:
+        reason = checks.check_bundle(msg.num_players, msg.basis_size, msg.actor_weights, msg.source_steps, msg.present,
+                                     self.num_players, self.basis_size)
+        if reason:
+            self.guard.reject(reason, "actor_weights_bundle", f"step {msg.step}")
+        return reason is not None
+
+    def _window_refused(self, step: int, stream: str) -> bool:
+        if checks.check_lockstep_step(step, self.agent.step):
+            self.guard.reject(checks.STEP_OUT_OF_WINDOW, stream, f"step {step} while at step {self.agent.step}")
+            return True
+        return False
+
     def _on_state(self, msg: State):
         if msg.step >= self.agent.step:
+            if self._state_refused(msg) or self._window_refused(msg.step, "state"):
+                return
+            held = self.states.get(msg.step)
+            if held is not None:  # a second State for a step: the first one stays
+                if not (np.array_equal(held[0], np.frombuffer(msg.x, dtype=float)) and held[1] == msg.time):
+                    self.guard.reject(checks.DUPLICATE_CONFLICT, "state", f"step {msg.step}")
+                return
             self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time, np.frombuffer(msg.applied_controls, dtype=float))
             self._advance()
 
     def _on_bundle(self, msg: ActorWeightsBundle):
         if msg.step >= self.agent.step:
+            if self._bundle_refused(msg) or self._window_refused(msg.step, "actor_weights_bundle"):
+                return
+            if msg.step in self.bundles:
+                if not np.array_equal(self.bundles[msg.step].ravel(), np.frombuffer(msg.actor_weights, dtype=float)):
+                    self.guard.reject(checks.DUPLICATE_CONFLICT, "actor_weights_bundle", f"step {msg.step}")
+                return
             self.bundles[msg.step] = np.frombuffer(msg.actor_weights, dtype=float).reshape(self.num_players, self.basis_size)
             self._advance()
 
@@ -133,9 +175,13 @@ class PlayerNode(Node):
         msg = self.control_msg
         stamp(msg.header, self.clock)
         msg.step = k
-        msg.u = doubles(self.agent.control(x, t))
-        self.control_pub.publish(msg)
+        u = self.agent.control(x, t)
         self.control_step = k
+        if not np.isfinite(u).all():  # never sent: the plant would refuse it anyway
+            self.guard.reject(checks.NON_FINITE, "control (own)", f"step {k}: the policy gave {u.tolist()}")
+            return
+        msg.u = doubles(u)
+        self.control_pub.publish(msg)
 
     def _update(self, k: int, x, bundle):
         step = k + 1
@@ -159,10 +205,17 @@ class PlayerNode(Node):
         fill_diagnostics(msg, diag)
         msg.late_steps = self.late_steps
         msg.lost_messages = self.lost_messages
+        self.guard.fill(msg)
         self.diag_pub.publish(msg)
 
     # -- realtime -------------------------------------------------------------------------
     def _on_state_rt(self, msg: State):
+        last = None if self.latest_state is None else self.latest_state[0]
+        if self._state_refused(msg):
+            return
+        if checks.check_realtime_step(msg.step, last, self.max_step_jump):
+            self.guard.reject(checks.STEP_JUMP, "state", f"step {msg.step} after {last}")
+            return
         if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
             self.lost_messages += msg.step - self.latest_state[0] - 1
         if self.latest_state is None or msg.step > self.latest_state[0]:
@@ -172,6 +225,12 @@ class PlayerNode(Node):
             self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
 
     def _on_bundle_rt(self, msg: ActorWeightsBundle):
+        last = None if self.latest_bundle is None else self.latest_bundle[0]
+        if self._bundle_refused(msg):
+            return
+        if checks.check_realtime_step(msg.step, last, self.max_step_jump):
+            self.guard.reject(checks.STEP_JUMP, "actor_weights_bundle", f"step {msg.step} after {last}")
+            return
         if self.latest_bundle is not None and msg.step > self.latest_bundle[0] + 1:
             self.lost_messages += msg.step - self.latest_bundle[0] - 1
         if self.latest_bundle is None or msg.step > self.latest_bundle[0]:

@@ -1,0 +1,118 @@
+"""Checks of every message a graph node takes, before it is used (pure: plain values in).
+
+Anything on the DDS domain can publish on the graph's topics, so a node believes a message
+only if it fits the game (sizes n, m_i, N, p; finite values; player numbers 1..N), its own
+progress (lockstep: the step it waits for or at most ``LOCKSTEP_WINDOW`` ahead; realtime:
+newer than the last one taken and at most ``max_step_jump`` ahead) and the clock (a stamp
+more than ``STAMP_FUTURE_S`` in the future is absurd). Each check returns None (take it) or
+the reason it is refused; ``Rejections`` counts refusals by reason and says when to warn
+(once per reason per ``warn_period`` seconds).
+"""
+from __future__ import annotations
+
+import math
+from typing import Optional
+
+import numpy as np
+
+# Reasons, as counted in LearningDiagnostics / GameStatus / State and by run_game --json.
+WRONG_SIZE = "wrong_size"  # a vector or matrix of the wrong length for this game
+NON_FINITE = "non_finite"  # NaN or +-inf in a value
+BAD_PLAYER = "bad_player"  # a player number outside 1..N
+STEP_OUT_OF_WINDOW = "step_out_of_window"  # lockstep: beyond the step waited for + window
+STEP_JUMP = "step_jump"  # realtime: more than max_step_jump steps past the last one taken
+DUPLICATE_CONFLICT = "duplicate_conflict"  # lockstep: a second, different message for a step already held
+BAD_STAMP = "bad_stamp"  # header stamp in the far future or not a valid time
+REASONS = (WRONG_SIZE, NON_FINITE, BAD_PLAYER, STEP_OUT_OF_WINDOW, STEP_JUMP, DUPLICATE_CONFLICT, BAD_STAMP)
+
+LOCKSTEP_WINDOW = 2  # a lockstep input is at most this many steps ahead of the one waited for
+STAMP_FUTURE_S = 60.0  # a stamp this far ahead of the receiver's clock is absurd
+DEFAULT_MAX_STEP_JUMP = 1000  # realtime default of the nodes' max_step_jump parameter
+
+
+def finite(values) -> bool:
+    """All values finite (an empty vector is)."""
+    return bool(np.isfinite(np.asarray(values, dtype=float)).all()) if len(values) else True
+
+
+def check_vector(values, size: int) -> Optional[str]:
+    if len(values) != size:
+        return WRONG_SIZE
+    return None if finite(values) else NON_FINITE
+
+
+def check_player(player: int, num_players: int) -> Optional[str]:
+    return None if 1 <= player <= num_players else BAD_PLAYER
+
+
+def check_stamp(sec: int, nanosec: int, now_ns: int) -> Optional[str]:
+    if nanosec >= 1_000_000_000:
+        return BAD_STAMP
+    return BAD_STAMP if sec * 1_000_000_000 + nanosec > now_ns + int(STAMP_FUTURE_S * 1e9) else None
+
+
+def check_lockstep_step(step: int, waited_for: int, window: int = LOCKSTEP_WINDOW) -> Optional[str]:
+    """A step behind ``waited_for`` is an old sample (transient-local history): the caller
+    drops it without counting; one more than ``window`` ahead is refused."""
+    return STEP_OUT_OF_WINDOW if step > waited_for + window else None
+
+
+def check_realtime_step(step: int, last: Optional[int], max_jump: int) -> Optional[str]:
+    """None also for an old step (step <= last): the caller ignores it as before, uncounted."""
+    if last is None or step <= last:
+        return None
+    return STEP_JUMP if step - last > max_jump else None
+
+
+def check_state(x, applied, state_dim: int, input_total: int, time: float) -> Optional[str]:
+    """A State's vectors: x has n values, applied_controls sum m_i values or none (State 0)."""
+    reason = check_vector(x, state_dim)
+    if reason:
+        return reason
+    if len(applied) not in (0, input_total):
+        return WRONG_SIZE
+    if not finite(applied) or not math.isfinite(time):
+        return NON_FINITE
+    return None
+
+
+def check_bundle(num_players: int, basis_size: int, weights, source_steps, present, N: int, p: int) -> Optional[str]:
+    if num_players != N or basis_size != p or len(weights) != N * p or len(source_steps) != N or len(present) != N:
+        return WRONG_SIZE
+    return None if finite(weights) else NON_FINITE
+
+
+class Rejections:
+    """Counts of refused messages by reason, and when to warn about them."""
+
+    def __init__(self, warn_period: float = 5.0):
+        self.counts: dict = {}
+        self.warn_period = warn_period
+        self._warned: dict = {}  # reason -> time of the last warning (s)
+
+    def reject(self, reason: str, now_s: float) -> bool:
+        """Count one; True if this reason has not been warned about for warn_period seconds."""
+        self.counts[reason] = self.counts.get(reason, 0) + 1
+        last = self._warned.get(reason)
+        if last is None or now_s - last >= self.warn_period:
+            self._warned[reason] = now_s
+            return True
+        return False
+
+    @property
+    def total(self) -> int:
+        return sum(self.counts.values())
+
+    def fields(self) -> tuple[list, list]:
+        """(reasons, counts) in REASONS order: the messages' rejected_reasons / rejected_counts."""
+        reasons = [r for r in REASONS if r in self.counts] + sorted(set(self.counts) - set(REASONS))
+        return reasons, [int(self.counts[r]) for r in reasons]
+
+
+def merge_counts(*pairs) -> dict:
+    """{reason: count} summed over (reasons, counts) pairs, e.g. from several nodes' messages."""
+    total: dict = {}
+    for reasons, counts in pairs:
+        for reason, count in zip(reasons, counts):
+            total[reason] = total.get(reason, 0) + int(count)
+    return total

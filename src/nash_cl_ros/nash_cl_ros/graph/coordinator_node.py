@@ -85,7 +85,7 @@ class CoordinatorNode(Node):
         self.guard.watch(topics.ACTOR_WEIGHTS, players)
         self.guard.watch(topics.DIAGNOSTICS, players)
         if self.takes_state:
-            self.guard.watch(topics.STATE)
+            self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
         warn_unused_overrides(self)
         self.get_logger().info(f"{self.mode} coordinator of {self.N} players, {self.num_steps} steps")
 

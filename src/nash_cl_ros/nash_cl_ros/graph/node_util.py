@@ -187,8 +187,8 @@ class InputGuard:
     and fills the rejected_* / source_conflicts fields of the node's status messages.
 
     It also watches who publishes the node's input streams (discovery, once a second): the
-    first publisher of a stream found is its source (or: only the named nodes may publish
-    it); any other is a conflict, reported by node name and GID. When the source leaves the
+    first publisher of a stream found among the nodes allowed to publish it is its source;
+    any other is a conflict, reported by node name and GID. When the source leaves the
     graph, the next publisher found takes over (a restarted plant or bridge). rclpy of Jazzy gives no publisher GID with a message (MessageInfo has
     only timestamps and sequence numbers), so a conflicting publisher's messages are refused
     by their content (the checks), not by their sender.
@@ -202,6 +202,7 @@ class InputGuard:
         self.sources: dict = {}  # resolved topic -> (node, gid) locked onto
         self.allowed: dict = {}  # resolved topic -> set of node names that may publish it
         self.conflicts: list = []  # "topic: /ns/node (gid)"
+        self.single: set = set()  # topics with one source, locked by GID
         self._watch: list = []
 
     def reject(self, reason: str, stream: str, detail: str = "") -> None:
@@ -212,12 +213,15 @@ class InputGuard:
                 f"refused a message on {stream} ({reason}{': ' + detail if detail else ''}); "
                 f"{count} refused for this reason so far")
 
-    def watch(self, topic: str, allowed_nodes=None) -> None:
-        """Report every publisher of ``topic`` but its first (or those not in allowed_nodes)."""
+    def watch(self, topic: str, allowed_nodes=None, single: bool = False) -> None:
+        """Report every publisher of ``topic`` from a node not in ``allowed_nodes`` (None: any
+        node) and, if ``single``, every one but the first found (one source per stream)."""
         resolved = self.node.resolve_topic_name(topic)
         self._watch.append(resolved)
         if allowed_nodes is not None:
             self.allowed[resolved] = set(allowed_nodes)
+        if single:
+            self.single.add(resolved)
         if len(self._watch) == 1:
             self.node.create_timer(1.0, self.check_sources)
 
@@ -237,11 +241,13 @@ class InputGuard:
                 gid = "".join(f"{b:02x}" for b in info.endpoint_gid[:16])
                 who = f"{info.node_namespace.rstrip('/')}/{info.node_name} ({gid})"
                 allowed = self.allowed.get(topic)
-                if allowed is not None:
-                    ok = info.node_name in allowed
-                else:
+                if allowed is not None and info.node_name not in allowed:
+                    ok = False
+                elif topic in self.single:
                     self.sources.setdefault(topic, gid)
                     ok = self.sources[topic] == gid
+                else:
+                    ok = True
                 entry = f"{topic}: {who}"
                 if not ok and entry not in self.conflicts:
                     self.conflicts.append(entry)

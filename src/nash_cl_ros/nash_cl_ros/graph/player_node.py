@@ -97,7 +97,7 @@ class PlayerNode(Node):
             self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
-        self.guard.watch(topics.STATE)
+        self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
         self.guard.watch(topics.BUNDLE, {"coordinator"})
         warn_unused_overrides(self)
         self.get_logger().info(
@@ -128,8 +128,10 @@ class PlayerNode(Node):
         return False
 
     def _on_state(self, msg: State):
+        if self._state_refused(msg):  # whatever its step: a wrong State is counted even if old
+            return
         if msg.step >= self.agent.step:
-            if self._state_refused(msg) or self._window_refused(msg.step, "state"):
+            if self._window_refused(msg.step, "state"):
                 return
             held = self.states.get(msg.step)
             if held is not None:  # a second State for a step: the first one stays
@@ -140,8 +142,10 @@ class PlayerNode(Node):
             self._advance()
 
     def _on_bundle(self, msg: ActorWeightsBundle):
+        if self._bundle_refused(msg):
+            return
         if msg.step >= self.agent.step:
-            if self._bundle_refused(msg) or self._window_refused(msg.step, "actor_weights_bundle"):
+            if self._window_refused(msg.step, "actor_weights_bundle"):
                 return
             if msg.step in self.bundles:
                 if not np.array_equal(self.bundles[msg.step].ravel(), np.frombuffer(msg.actor_weights, dtype=float)):

@@ -48,6 +48,7 @@ DIAGNOSTICS = "diagnostics"  # players -> anyone: learning state and Bellman err
 STATUS = "status"  # coordinator -> anyone: run state, missing and stale players
 CHECKPOINTS = "checkpoints"  # coordinator -> restarted players: checkpoints/player_<i>, see checkpoint_topic
 CLOCK = "/clock"  # plant: simulated time
+STATE_SOURCES = ("plant", "robot_bridge")  # the nodes that may publish `state` (README: one source per stream)
 
 # name -> (type, QoS): what the recorder subscribes to and what replay republishes.
 GRAPH_TOPICS = {

@@ -1,0 +1,153 @@
+"""Hostile input over real DDS: a foreign node publishes, into a running lockstep and a
+running realtime game (run_game.sh, every node its own process), a short x, a NaN x, a
+far-future step, a control for player 7, an infinite control, actor weights of the wrong
+size and a second plant. Every game finishes; every refusal is counted by reason in the
+nodes' final diagnostics / status / state and in run_game --json; lockstep still equals the
+simulator; realtime ends near an undisturbed run. Waits are on messages, matched counts,
+acknowledgements and process exits only.
+"""
+import json
+import math
+import subprocess
+
+import numpy as np
+import pytest
+
+from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, Probe
+
+N = 2  # players of config/two_player.yaml
+
+
+def _start_game(tmp_path, name, *args):
+    out = tmp_path / f"{name}.json"
+    log = open(tmp_path / f"{name}.log", "w")
+    process = subprocess.Popen(
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(CONFIG), "--no-record", "--json", str(out),
+         "--timeout", "150", *map(str, args)],
+        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, text=True)
+    return process, out, tmp_path / f"{name}.log"
+
+
+def _finish(process, out, log):
+    try:
+        code = process.wait(180)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        raise AssertionError(f"run_game did not finish:\n{log.read_text()}") from None
+    assert code == 0, log.read_text()
+    return json.loads(out.read_text())
+
+
+def _attack(context, probe, realtime: bool, process):
+    """Publish every hostile message once the game runs; return once each is acknowledged."""
+    from nash_cl_msgs.msg import ActorWeights, Control, State
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+
+    from nash_cl_ros.graph import topics
+
+    probe.until(lambda: probe.last_step(1) >= 20 and probe.last_step(2) >= 20, what="the game running")
+    intruder = Node("intruder", namespace=NAMESPACE, context=context)
+    second_plant = Node("plant_2", namespace=NAMESPACE, context=context)
+    state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+    control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
+    weights_pub = intruder.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+    plant_pub = second_plant.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+    takers = N + 1 + int(realtime)  # players, this probe, the realtime coordinator
+    probe.until(lambda: state_pub.get_subscription_count() >= takers and plant_pub.get_subscription_count() >= takers
+                and control_pub.get_subscription_count() >= 1 and weights_pub.get_subscription_count() >= 1,
+                what="the graph matching the intruder")
+    probe.until(lambda: bool(probe.states), what="a state")
+    step = probe.states[-1].step
+    clock = intruder.get_clock()
+
+    def stamped(msg):
+        ns = clock.now().nanoseconds
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(ns, 10 ** 9)
+        return msg
+
+    state_pub.publish(stamped(State(step=step + 1, time=0.0, x=[1.0])))  # short x
+    state_pub.publish(stamped(State(step=step + 1, time=0.0, x=[math.nan, 1.0])))  # NaN x
+    state_pub.publish(stamped(State(step=10 ** 12, time=1e9, x=[5.0, 5.0])))  # far-future step
+    control_pub.publish(stamped(Control(player=7, step=step, u=[1.0])))  # no player 7
+    control_pub.publish(stamped(Control(player=1, step=step, u=[math.inf])))  # infinite control
+    weights_pub.publish(stamped(ActorWeights(player=1, step=step, actor_weights=[1.0, 2.0])))  # p = 3
+    plant_pub.publish(stamped(State(step=0, time=0.0, x=[1.0, 1.0])))  # a second plant, from step 0
+    for pub in (state_pub, control_pub, weights_pub, plant_pub):
+        assert pub.wait_for_all_acked(Duration(seconds=DEADLINE)), "the graph did not acknowledge the intruder"
+    # Stay on the graph until the game ends, so the discovery of the second publishers is seen.
+    probe.until(lambda: process.poll() is not None or any(s.state == "finished" for s in probe.status),
+                timeout=180, what="the game finishing")
+    return intruder, second_plant
+
+
+def _expect(graph, realtime: bool):
+    rejected = graph["rejected"]
+    for i in range(1, N + 1):
+        jump = "step_jump" if realtime else "step_out_of_window"
+        assert rejected[f"player_{i}"] == {"wrong_size": 1, "non_finite": 1, jump: 1}, rejected
+    assert rejected["plant"] == {"bad_player": 1, "non_finite": 1}, rejected
+    coordinator = {"wrong_size": 2, "non_finite": 1, "step_jump": 1} if realtime else {"wrong_size": 1}
+    assert rejected["coordinator"] == coordinator, rejected
+    conflicts = graph["source_conflicts"]
+    assert any("/state: " in c and "/plant_2 (" in c for c in conflicts), conflicts
+    assert any("/state: " in c and "/intruder (" in c for c in conflicts), conflicts
+    assert any("/actor_weights: " in c and "/intruder (" in c for c in conflicts), conflicts
+
+
+def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
+    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.simulator import Simulator
+
+    duration = 5.0
+    probe = Probe(ros_context)
+    process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
+    nodes = ()
+    try:
+        nodes = _attack(ros_context, probe, False, process)
+        graph = _finish(process, out, log)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        for node in nodes:
+            node.destroy_node()
+        probe.close()
+    _expect(graph, realtime=False)
+    trajectory = Simulator(load_params_file(CONFIG, {"duration": duration, "integrator": "euler"})).run()
+    assert graph["steps"] == trajectory.steps
+    for i, player in enumerate(graph["players"]):
+        for key, expected in (("critic_weights", trajectory.final_learner.critic[i]),
+                              ("actor_weights", trajectory.final_learner.actor[i])):
+            error = np.abs(np.asarray(player[key]) - expected).max() / np.abs(expected).max()
+            assert error < 1e-9, (key, error)
+    assert np.abs(np.asarray(graph["x_final"]) - trajectory.final_state).max() < 1e-9
+
+
+REALTIME = ("--mode", "realtime", "--control-rate", 200, "--duration", 6.0)
+
+
+def test_realtime_game_under_attack_ends_near_the_undisturbed_run(ros_context, tmp_path):
+    process, out, log = _start_game(tmp_path, "undisturbed", *REALTIME)
+    quiet = _finish(process, out, log)
+    assert quiet["rejected_total"] == {} and quiet["source_conflicts"] == [], quiet["rejected"]
+    probe = Probe(ros_context)
+    process, out, log = _start_game(tmp_path, "attacked", *REALTIME)
+    nodes = ()
+    try:
+        nodes = _attack(ros_context, probe, True, process)
+        graph = _finish(process, out, log)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        for node in nodes:
+            node.destroy_node()
+        probe.close()
+    _expect(graph, realtime=True)
+    # Not the attack's state: far from x = [5, 5], near the undisturbed run.
+    critic = np.array([p["critic_weights"] for p in graph["players"]])
+    critic_quiet = np.array([p["critic_weights"] for p in quiet["players"]])
+    difference = np.abs(critic - critic_quiet).max() / np.abs(critic_quiet).max()
+    state_difference = np.abs(np.asarray(graph["x_final"]) - np.asarray(quiet["x_final"])).max()
+    print(f"realtime: critic max relative difference {difference:.3g}, |x_final difference| {state_difference:.3g}, "
+          f"x_final {graph['x_final']} vs {quiet['x_final']}, steps {graph['steps']} vs {quiet['steps']}")
+    assert difference < 0.1 and state_difference < 0.1

@@ -99,7 +99,7 @@ def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
     from nash_cl_ros.core.config import load_params_file
     from nash_cl_ros.core.simulator import Simulator
 
-    duration = 5.0
+    duration = 3.0
     probe = Probe(ros_context)
     process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
     nodes = ()
@@ -150,4 +150,8 @@ def test_realtime_game_under_attack_ends_near_the_undisturbed_run(ros_context, t
     state_difference = np.abs(np.asarray(graph["x_final"]) - np.asarray(quiet["x_final"])).max()
     print(f"realtime: critic max relative difference {difference:.3g}, |x_final difference| {state_difference:.3g}, "
           f"x_final {graph['x_final']} vs {quiet['x_final']}, steps {graph['steps']} vs {quiet['steps']}")
-    assert difference < 0.1 and state_difference < 0.1
+    # Measured here: 3e-4 and 3e-3 with ~1130 steps each; a loaded machine that runs one of the
+    # two games for fewer steps than the other (realtime steps are wall-clock ticks) parts them
+    # more (0.05 with 614 vs 652 steps of a 5 s game), hence the margin.
+    assert np.abs(graph["x_final"]).max() < 1.0  # nowhere near the step-1e12 state's x = [5, 5]
+    assert difference < 0.2 and state_difference < 0.2

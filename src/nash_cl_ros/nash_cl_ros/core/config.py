@@ -80,7 +80,9 @@ def _as_integer(value, name, low, high, what):
     if isinstance(value, (float, np.floating)) and (not np.isfinite(value) or value != int(value)):
         raise ConfigError(name, f"must be {what}, got {value!r}")
     value = int(value)
-    if value < low or value > high:
+    if value < low:
+        raise ConfigError(name, f"must be {what}, got {value}" if low == 1 else f"must be in {low}..{high}, got {value}")
+    if value > high:
         raise ConfigError(name, f"must be in {low}..{high}, got {value}")
     return value
 

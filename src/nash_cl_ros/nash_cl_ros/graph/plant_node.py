@@ -145,6 +145,9 @@ class PlantNode(Node):
     def _on_status(self, msg: GameStatus):
         if msg.state != "finished" or self.finisher.done:
             return
+        if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
+            self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
+            return
         # Lockstep: "finished" means every player has sent every control, but the last ones
         # may still be on their way here; the last state goes out before the plant stops.
         if not self.realtime and self.started and self.plant.step < self.num_steps:

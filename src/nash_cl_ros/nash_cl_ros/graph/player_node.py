@@ -247,8 +247,10 @@ class PlayerNode(Node):
         if self.joined or msg.player != self.index:
             return
         p = self.basis_size
-        if len(msg.critic_weights) != p or len(msg.actor_weights) != p or len(msg.gamma) != p * p:
-            self.get_logger().warning("ignoring a checkpoint of the wrong size")
+        reason = checks.check_vector(msg.critic_weights, p) or checks.check_vector(msg.actor_weights, p) or \
+            checks.check_vector(msg.gamma, p * p) or (None if checks.finite(msg.theta_hat) else checks.NON_FINITE)
+        if reason:
+            self.guard.reject(reason, "checkpoint", f"step {msg.step}")
             return
         if self.checkpoint is None or msg.step >= self.checkpoint.step:
             self.checkpoint = msg
@@ -312,6 +314,9 @@ class PlayerNode(Node):
 
     # -- both -----------------------------------------------------------------------------
     def _on_status(self, msg: GameStatus):
+        if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
+            self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
+            return
         self.game_state = msg.state
         if msg.state == "finished":
             if not self.finisher.done:

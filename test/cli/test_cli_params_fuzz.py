@@ -150,3 +150,17 @@ def test_a_node_refuses_a_damaged_file_with_exit_2_and_one_fatal_line(tmp_path, 
     lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
     assert result.returncode == 2, lines
     assert len(lines) == 1 and lines[0].startswith("[FATAL]") and "Traceback" not in lines[0], lines
+
+
+def test_a_game_without_a_reference_runs_with_a_one_line_warning(tmp_path):
+    """An unstable mode no input reaches: no feedback-Nash reference, so no ideal weights."""
+    document = shortened(ROOT / "config" / "three_player_lq.yaml")
+    game = document["/**"]["ros__parameters"]["game"]
+    game["A"] = [1.0, 0, 0, 0, -1.0, 0, 0, 0, -1.0]
+    game["player_1"]["B"] = [0.0, 1.0, 0.0]
+    target = tmp_path / "uncontrollable.yaml"
+    target.write_text(yaml.safe_dump(document))
+    code, out, err = run_cli(["simulate", "--config", str(target)])
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("warning: no ideal weights for three_player_lq: game.A:"), lines

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 
 from .core.errors import ConfigError
 
@@ -30,8 +31,18 @@ def main(argv=None) -> int:
             modules[name] = importlib.import_module(module_name)
             modules[name].add_arguments(command)
     args = parser.parse_args(argv)
+    with warnings.catch_warnings():  # a RuntimeWarning of the core (no ideal weights, ...) as one line
+        warnings.showwarning = _one_line_warning
+        return _run(modules[args.command], args)
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def _run(module, args) -> int:
     try:
-        return int(modules[args.command].run(args) or 0)
+        return int(module.run(args) or 0)
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

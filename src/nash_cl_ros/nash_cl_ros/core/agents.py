@@ -133,7 +133,7 @@ class PlayerAgent:
         identifier = self.identifier
         theta = regressor = None
         if identifier is not None:
-            theta, regressor = identifier.theta[None], self._drift_regressor(state)
+            theta, regressor = identifier.theta, self._drift_regressor(state)
         evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state), theta, regressor)
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)

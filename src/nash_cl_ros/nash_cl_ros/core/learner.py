@@ -203,18 +203,20 @@ class Learner:
         key = theta.tobytes()
         if key != self._theta_key:
             self._theta_key = key
-            drift = (self._sigma_regressor_2d @ theta[:, :, None]).reshape(self._sigma_regressor.shape[:3])
+            # theta (q,): one estimate for every identified player; (P_id, q): one row each
+            drift = (self._sigma_regressor_2d @ (theta if theta.ndim == 1 else theta[:, :, None])).reshape(self._sigma_regressor.shape[:3])
             if self._all_identified:
                 self.regressor[:, :, :, 0] = drift
             else:
                 self.regressor[self.identified, :, :, 0] = drift
         # slot 0, the trajectory point: sigma_i'(x) (Y(x) theta_hat_i)
-        f_hat = theta @ regressor.T  # (P_id, n)
         jacobians = terms.jacobians[0]
-        if jacobians.shape[0] == 1:  # one basis for all
-            slot = f_hat @ jacobians[0].T
+        if theta.ndim == 1 and jacobians.shape[0] == 1:  # one estimate, one basis: one (p,) row for all
+            slot = jacobians[0] @ (regressor @ theta)
         else:
-            slot = (jacobians[np.asarray(self.players)[self.identified]] @ f_hat[:, :, None])[..., 0]
+            f_hat = np.atleast_2d(theta) @ regressor.T  # (P_id or 1, n)
+            jac = jacobians[:1] if jacobians.shape[0] == 1 else jacobians[np.asarray(self.players)[self.identified]]
+            slot = (jac @ f_hat[:, :, None])[..., 0]
         if self._all_identified:
             self.regressor[:, 0, :, 0] = slot
         else:
@@ -284,8 +286,8 @@ class Learner:
         ``all_actor`` (N, p) holds every player's actor weights W_aj (the coordinator's bundle);
         the rows of the local players must equal ``learner_state.actor``. ``terms`` are the
         game's point terms at ``state`` when the caller has them already. With identified
-        players, ``theta`` (one row theta_hat per identified player) and optionally the drift
-        regressor Y(state) (n, q).
+        players, ``theta``: one row theta_hat per identified player, or one (q,) estimate that
+        all of them share; and optionally the drift regressor Y(state) (n, q).
         """
         if terms is None:
             terms = self.game.point_terms(np.asarray(state, dtype=float)[None, :])
@@ -295,7 +297,7 @@ class Learner:
                 raise ValueError("identified players need theta_hat")
             if regressor is None:
                 regressor = drift_regressor_at(self.game.model, np.asarray(state, dtype=float))
-            self._write_identified_drift(terms, np.asarray(theta, dtype=float).reshape(len(self.identified), -1), regressor)
+            self._write_identified_drift(terms, theta, regressor)
 
         critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
         P, p = actor.shape

@@ -239,8 +239,8 @@ class Simulator:
                 if identified and any([e.probing(t) for e in distinct]):
                     controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
                                                     for i, e in enumerate(identifiers)])
-                if shared is not None:  # one identifier for every player: its theta_hat for each row
-                    theta = np.broadcast_to(shared.theta, (len(identified), q))
+                if shared is not None:  # one identifier for every identified player: its theta_hat
+                    theta = shared.theta
                 else:
                     for row, i in enumerate(identified):
                         theta[row] = identifiers[i].theta

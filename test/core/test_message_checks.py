@@ -70,3 +70,17 @@ def test_rejections_are_counted_by_reason_and_warned_about_once_per_period():
     assert rejections.fields() == ([checks.WRONG_SIZE, checks.NON_FINITE], [1, 3])
     assert rejections.total == 4
     assert checks.merge_counts(rejections.fields(), (["wrong_size"], [2])) == {"wrong_size": 3, "non_finite": 3}
+
+
+def test_a_jump_confirmed_by_the_next_message_is_believed_a_lone_one_never():
+    """After a cut longer than max_jump the stream resumes (one message refused); a foreign
+    far-future step, repeated or not, stays refused."""
+    gates = {}
+    assert checks.check_realtime_step(2500, 10, 1000, gates, "state") == checks.STEP_JUMP
+    assert checks.check_realtime_step(2501, 10, 1000, gates, "state") is None  # continues: a real resume
+    assert gates == {}
+    for _ in range(5):
+        assert checks.check_realtime_step(10 ** 12, 10, 1000, gates, "state") == checks.STEP_JUMP
+    assert checks.check_realtime_step(11, 10, 1000, gates, "state") is None  # the real stream goes on
+    assert checks.check_realtime_step(10 ** 12, 10, 1000, gates, "bundle") == checks.STEP_JUMP  # streams apart
+    assert checks.check_realtime_step(2500, 10, 1000, gates, "state") == checks.STEP_JUMP

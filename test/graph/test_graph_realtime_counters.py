@@ -50,9 +50,14 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         # late_steps: with the coordinator frozen every tick of player 1 acts on a bundle older
         # than 1.5 control periods, so from 40 ticks after the freeze on, each step is late.
         nodes["coordinator"].process.send_signal(signal.SIGSTOP)
+        frozen_ns = time.time_ns()
         try:
             seen = probe.last_step(1)
-            first = _first_after(probe, 1, seen + 60, [nodes["player_1"], nodes["plant"]], "player 1 going on, coordinator frozen")
+            # Its first diagnostics published 0.1 s after the freeze (every later tick is late): the
+            # probe may still be taking ones published before, on a loaded machine.
+            probe.until(lambda: any(d.step >= seen + 60 and _stamp_ns(d) > frozen_ns + 100_000_000 for d in probe.diagnostics[1]),
+                        what="player 1 going on, coordinator frozen", processes=[nodes["player_1"], nodes["plant"]])
+            first = next(d for d in probe.diagnostics[1] if d.step >= seen + 60 and _stamp_ns(d) > frozen_ns + 100_000_000)
             second = _first_after(probe, 1, first.step + 100, [nodes["player_1"], nodes["plant"]], "100 more steps")
         finally:
             nodes["coordinator"].process.send_signal(signal.SIGCONT)
@@ -64,19 +69,34 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         # so it sees gaps in the step numbers of state and bundle.
         before = probe.diagnostics[1][-1]
         nodes["player_1"].process.send_signal(signal.SIGSTOP)
+        stopped_ns = time.time_ns()
         try:
-            state_at_stop = probe.states[-1].step
-            bundles_at_stop = len(bundles)
-            probe.until(lambda: probe.states[-1].step >= state_at_stop + 1600 and len(bundles) >= bundles_at_stop + 1600,
+            # 1600 states and bundles published after the freeze, by their stamps (the probe may
+            # lag behind the plant and the coordinator on a loaded machine).
+            def published_since_stop(messages):
+                return sum(1 for m in messages if _stamp_ns(m) > stopped_ns)
+
+            probe.until(lambda: published_since_stop(probe.states) >= 1600 and published_since_stop(bundles) >= 1600,
                         what="1600 states and bundles while player 1 is frozen", processes=[nodes["plant"], nodes["coordinator"]])
-            published_meanwhile = (probe.states[-1].step - state_at_stop) + (len(bundles) - bundles_at_stop)
         finally:
             nodes["player_1"].process.send_signal(signal.SIGCONT)
-        after = _first_after(probe, 1, before.step + 40, everyone, "player 1 back")
+            resumed_ns = time.time_ns()
+        during = [sum(1 for m in messages if stopped_ns < _stamp_ns(m) < resumed_ns) for messages in (probe.states, bundles)]
+        # Diagnostics published a second after the freeze ended, when player 1 has long taken what
+        # was queued for it: on a loaded machine the probe may still be taking ones published before
+        # SIGSTOP landed, and the first ticks after SIGCONT may run before the queued states do
+        # (both seen as lost 0).
+        settled_ns = resumed_ns + 1_000_000_000
+        probe.until(lambda: any(_stamp_ns(d) > settled_ns for d in probe.diagnostics[1]), what="player 1 back", processes=everyone)
+        after = next(d for d in probe.diagnostics[1] if _stamp_ns(d) > settled_ns)
         lost = after.lost_messages - before.lost_messages
+        published_meanwhile = sum(1 for messages in (probe.states, bundles) for m in messages
+                                  if _stamp_ns(before) < _stamp_ns(m) < _stamp_ns(after))
         # at least what overflowed one 1000-sample history per topic, no more than was published
         # (measured: 1223 of 3207, i.e. all but the 2 x 1000 kept)
-        assert 2 * (1600 - 1000) <= lost <= published_meanwhile + 2 * 40, (lost, published_meanwhile)
+        overflow = sum(max(count - 1000, 0) for count in during)
+        assert overflow >= 2 * (1600 - 1000) - 2 * 40, during
+        assert overflow - 2 * 40 <= lost <= published_meanwhile, (lost, during, published_meanwhile)
 
         # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
         # What it starts from is its first ActorWeights, published on joining; that topic is

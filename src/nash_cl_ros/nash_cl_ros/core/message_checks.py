@@ -57,11 +57,27 @@ def check_lockstep_step(step: int, waited_for: int, window: int = LOCKSTEP_WINDO
     return STEP_OUT_OF_WINDOW if step > waited_for + window else None
 
 
-def check_realtime_step(step: int, last: Optional[int], max_jump: int) -> Optional[str]:
-    """None also for an old step (step <= last): the caller ignores it as before, uncounted."""
+def check_realtime_step(step: int, last: Optional[int], max_jump: int, gates: Optional[dict] = None, stream=None) -> Optional[str]:
+    """None also for an old step (step <= last): the caller ignores it as before, uncounted.
+
+    A step more than ``max_jump`` ahead is refused, unless the stream confirms it: with
+    ``gates`` (a dict the caller keeps, one entry per ``stream``), a message that follows a
+    refused jump within ``max_jump`` is believed. A cut link or a frozen peer thus resumes after
+    one refused message; a lone far-future step (repeated or not) is never believed. Without
+    the confirmation a stream that once fell max_jump behind would be refused for good."""
     if last is None or step <= last:
         return None
-    return STEP_JUMP if step - last > max_jump else None
+    if step - last <= max_jump:
+        if gates is not None:
+            gates.pop(stream, None)
+        return None
+    if gates is not None:
+        pending = gates.get(stream)
+        if pending is not None and 0 < step - pending <= max_jump:
+            del gates[stream]
+            return None
+        gates[stream] = step
+    return STEP_JUMP
 
 
 def check_state(x, applied, state_dim: int, input_total: int, time: float) -> Optional[str]:

@@ -57,6 +57,7 @@ class CoordinatorNode(Node):
         self.checkpoints: dict = {}
         self.checkpoint_dirty = set()
         self.guard = InputGuard(self)
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: weights or a state more than this many steps past the newest taken are refused.", 1, 2 ** 62)
@@ -98,7 +99,7 @@ class CoordinatorNode(Node):
             checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
         if reason is None and self.present[i]:
             if self.realtime:
-                if checks.check_realtime_step(msg.step, int(self.latest_step[i]), self.max_step_jump):
+                if checks.check_realtime_step(msg.step, int(self.latest_step[i]), self.max_step_jump, self.jump_gates, ("weights", i)):
                     reason = checks.STEP_JUMP
             elif checks.check_lockstep_step(msg.step, self.next_bundle):
                 reason = checks.STEP_OUT_OF_WINDOW
@@ -159,7 +160,7 @@ class CoordinatorNode(Node):
         reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
             msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
         if reason is None and self.realtime and checks.check_realtime_step(
-                msg.step, self.last_state_step if self.last_state_step >= 0 else None, self.max_step_jump):
+                msg.step, self.last_state_step if self.last_state_step >= 0 else None, self.max_step_jump, self.jump_gates, "state"):
             reason = checks.STEP_JUMP
         if reason is None and not self.realtime and checks.check_lockstep_step(msg.step, self.last_state_step + 1):
             reason = checks.STEP_OUT_OF_WINDOW

@@ -51,6 +51,7 @@ class PlantNode(Node):
         self.received = 0
         self.lost_controls = 0
         self.guard = InputGuard(self)
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: a control more than this many steps past the newest one of its player is refused.", 1, 2 ** 62)
@@ -110,7 +111,7 @@ class PlantNode(Node):
                 msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
         if reason is None:
             if self.realtime:
-                if checks.check_realtime_step(msg.step, self.control_steps[i], self.max_step_jump):
+                if checks.check_realtime_step(msg.step, self.control_steps[i], self.max_step_jump, self.jump_gates, i):
                     reason = checks.STEP_JUMP
             elif checks.check_lockstep_step(msg.step, self.plant.step):
                 reason = checks.STEP_OUT_OF_WINDOW

@@ -60,6 +60,7 @@ class PlayerNode(Node):
         self.bundles: dict = {}
         self.late_steps = 0
         self.lost_messages = 0
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: a state or bundle more than this many steps past the last one taken is refused.", 1, 2 ** 62)
@@ -222,7 +223,7 @@ class PlayerNode(Node):
         last = None if self.latest_state is None else self.latest_state[0]
         if self._state_refused(msg):
             return
-        if checks.check_realtime_step(msg.step, last, self.max_step_jump):
+        if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "state"):
             self.guard.reject(checks.STEP_JUMP, "state", f"step {msg.step} after {last}")
             return
         if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
@@ -237,7 +238,7 @@ class PlayerNode(Node):
         last = None if self.latest_bundle is None else self.latest_bundle[0]
         if self._bundle_refused(msg):
             return
-        if checks.check_realtime_step(msg.step, last, self.max_step_jump):
+        if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "bundle"):
             self.guard.reject(checks.STEP_JUMP, "actor_weights_bundle", f"step {msg.step} after {last}")
             return
         if self.latest_bundle is not None and msg.step > self.latest_bundle[0] + 1:

@@ -90,8 +90,13 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         probe.until(lambda: any(_stamp_ns(d) > settled_ns for d in probe.diagnostics[1]), what="player 1 back", processes=everyone)
         after = next(d for d in probe.diagnostics[1] if _stamp_ns(d) > settled_ns)
         lost = after.lost_messages - before.lost_messages
-        published_meanwhile = sum(1 for messages in (probe.states, bundles) for m in messages
-                                  if _stamp_ns(before) < _stamp_ns(m) < _stamp_ns(after))
+        # What was published between the two diagnostics, by step numbers (the probe itself may
+        # miss some of them on a loaded machine, so counting what it received undercounts).
+        def step_span(messages):
+            steps = [m.step for m in messages if _stamp_ns(before) < _stamp_ns(m) < _stamp_ns(after)]
+            return max(steps) - min(steps) + 1 if steps else 0
+
+        published_meanwhile = step_span(probe.states) + step_span(bundles)
         # at least what overflowed one 1000-sample history per topic, no more than was published
         # (measured: 1223 of 3207, i.e. all but the 2 x 1000 kept)
         overflow = sum(max(count - 1000, 0) for count in during)

@@ -3,6 +3,7 @@ checkpoint (its weights continue, they do not restart from the initial ones) whi
 other player keeps learning. Synchronised on messages and process exit only."""
 import os
 import signal
+import time
 
 import numpy as np
 from nash_cl_msgs.msg import LearningDiagnostics
@@ -34,7 +35,6 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
         # The coordinator's checkpoints of player 2 as they are republished (every 0.5 s when changed).
         republished = probe.subscribe(LearningDiagnostics, topics.checkpoint_topic(2), topics.CHECKPOINT_QOS)
         nodes["player_2"].stop(signal.SIGKILL)
-        seen = len(probe.diagnostics[2])
         others = [nodes[n] for n in ("coordinator", "player_1", "plant")]
         probe.until(lambda: any(2 in s.stale_players for s in probe.status[-3:]), what="player 2 reported stale",
                     processes=others)
@@ -53,10 +53,16 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
 
         # A generous checkpoint_wait: a loaded machine may take seconds to hand over the
         # latched sample, and the player joins as soon as it has it.
+        restarted_ns = time.time_ns()
         nodes["player_2"] = NodeProcess.player(2, tmp_path, params=REALTIME + ["checkpoint_wait:=30.0"])
-        probe.until(lambda: len(probe.diagnostics[2]) > seen, what="diagnostics of the restarted player 2",
+
+        def restarted():  # by stamp: a loaded probe may still be taking the killed player's last ones
+            return [d for d in probe.diagnostics[2]
+                    if d.header.stamp.sec * 1_000_000_000 + d.header.stamp.nanosec > restarted_ns]
+
+        probe.until(lambda: restarted(), what="diagnostics of the restarted player 2",
                     processes=others + [nodes["player_2"]])
-        resumed = probe.diagnostics[2][seen]
+        resumed = restarted()[0]
         # It continued from its checkpoint (no later than the last diagnostics before the kill).
         assert resumed.step > 200, (f"restarted at step {resumed.step}: not from the checkpoint; its log:\n"
                                     + nodes["player_2"].output()[-3000:])

@@ -1,7 +1,7 @@
 # Source me (bash): . scripts/env.sh
 # Sets the workspace up if it never was, activates .venv/ (unless ROS 2 Jazzy is already
-# sourced), sources colcon's install/setup.bash and keeps ROS discovery on this host
-# (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST unless already set). Leaves shell options alone.
+# sourced) and sources colcon's install/setup.bash. Leaves shell options alone. Discovery is
+# the nodes' --hosts local|subnet (graph/run_options.py), not set here.
 _nash_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 if [ ! -f "$_nash_root/install/setup.bash" ] ||
    { [ "${ROS_DISTRO:-}" != jazzy ] && [ ! -f "$_nash_root/.venv/.nash_cl_stamp" ]; }; then
@@ -17,5 +17,4 @@ if [ "${ROS_DISTRO:-}" != jazzy ]; then
 fi
 . "$_nash_root/install/setup.bash"
 export LD_LIBRARY_PATH="${LD_LIBRARY_PATH%:}"  # colcon leaves a trailing ":" (= the cwd)
-export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 unset _nash_root

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Start the robot bridge: scripts/robot_bridge.sh [CONFIG] [ROS ARGS...]
+# Start the robot bridge: scripts/robot_bridge.sh [CONFIG] [RUN OPTIONS] [ROS ARGS...]
 #   CONFIG: ROS 2 params file (default config/two_player.yaml). Its /** section gives
 #           game.num_players / game.input_dims; its robot_bridge section (if any) the bridge's
 #           parameters, else the defaults apply (docs/robot_bridge.md).

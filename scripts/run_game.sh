@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Run a game as a ROS 2 graph, one process per node (plant, coordinator, player_1..N, recorder):
-#   scripts/run_game.sh [CONFIG] [--duration S] [--mode lockstep|realtime] [--out DIR] [--json FILE]
-#                       [--no-record] [--namespace NS] [--control-rate HZ]
+#   scripts/run_game.sh [CONFIG] [RUN OPTIONS] [--out DIR] [--nodes LIST] [--json FILE] [--timeout S] [--quiet]
+#   RUN OPTIONS, the same words as every node script: --duration S --mode lockstep|realtime
+#   --control-rate HZ --learning-rate HZ --namespace NS --hosts local|subnet --no-record ...
 # Sets the workspace up on first use. With no arguments: the default two-player game.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

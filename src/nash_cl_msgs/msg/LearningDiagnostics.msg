@@ -47,3 +47,7 @@ string[] rejected_reasons
 uint64[] rejected_counts
 # Publishers seen on a stream besides the one this player locked onto ("topic: node (gid)").
 string[] source_conflicts
+# The player's last learning state of the run: sent when the game has finished (realtime: on
+# the coordinator's "finished"; lockstep: the diagnostics of the last step). The coordinator
+# ends a realtime run once every present player's final diagnostics are in.
+bool final

@@ -1,8 +1,11 @@
 """run_game: start the whole graph, one process per node, as a user would; show progress;
 stop everything cleanly; print the same per-player table as ``simulate``.
 
-    python -m nash_cl_ros.launch_game [CONFIG] [--duration S] [--mode lockstep|realtime]
-                                      [--out DIR] [--no-record] [--json FILE]
+    python -m nash_cl_ros.launch_game [CONFIG] [RUN OPTIONS] [--out DIR] [--nodes LIST] [--json FILE]
+
+RUN OPTIONS are those of every node script (graph/run_options.py: --duration, --mode,
+--control-rate, --namespace, --hosts local|subnet, --no-record, ...). ``--nodes`` starts only
+some nodes here, for a game whose other nodes run on other machines.
 
 ``scripts/run_game.sh`` is this after a first-use setup. ROS 2's ``launch`` is not
 available as wheels, so this is a plain process supervisor: each node is the installed
@@ -13,6 +16,7 @@ a small rclpy node that watches ``status``, ``diagnostics`` and ``state``.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import datetime
 import importlib.util
 import os
@@ -29,7 +33,8 @@ from .core.config import load_params_file
 from .core.errors import ConfigError
 from .core.progress import ProgressLine, progress_text
 from .core.summary import format_table, summarize, write_json
-from .graph.dds import use_graph_profiles
+from .graph.dds import use_discovery, use_graph_profiles
+from .graph.run_options import RunOptions, add_run_options
 
 
 def process_start_time() -> float:
@@ -53,20 +58,34 @@ STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
 
 def add_arguments(parser) -> None:
     parser.add_argument("config", nargs="?", default="config/two_player.yaml", help="ROS 2 params file (default %(default)s)")
-    parser.add_argument("--duration", type=float, help="simulated seconds (default: run.duration)")
-    parser.add_argument("--mode", choices=("lockstep", "realtime"), help="override run.mode")
-    parser.add_argument("--control-rate", type=float, help="realtime: timer rate in Hz (default: run.control_rate)")
-    parser.add_argument("--learning-rate", type=float,
-                        help="realtime: learning updates and weight exchanges per second, a divisor of the control rate "
-                             "(default: run.learning_rate, else every control tick)")
-    parser.add_argument("--measurement-noise", type=float, metavar="SIGMA",
-                        help="standard deviation of the noise the plant adds to the state it publishes (run.measurement_noise)")
+    add_run_options(parser, record_default=True)
     parser.add_argument("--out", metavar="DIR", help="recording directory to create (default runs/<UTC timestamp>/)")
-    parser.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    parser.add_argument("--nodes", metavar="LIST",
+                        help="start only these nodes here, comma-separated (plant, coordinator, recorder, player_<i>, "
+                             "players); the others run elsewhere, started with the node scripts (default: all)")
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (the schema of simulate --json)")
-    parser.add_argument("--namespace", default="/nash_cl", help="ROS namespace of the graph (default %(default)s)")
     parser.add_argument("--timeout", type=float, help="give up after this many wall seconds (default: none)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _run_options(args) -> RunOptions:
+    return RunOptions(**{name: getattr(args, name) for name in RunOptions.__dataclass_fields__ if name != "ros_args"})
+
+
+def local_nodes(text, num_players: int) -> set:
+    """--nodes LIST -> the node names to start here; ConfigError on a name the game has not."""
+    known = ["plant", "coordinator", "recorder"] + [f"player_{i}" for i in range(1, num_players + 1)]
+    if text is None:
+        return set(known)
+    chosen = set()
+    for name in (part.strip() for part in text.split(",") if part.strip()):
+        if name == "players":
+            chosen.update(known[3:])
+        elif name in known:
+            chosen.add(name)
+        else:
+            raise ConfigError("--nodes", f"no node {name!r} in this game; the nodes are {', '.join(known)} (or players)")
+    return chosen
 
 
 def executable(name: str) -> list[str]:
@@ -290,17 +309,9 @@ def progress_line(monitor: Monitor, ideal, duration: float) -> str:
 def run(args) -> int:
     command_wall = process_start_time()
     marks = {"imported": time.time()}  # wall times of the run's phases (NASH_CL_TIMELINE=1 prints them)
-    overrides = {}
-    if args.duration is not None:
-        overrides["duration"] = args.duration
-    if args.mode:
-        overrides["mode"] = args.mode
-    if args.control_rate is not None:
-        overrides["control_rate"] = args.control_rate
-    if args.measurement_noise is not None:
-        overrides["measurement_noise"] = args.measurement_noise
-    if args.learning_rate is not None:
-        overrides["learning_rate"] = args.learning_rate
+    options = _run_options(args)
+    options.record = args.record is not False  # the launcher records unless --no-record
+    overrides = options.run_overrides()
     config_path = os.path.abspath(args.config)
     try:
         config = load_params_file(config_path, overrides)  # fail fast, before any process
@@ -310,9 +321,14 @@ def run(args) -> int:
         return 2
     N, run_settings = config.game.num_players, config.run
     realtime = run_settings.mode == "realtime"
-    namespace = "/" + args.namespace.strip("/") if args.namespace.strip("/") else "/"
+    namespace = options.namespace = options.resolved_namespace()
+    try:
+        here = local_nodes(args.nodes, N)
+    except ConfigError as exc:
+        print(f"run_game: error: {exc}", file=sys.stderr)
+        return 2
 
-    record = not args.no_record
+    record = options.record and "recorder" in here
     if record and importlib.util.find_spec("nash_cl_ros.recording.recorder_node") is None:
         print("run_game: warning: no recorder (nash_cl_ros.recording.recorder_node) installed; not recording", file=sys.stderr)
         record = False
@@ -324,26 +340,25 @@ def run(args) -> int:
     log_dir = Path("log") / "graph" / f"{stamp}-{os.getpid()}"
     log_dir.mkdir(parents=True, exist_ok=True)
 
-    ros_args = ["--ros-args", "-r", f"__ns:={namespace}", "--params-file", config_path]
-    for key, value in overrides.items():
-        ros_args += ["-p", f"run.{key}:={value}"]
+    # Every node is given the params file and the same run options as this launcher had
+    # (graph/run_options.py), so that it runs exactly what a node script with those words runs.
+    # The plant also waits for this launcher's own subscription of `state` (one extra), so
+    # that it is surely matched before the run can end.
+    if not record:
+        options.record = options.record and "recorder" not in here  # a recorder elsewhere still counts
+    shared = ["--ros-args", "--params-file", config_path, "--"] + options.to_argv()
     nodes = []  # (name, command) in start order: consumers first, the plant last
     if record:
         Path(out_dir).parent.mkdir(parents=True, exist_ok=True)
-        # The same run.* overrides as the graph, so the recording says how this run was made.
-        recorder_args = ["--ros-args", "-r", f"__ns:={namespace}", "-p", f"output_dir:={out_dir}", "-p", f"params_file:={config_path}"]
-        recorder_args += [arg for key, value in overrides.items() for arg in ("-p", f"run.{key}:={value}")]
-        nodes.append(("recorder", executable("recorder") + recorder_args))
+        nodes.append(("recorder", executable("recorder") + shared + ["--out", out_dir]))
     for i in range(1, N + 1):
-        nodes.append((f"player_{i}", executable("player") + ros_args + ["-r", f"__node:=player_{i}", "-p", f"player_index:={i}"]))
-    nodes.append(("coordinator", executable("coordinator") + ros_args))
-    # Subscribers of `state` the plant waits for: players, the coordinator where it takes the
-    # state, recorder, and this launcher (so that it is surely matched with the plant before
-    # the run can end).
-    from .graph.topics import coordinator_takes_state
-
-    subscribers = N + int(coordinator_takes_state(realtime, N)) + int(record) + 1
-    nodes.append(("plant", executable("plant") + ros_args + ["-p", f"expected_subscribers:={subscribers}"]))
+        nodes.append((f"player_{i}", executable("player") + shared
+                       + ["--ros-args", "-r", f"__node:=player_{i}", "-p", f"player_index:={i}", "--"]))
+    nodes.append(("coordinator", executable("coordinator") + shared))
+    plant_options = dataclasses.replace(options, extra_subscribers=options.extra_subscribers + 1)
+    nodes.append(("plant", executable("plant") + ["--ros-args", "--params-file", config_path, "--"] + plant_options.to_argv()))
+    nodes = [(name, command) for name, command in nodes if name in here]
+    discovery = use_discovery(options.hosts)  # the nodes inherit it
 
     interrupted = []
 
@@ -356,7 +371,8 @@ def run(args) -> int:
     lingering = []  # nodes stopped after the run had finished
     started = time.perf_counter()
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
-          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}; logs in {log_dir}/",
+          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}, {discovery}; "
+          f"{'nodes here: ' + ', '.join(name for name, _ in nodes) + '; ' if args.nodes else ''}logs in {log_dir}/",
           flush=True)
     # Every node at once, the plant too: each takes about a second to import and join the
     # graph, and they do it in parallel. Nothing waits on a fixed delay: the plant holds State 0

@@ -130,22 +130,35 @@ class PlayerAgent:
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
         """
         state = np.asarray(state, dtype=float)
-        identifier = self.identifier
-        theta = regressor = None
-        if identifier is not None:
-            theta, regressor = identifier.theta, self._drift_regressor(state)
-        evaluation = self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state), theta, regressor)
+        evaluation = self._evaluate(state, all_actor)
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             rms = self.learner.extrapolation_rms(evaluation)
         self.learning = self.learning.axpy(time_step, evaluation.rate)
-        if identifier is not None:
-            identifier.advance(time_step)
+        if self.identifier is not None:
+            self.identifier.advance(time_step)
         self.step += 1
         if not (np.all(np.isfinite(self.learning.critic)) and np.all(np.isfinite(self.learning.actor))):
             raise FloatingPointError(f"player {self.player + 1}: weights became non-finite at step {self.step}")
         if not diagnostics:
             return None
+        return self._diagnostics(evaluation, cx, rank, rms)
+
+    def diagnostics(self, state, all_actor) -> PlayerDiagnostics:
+        """The learning state as it is, without a step: the weights after ``self.step`` updates,
+        the Bellman errors at ``state`` with them (a realtime player's final diagnostics)."""
+        evaluation = self._evaluate(np.asarray(state, dtype=float), all_actor)
+        cx, rank = self.learner.assumption1(evaluation)
+        return self._diagnostics(evaluation, cx, rank, self.learner.extrapolation_rms(evaluation))
+
+    def _evaluate(self, state: np.ndarray, all_actor):
+        theta = regressor = None
+        if self.identifier is not None:
+            theta, regressor = self.identifier.theta, self._drift_regressor(state)
+        return self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state), theta, regressor)
+
+    def _diagnostics(self, evaluation, cx, rank, rms) -> PlayerDiagnostics:
+        identifier = self.identifier
         gamma = self.learning.gamma[0]
         return PlayerDiagnostics(
             critic_weights=self.learning.critic[0].copy(),

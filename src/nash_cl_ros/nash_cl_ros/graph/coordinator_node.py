@@ -5,7 +5,9 @@ finished when the last bundle is out and every player's diagnostics of step num_
 arrived (with one player, also the plant's State num_steps: only then does it take the
 state, see topics.coordinator_takes_state). realtime: a timer at run.control_rate publishes
 the latest weights of each player (``present``, ``source_steps`` say what each row is); the
-run is finished run.duration seconds of ROS time after the first state.
+run is finished run.duration seconds of ROS time after the first state, and the coordinator
+exits once every present player's final diagnostics (sent on "finished") are in, or
+``final_timeout`` seconds later with a warning naming the player.
 
 Either way it reports missing players (never heard from) and stale ones (silent for more
 than ``stale_timeout`` seconds while the game runs) in GameStatus, and keeps the last
@@ -23,8 +25,8 @@ from rclpy.node import Node
 
 from . import topics
 from ..core import message_checks as checks
-from .node_util import Finisher, InputGuard, doubles, stamp
-from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, stamp
+from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
 
 
 class CoordinatorNode(Node):
@@ -35,6 +37,10 @@ class CoordinatorNode(Node):
             self, "stale_timeout", 1.0, "Seconds without weights after which a player is reported stale.", 0.0, 3600.0)
         self.status_period = declare_node_parameter(
             self, "status_period", 0.2, "Seconds between GameStatus messages (wall clock).", 0.001, 60.0)
+        self.final_timeout = declare_node_parameter(
+            self, "final_timeout", 1.0, "Realtime: seconds to wait after finished for the players' final diagnostics.",
+            0.0, 60.0)
+        self.peer_timeout = declare_peer_timeout(self)
         game, run = self.config.game, self.config.run
         self.N, self.p, self.n = game.num_players, game.basis_size, game.state_dim
         self.frame_id = game.name
@@ -64,22 +70,27 @@ class CoordinatorNode(Node):
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
 
-        self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.LOCKSTEP_QOS)
+        self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.hot_qos(self.realtime))
         self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
         self.checkpoint_pubs = [
             self.create_publisher(LearningDiagnostics, topics.checkpoint_topic(i + 1), topics.CHECKPOINT_QOS)
             for i in range(self.N)
         ]
-        self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights, topics.LOCKSTEP_QOS)
+        self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights,
+                                 topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
         self.takes_state = topics.coordinator_takes_state(self.realtime, self.N)
         if self.takes_state:
             self.create_subscription(State, topics.STATE, self._on_state,
-                                     topics.MONITOR_QOS if self.realtime else topics.LOCKSTEP_QOS)
+                                     topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
         self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
         self.bundle_msg.header.frame_id = self.frame_id
         self.create_timer(self.status_period, self._on_status_timer)
         self.create_timer(0.5, self._publish_checkpoints)
+        self.awaiting_final: set = set()  # realtime, after finished: players whose final diagnostics are due
+        self.final_deadline_ns = None
+        self.create_timer(0.05, self._check_final)
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
         if self.realtime:
             self.create_timer(run.learning_every / run.rate, self._on_tick)  # one bundle per learning update
         players = {f"player_{i + 1}" for i in range(self.N)}
@@ -149,7 +160,7 @@ class CoordinatorNode(Node):
 
     def _on_tick(self):
         # realtime: the latest weights of everyone, whatever their age.
-        if not any(self.present):
+        if not any(self.present) or self.state == "finished":
             return
         self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
         self.next_bundle += 1
@@ -185,12 +196,47 @@ class CoordinatorNode(Node):
         ):
             self._finish()
 
+    def _awaited(self):
+        """What the coordinator still waits for at start-up (PeerWait), or None."""
+        if self.state != "waiting":
+            return None
+        return "players " + ", ".join(str(i + 1) for i in range(self.N) if not self.present[i]) + " (no actor weights yet)"
+
     def _finish(self):
         if self.state == "finished":
             return
+        # Realtime: the result is every present player's final learning state, which each
+        # sends on "finished"; a player silent at the end (stale) is not waited for.
+        stale = self._stale() if self.realtime else []
         self.state = "finished"
         self._publish_checkpoints()
         self._publish_status()
+        if self.realtime:
+            for player in stale:
+                old = self.checkpoints.get(player - 1)
+                self.get_logger().warning(f"player {player} is silent at the end of the run; its result is its checkpoint "
+                                          + (f"of step {old.step}" if old is not None else "(none)"))
+            self.awaiting_final = {i for i in range(self.N) if self.present[i] and i + 1 not in stale}
+            self.final_deadline_ns = self._now() + int(self.final_timeout * 1e9)
+            self._check_final()
+        else:
+            self._close()
+
+    def _check_final(self):
+        if self.final_deadline_ns is None or self.finisher.done:
+            return
+        if self.awaiting_final and self._now() < self.final_deadline_ns:
+            return
+        for i in sorted(self.awaiting_final):
+            old = self.checkpoints.get(i)
+            self.get_logger().warning(f"player {i + 1}'s final diagnostics did not arrive within {self.final_timeout:g} s of "
+                                      "finished; its result is its checkpoint "
+                                      + (f"of step {old.step}" if old is not None else "(none)"))
+        self.final_deadline_ns = None
+        self._close()
+
+    def _close(self):
+        self._publish_checkpoints()
         self.get_logger().info(f"finished at step {self.step}; refused {self.guard.rejections.counts or 'nothing'}"
                                + (f"; other publishers: {self.guard.conflicts}" if self.guard.conflicts else ""))
         self.finisher.finish(0, [self.status_pub, self.bundle_pub, *self.checkpoint_pubs])
@@ -208,10 +254,13 @@ class CoordinatorNode(Node):
             return
         if 0 <= i < self.N:
             old = self.checkpoints.get(i)
-            if old is None or msg.step >= old.step:
+            if old is None or msg.step >= old.step or msg.final:
                 self.checkpoints[i] = msg
                 self.checkpoint_dirty.add(i)
             self.heard_ns[i] = self._now()
+            if msg.final and i in self.awaiting_final:
+                self.awaiting_final.discard(i)
+                self._check_final()
             if not self.realtime and msg.step >= self.num_steps:
                 self._check_finished()
 
@@ -223,6 +272,8 @@ class CoordinatorNode(Node):
     def _stale(self) -> list:
         if self.state != "running":
             return []
+        if self.realtime and self.started_ns is None:
+            return []  # waiting for the plant's first state: no one owes weights yet
         now, limit = self._now(), int(self.stale_timeout * 1e9)
         # In lockstep a player owes the weights of step k+1 once State k and Bundle k exist;
         # one that is silent while waiting for the plant (at the start, say) is not stale.
@@ -233,7 +284,8 @@ class CoordinatorNode(Node):
             owed = max(int(s) for s, seen in zip(self.latest_step, self.present) if seen)
         stale = []
         for i in range(self.N):
-            if not self.present[i] or now - self.heard_ns[i] <= limit:
+            # Realtime: silence counts from the first state at the earliest.
+            if not self.present[i] or now - (max(self.heard_ns[i], self.started_ns) if self.realtime else self.heard_ns[i]) <= limit:
                 continue
             if self.realtime or int(self.latest_step[i]) < owed:
                 stale.append(i + 1)

@@ -113,6 +113,51 @@ class StopRequest:
 STOP = StopRequest()  # the process's one stop flag (signals are per process)
 
 
+LOCKSTEP_ACK_BUDGET_S = 3.0  # s for all of a lockstep node's last acknowledgements
+REALTIME_ACK_BUDGET_S = 0.5  # the same in realtime: a node exits within about 1 s of "finished"
+PEER_TIMEOUT_EXIT = 3  # exit code of a node that gave up waiting for its peers
+
+
+class PeerWait:
+    """A node's start-up wait for its peers, said aloud: after ``report_after`` seconds, and
+    every ``period`` seconds after that, a warning names what it waits for and the discovery
+    range and domain it uses; after ``timeout`` seconds (0: never) an error with the same
+    words, and ``give_up()`` ends the node (exit code PEER_TIMEOUT_EXIT).
+
+    ``missing()`` returns what is still awaited (text), or None once nothing is.
+    """
+
+    def __init__(self, node, missing, timeout: float, give_up, report_after: float = 5.0, period: float = 5.0):
+        self.node = node
+        self.missing = missing
+        self.timeout = timeout
+        self.give_up = give_up
+        self.started = time.monotonic()
+        self.next_report = self.started + report_after
+        self.period = period
+        self.gave_up = False
+        self._timer = node.create_timer(min(1.0, report_after, timeout or 1.0), self._check)
+
+    def _check(self) -> None:
+        what = self.missing()
+        if what is None:
+            self._timer.cancel()
+            return
+        from .dds import discovery_hint, discovery_now
+
+        now = time.monotonic()
+        waited = now - self.started
+        text = f"{what}; {discovery_now()}, namespace {self.node.get_namespace()}; {discovery_hint()}"
+        if self.timeout and waited >= self.timeout:
+            self._timer.cancel()
+            self.gave_up = True
+            self.node.get_logger().error(f"gave up after {self.timeout:g} s (peer_timeout) waiting for {text}")
+            self.give_up()
+        elif now >= self.next_report:
+            self.next_report = now + self.period
+            self.node.get_logger().warning(f"waiting {waited:.0f} s for {text}")
+
+
 class Finisher:
     """A future that ends ``spin_until_future_complete`` once the node is done.
 
@@ -121,7 +166,7 @@ class Finisher:
     (and a recorder) even though this process exits right after.
     """
 
-    def __init__(self, node, ack_timeout: float = 3.0, events_executor: bool = True, on_take_error=None):
+    def __init__(self, node, ack_timeout: float | None = None, events_executor: bool = True, on_take_error=None):
         self.node = node
         self.events_executor = events_executor
         # Realtime nodes tolerate a message that rclpy fails to take (seen here under load, a
@@ -130,15 +175,23 @@ class Finisher:
         self.on_take_error = on_take_error
         self.take_errors = 0
         self.done = False
-        self.ack_timeout = ack_timeout
+        # One budget for all publishers together. Lockstep: the last samples must reach the
+        # recorder. Realtime: latest-value topics; a peer that died is still matched (its
+        # lease has not run out) and never acknowledges, so the wait is kept short.
+        self.ack_timeout = ack_timeout if ack_timeout is not None else (
+            LOCKSTEP_ACK_BUDGET_S if events_executor else REALTIME_ACK_BUDGET_S)
         self.code = 0
 
     def finish(self, code: int = 0, publishers=()) -> None:
         if self.done:
             return
         started = time.time()
+        deadline = time.monotonic() + self.ack_timeout
         for publisher in publishers:
-            publisher.wait_for_all_acked(Duration(seconds=self.ack_timeout))
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            publisher.wait_for_all_acked(Duration(seconds=left))
         if os.environ.get("NASH_CL_TIMELINE"):
             print(f"finish: {started:.3f}, acknowledged +{time.time() - started:.3f} s", file=sys.stderr, flush=True)
         self.code = code

@@ -273,6 +273,16 @@ def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
     return config
 
 
+def declare_peer_timeout(node) -> float:
+    """``peer_timeout``: seconds a node waits for its peers at start-up (0: for ever)."""
+    from .run_options import DEFAULT_PEER_TIMEOUT_S
+
+    return declare_node_parameter(
+        node, "peer_timeout", DEFAULT_PEER_TIMEOUT_S,
+        "Seconds to wait at start-up for the game's other nodes before giving up with exit code 3 (0: for ever); "
+        "what is awaited is logged every 5 s.", 0.0, 1e9)
+
+
 def warn_unused_overrides(node) -> None:
     """Call at the end of a node's __init__: names a params-file key no one declared (a typo)."""
     for name in sorted(set(_overrides(node)) - set(node._parameters)):
@@ -282,7 +292,7 @@ def warn_unused_overrides(node) -> None:
 @_name_the_node
 def declare_node_parameter(node, name: str, default, description: str, low=None, high=None, read_only=True):
     """A node-specific parameter (player_index, expected_subscribers, ...) with a descriptor."""
-    kind = {bool: None, int: "integer", float: "double", str: "string"}[type(default)]
+    kind = {bool: "bool", int: "integer", float: "double", str: "string"}[type(default)]
     overrides = _overrides(node)
     value = _coerce(name, kind, overrides[name].value) if name in overrides else default
     spec = Spec(name, kind, description, default, low, high, read_only)
@@ -344,11 +354,16 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    from .dds import use_graph_profiles
+    from .dds import use_discovery, use_graph_profiles
     from .node_util import STOP
+    from .run_options import parse_node_argv
     from .teardown import shut_down
 
     use_graph_profiles()
+    # The shared run options (--duration, --hosts, ...) become ROS arguments and the
+    # discovery range before rclpy starts; argparse exits 2 with its usage on a bad one.
+    argv, options = parse_node_argv(list(sys.argv if args is None else args), name)
+    discovery = use_discovery(options.hosts)
 
     # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
     # a node that does not exit after the run finished, before stopping it.
@@ -356,13 +371,16 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     faulthandler.enable(all_threads=True)  # a crash (SIGSEGV, SIGABRT) leaves the stacks there too
     # Signals set a flag that the spin loop sees (node_util.StopRequest), instead of rclpy's
     # handler shutting the context down under the executor.
-    argv = list(sys.argv if args is None else args)
     problem = _params_file_problem(argv)
     if problem:
         print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file {problem}", file=sys.stderr, flush=True)
         return 2
     try:
-        rclpy.init(args=sys.argv if args is None else args, signal_handler_options=SignalHandlerOptions.NO)
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.UnknownROSArgsError as exc:
+        print(f"[FATAL] [{time.time():.9f}] [{name}]: unknown arguments {_rcl_reason(exc)} (run options: --help)",
+              file=sys.stderr, flush=True)
+        return 2
     except _rclpy.RCLError as exc:  # rcl's own YAML parser refused the params file
         print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file: {_rcl_reason(exc)}", file=sys.stderr, flush=True)
         return 2
@@ -372,6 +390,7 @@ def run_node(factory, args=None, name: str = "nash_cl") -> int:
     code = 1  # an unexpected exception on its way out
     try:
         node = factory()
+        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
         code = int(node.run() or 0)
     except ConfigError as exc:
         logger = getattr(exc, "logger_name", None) or (name if node is None else node.get_logger().name)

@@ -6,7 +6,9 @@ realtime: a timer at run.control_rate advances with the latest control of each p
 (zero for one never heard from).
 
 The plant holds back State 0 until ``expected_subscribers`` subscriptions of ``state`` are
-matched (players + coordinator + recorder), so that nothing downstream misses step 0.
+matched (from the game: players, the coordinator where it takes the state, the recorder with
+``record``, plus ``extra_subscribers``), so that nothing downstream misses step 0; it says
+what it waits for every few seconds and gives up after ``peer_timeout``.
 Leave the plant out when a real robot (or robot_bridge) publishes ``state``.
 """
 from __future__ import annotations
@@ -23,8 +25,8 @@ from rosgraph_msgs.msg import Clock
 from . import topics
 from ..core.agents import PlantAgent
 from ..core import message_checks as checks
-from .node_util import Finisher, InputGuard, doubles, stamp
-from .params import declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, stamp
+from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
 
 
 class PlantNode(Node):
@@ -34,13 +36,23 @@ class PlantNode(Node):
         game = self.config.game
         self.num_players = game.num_players
         self.realtime = self.config.run.mode == "realtime"
-        coordinator = int(topics.coordinator_takes_state(self.realtime, self.num_players))
+        # Who takes `state`, from the game: the players, the coordinator where it does, the
+        # recorder if one takes part (--record), and any extra (--extra-subscribers).
+        self.subscriber_names = [f"player_{i + 1}" for i in range(self.num_players)]
+        if topics.coordinator_takes_state(self.realtime, self.num_players):
+            self.subscriber_names.append("coordinator")
+        if declare_node_parameter(self, "record", False, "A recorder takes part: wait for it too (--record).", read_only=True):
+            self.subscriber_names.append("recorder")
+        extra = declare_node_parameter(
+            self, "extra_subscribers", 0, "Subscribers of `state` beyond the game's own (monitors, other nodes) to wait for.",
+            0, 10000)
         self.expected_subscribers = declare_node_parameter(
-            self, "expected_subscribers", self.num_players + coordinator,
-            "Subscriptions of `state` to be matched before step 0 is published (players, the coordinator in "
-            "realtime or a one-player game, recorder, monitors).",
+            self, "expected_subscribers", len(self.subscriber_names) + extra,
+            "Subscriptions of `state` to be matched before step 0 is published (default: the game's players, the "
+            "coordinator in realtime or a one-player game, the recorder with record, plus extra_subscribers).",
             0, 10000,
         )
+        self.peer_timeout = declare_peer_timeout(self)
         self.frame_id = game.name
         run = self.config.run
         self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed)
@@ -58,19 +70,35 @@ class PlantNode(Node):
         self.control_steps = [None] * self.num_players  # realtime: step of each player's latest control
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
-        self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+        self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(self.realtime))
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
-        self.create_subscription(Control, topics.CONTROL, self._on_control, topics.LOCKSTEP_QOS)
+        self.create_subscription(Control, topics.CONTROL, self._on_control,
+                                 topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
         # Start-up only: poll the match count (10 ms, wall clock); the hot path has no timer.
         self._wait_timer = self.create_timer(0.01, self._try_start)
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
         self.guard.watch(topics.CONTROL, {f"player_{i + 1}" for i in range(self.num_players)})
         warn_unused_overrides(self)
         self.get_logger().info(
             f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.time_step} s; "
             f"waiting for {self.expected_subscribers} subscribers of {self.state_pub.topic_name}"
         )
+
+    def _awaited(self):
+        """What the plant still waits for (PeerWait), or None once it has started."""
+        if self.started:
+            return None
+        topic = self.state_pub.topic_name
+        matched = self.state_pub.get_subscription_count()
+        try:
+            seen = [info.node_name for info in self.get_subscriptions_info_by_topic(topic)]
+        except Exception:  # noqa: BLE001 - a graph query during shutdown
+            seen = []
+        absent = [name for name in self.subscriber_names if name not in seen]
+        return (f"{self.expected_subscribers} subscribers of {topic}, {matched} matched"
+                + (f" (not seen: {', '.join(absent)})" if absent else ""))
 
     def _try_start(self):
         if self.state_pub.get_subscription_count() < self.expected_subscribers:

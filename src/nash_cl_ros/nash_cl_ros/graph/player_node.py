@@ -31,8 +31,9 @@ from ..core.agents import PlayerAgent
 from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
-from .node_util import Finisher, InputGuard, doubles, fill_diagnostics, stamp
-from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, run_node, warn_unused_overrides
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, fill_diagnostics, stamp
+from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, \
+    warn_unused_overrides
 
 
 class PlayerNode(Node):
@@ -47,6 +48,7 @@ class PlayerNode(Node):
             "discovered, when the game is already running.",
             0.0, 3600.0,
         )
+        self.peer_timeout = declare_peer_timeout(self)
         game = self.config.game
         self.agent = PlayerAgent(self.config, index - 1)
         self.num_players, self.basis_size = game.num_players, game.basis_size
@@ -69,8 +71,8 @@ class PlayerNode(Node):
         self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
         self.clock = self.get_clock()
 
-        self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
-        self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+        self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.hot_qos(self.realtime))
+        self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.hot_qos(self.realtime))
         self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_QOS)
         self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         # Reusable messages: the hot path fills fields instead of building objects.
@@ -91,8 +93,9 @@ class PlayerNode(Node):
             self.learn_every = run.learning_every
             self.bundle_late_ns = self.late_ns * self.learn_every
             self.ticks = 0
-            self.create_subscription(State, topics.STATE, self._on_state_rt, topics.MONITOR_QOS)
-            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.MONITOR_QOS)
+            # Latest value: a reader that was cut off or is slow gets the newest, not a backlog.
+            self.create_subscription(State, topics.STATE, self._on_state_rt, topics.realtime_reader_qos())
+            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.realtime_reader_qos())
             self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
                                      topics.CHECKPOINT_QOS)
             self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
@@ -105,11 +108,24 @@ class PlayerNode(Node):
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
         self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
         self.guard.watch(topics.BUNDLE, {"coordinator"})
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
         warn_unused_overrides(self)
         self.get_logger().info(
             f"player {index} of {self.num_players} ({run.mode}), p = {self.basis_size}, "
             f"{int(self.agent.learner.num_points[0])} extrapolation points"
         )
+
+    state_seen = bundle_seen = False  # a first state / bundle has arrived (PeerWait)
+
+    def _awaited(self):
+        """What this player still waits for at start-up (PeerWait), or None."""
+        missing = []
+        if not self.state_seen:
+            missing.append(f"the first state on {self.resolve_topic_name(topics.STATE)} (from the plant, which waits "
+                           "for all its subscribers)")
+        if not self.bundle_seen:
+            missing.append(f"the first actor weights bundle on {self.resolve_topic_name(topics.BUNDLE)} (from the coordinator)")
+        return " and ".join(missing) or None
 
     # -- lockstep -------------------------------------------------------------------------
     def _state_refused(self, msg: State) -> bool:
@@ -136,6 +152,7 @@ class PlayerNode(Node):
     def _on_state(self, msg: State):
         if self._state_refused(msg):  # whatever its step: a wrong State is counted even if old
             return
+        self.state_seen = True
         if msg.step >= self.agent.step:
             if self._window_refused(msg.step, "state"):
                 return
@@ -150,6 +167,7 @@ class PlayerNode(Node):
     def _on_bundle(self, msg: ActorWeightsBundle):
         if self._bundle_refused(msg):
             return
+        self.bundle_seen = True
         if msg.step >= self.agent.step:
             if self._window_refused(msg.step, "actor_weights_bundle"):
                 return
@@ -199,7 +217,7 @@ class PlayerNode(Node):
         diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
         self._publish_weights()
         if publish:
-            self._publish_diagnostics(diag)
+            self._publish_diagnostics(diag, final=step >= self.num_steps)
 
     def _publish_weights(self):
         msg = self.weights_msg
@@ -208,8 +226,8 @@ class PlayerNode(Node):
         msg.actor_weights = doubles(self.agent.actor_weights)
         self.weights_pub.publish(msg)
 
-    def _publish_diagnostics(self, diag):
-        msg = LearningDiagnostics(player=self.index, step=self.agent.step)
+    def _publish_diagnostics(self, diag, final: bool = False):
+        msg = LearningDiagnostics(player=self.index, step=self.agent.step, final=final)
         stamp(msg.header, self.clock)
         msg.header.frame_id = self.frame_id
         fill_diagnostics(msg, diag)
@@ -223,6 +241,7 @@ class PlayerNode(Node):
         last = None if self.latest_state is None else self.latest_state[0]
         if self._state_refused(msg):
             return
+        self.state_seen = True
         if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "state"):
             self.guard.reject(checks.STEP_JUMP, "state", f"step {msg.step} after {last}")
             return
@@ -238,6 +257,7 @@ class PlayerNode(Node):
         last = None if self.latest_bundle is None else self.latest_bundle[0]
         if self._bundle_refused(msg):
             return
+        self.bundle_seen = True
         if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "bundle"):
             self.guard.reject(checks.STEP_JUMP, "actor_weights_bundle", f"step {msg.step} after {last}")
             return
@@ -328,6 +348,10 @@ class PlayerNode(Node):
             return
         self.game_state = msg.state
         if msg.state == "finished":
+            if self.realtime and not self.finisher.done and self.joined and self.latest_state is not None \
+                    and self.latest_bundle is not None:
+                # The result of the run: the learning state as it is now (the coordinator waits for it).
+                self._publish_diagnostics(self.agent.diagnostics(self.latest_state[1], self.latest_bundle[1]), final=True)
             if not self.finisher.done:
                 self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step * getattr(self, 'learn_every', 1)} ticks, "
                                        f"lost messages {self.lost_messages}")

@@ -5,6 +5,8 @@ Names are relative, so ``--ros-args -r __ns:=/my_game`` moves a whole graph.
 """
 from __future__ import annotations
 
+import os
+
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, Control, GameStatus, LearningDiagnostics, State
@@ -18,6 +20,23 @@ LOCKSTEP_QOS = QoSProfile(
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.TRANSIENT_LOCAL,
+)
+# Realtime traffic on the hot topics (state, control, actor_weights, bundle) means the latest
+# value: each writer keeps only its newest sample, so a reader that was cut off or joins late
+# is handed the newest one and never a backlog (a gap in the steps is a lost message). Reliable
+# rather than best effort: measured in `bench graph` the two hold the same control rates here
+# (README, "Realtime QoS"), and reliable keeps every reader of the lockstep profile (recorder,
+# replay, rosbag2 tools) matched. Transient local for the same reason and so that a late
+# joiner gets the newest sample at once. NASH_CL_REALTIME_RELIABILITY=best_effort is the
+# other way, for measuring it (readers then must be best effort too).
+_REALTIME_RELIABILITY = (ReliabilityPolicy.BEST_EFFORT if os.environ.get("NASH_CL_REALTIME_RELIABILITY") == "best_effort"
+                         else ReliabilityPolicy.RELIABLE)
+REALTIME_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1,
+    reliability=_REALTIME_RELIABILITY,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL if _REALTIME_RELIABILITY == ReliabilityPolicy.RELIABLE
+    else DurabilityPolicy.VOLATILE,
 )
 # Monitoring traffic: reliable, volatile.
 MONITOR_QOS = QoSProfile(
@@ -60,6 +79,23 @@ GRAPH_TOPICS = {
     STATUS: (GameStatus, MONITOR_QOS),
     CLOCK: (Clock, CLOCK_QOS),
 }
+
+
+def hot_qos(realtime: bool) -> QoSProfile:
+    """The writers' QoS of state, control, actor_weights and the bundle in this mode."""
+    return REALTIME_QOS if realtime else LOCKSTEP_QOS
+
+
+def realtime_reader_qos(writers: int = 1) -> QoSProfile:
+    """A realtime reader's QoS of a hot topic with ``writers`` regular publishers. The
+    writers' depth of 1 is what keeps a backlog off the link; the reader's depth bounds only
+    what has arrived and this node has not taken yet (a burst, a moment of CPU starvation),
+    all of it newer than what it took before. DDS keeps the depth per instance, and a topic
+    without keys is one instance for all its writers, so it grows with them: a depth of 1
+    would let one player's sample push out another's, or a foreign burst a real sample,
+    before the node takes them."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10 * max(1, writers), reliability=_REALTIME_RELIABILITY,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def coordinator_takes_state(realtime: bool, num_players: int) -> bool:

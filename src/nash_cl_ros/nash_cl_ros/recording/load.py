@@ -108,6 +108,7 @@ def load_recording(path) -> Recording:
                 "identifier_rank": int(msg.identifier_rank),
                 "identifier_excitation_active": bool(msg.identifier_excitation_active),
                 "identifier_identified": bool(msg.identifier_identified),
+                "final": bool(getattr(msg, "final", False)),  # absent in recordings before the field
             }
         else:
             rec.status.append(msg)

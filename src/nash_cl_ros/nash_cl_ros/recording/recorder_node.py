@@ -35,7 +35,8 @@ from rclpy.node import Node
 
 from .. import __version__
 from .bag import BagError, BagWriter, header_stamp_ns, qos_dict
-from ..graph.dds import use_graph_profiles
+from ..graph.dds import use_discovery, use_graph_profiles
+from ..graph.run_options import parse_node_argv
 from ..graph.node_util import batch_scheduling
 from ..graph.teardown import shut_down
 from ..graph.topics import CLOCK, GRAPH_TOPICS, STATE
@@ -208,10 +209,29 @@ class _Stop:
         self.requested = True
 
 
+def _recorder_options(parser) -> None:
+    parser.add_argument("--out", metavar="DIR", help="recording directory to create (the output_dir parameter)")
+
+
 def main(args=None) -> int:
     use_graph_profiles()
+    # The shared run options (scripts/recorder.sh takes run_game's words); --out and the
+    # params file the script gives become output_dir and params_file.
+    argv, options = parse_node_argv(list(sys.argv if args is None else args), "recorder", _recorder_options)
+    extra = []
+    if options.extras.out:
+        extra += ["-p", f"output_dir:={os.path.abspath(options.extras.out)}"]
+    # A params file is stored, not loaded: the recorder declares only what it is given with -p.
+    files = [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == "--params-file"]
+    for path in files:
+        at = argv.index("--params-file")
+        del argv[at:at + 2]
+    if files and not any(arg.startswith("params_file:=") for arg in argv):
+        extra += ["-p", f"params_file:={os.path.abspath(files[0])}"]
+    argv = argv[:-1] + extra + argv[-1:]  # inside the closing "--"
+    discovery = use_discovery(options.hosts)
     # Own signal handling: rclpy's would shut the context down at once and lose what is in flight.
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     stop = _Stop()
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
@@ -219,6 +239,7 @@ def main(args=None) -> int:
     code = 1  # an unexpected exception on its way out
     try:
         node = RecorderNode()
+        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
         # On a machine with fewer cores than graph processes the recorder competes with the
         # lockstep loop for CPU; at a lower priority it runs in the loop's idle time instead
         # and catches up from its subscription queues (bench recorder measures the effect).

@@ -30,6 +30,8 @@ from nash_cl_msgs.msg import Control, State
 from ..graph import topics
 from .bridge import BridgeConfig, ControlMixer, message_type_name
 from ..core.errors import ConfigError
+from ..graph.dds import use_discovery
+from ..graph.run_options import parse_node_argv
 from ..graph.teardown import shut_down
 
 # name -> (default or type if unset, description); floats accept integers too.
@@ -213,13 +215,16 @@ def _interrupt(signum, frame):
 
 def main(args=None) -> int:
     # Own signal handling, so that the context is still up to send the zero command on SIGINT/SIGTERM.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    argv, options = parse_node_argv(list(sys.argv if args is None else args), "robot_bridge")
+    discovery = use_discovery(options.hosts)
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _interrupt)
     signal.signal(signal.SIGTERM, _interrupt)
     node = None
     code = 1  # an unexpected exception on its way out
     try:
         node = RobotBridge()
+        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         while rclpy.ok() and not _stop_requested:

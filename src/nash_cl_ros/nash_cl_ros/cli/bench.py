@@ -1,4 +1,4 @@
-"""bench core | graph | recorder: benchmarks that print numbers (not tests)."""
+"""bench core | graph | recorder | messages: benchmarks that print numbers (not tests)."""
 from __future__ import annotations
 
 import importlib
@@ -7,6 +7,7 @@ BENCHMARKS = {
     "core": "nash_cl_ros.bench.core",
     "graph": "nash_cl_ros.bench.graph",
     "recorder": "nash_cl_ros.bench.recorder",
+    "messages": "nash_cl_ros.bench.messages",
 }
 
 

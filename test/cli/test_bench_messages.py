@@ -25,13 +25,13 @@ def test_bench_messages_quick_prints_every_part_and_the_ratios_of_all_four_types
         assert part in out, out
     lines = out.splitlines()
     for name in TYPES:
-        # One table row per part: (a) new, reused, ratio; (b) 7 columns; (c) 3 x (3 + 2 ratios) columns
+        # One table row per part: (a) new, reused, ratio; (b) 7 columns | 3; (c) 3 x (3 + 2 ratios) columns
         # with two "|" separators; (d) 3 + 1 ratio | 2 + 1 ratio.
         rows = [line for line in lines if line.split(" ", 1)[0] == name]
         assert len(rows) == 4, (name, rows)
         fill, serial, receipt, dds = rows  # (c) runs last: the in-process parts first
         assert len(re.findall(NUMBER, fill)) == 3, fill
-        assert int(serial.split()[1]) > 0 and len(re.findall(NUMBER, serial)) == 6, serial
+        assert int(serial.split()[1]) > 0 and serial.count("|") == 1 and len(re.findall(NUMBER, serial)) == 9, serial
         assert dds.count("|") == 2 and len(re.findall(NUMBER, dds)) == 13, dds
         assert receipt.count("|") == 1 and len(re.findall(NUMBER, receipt)) == 7, receipt
         summary = [line for line in lines if line.startswith(name + ": ")]

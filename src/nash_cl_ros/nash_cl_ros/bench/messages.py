@@ -353,13 +353,17 @@ def part_fill(clock, loops: int, repeats: int) -> dict:
 
 
 # -- (b) serialisation --------------------------------------------------------------------------------------
-def part_serialise(clock, loops: int, repeats: int) -> dict:
+def part_serialise(clock, loops: int, repeats: int, node=None) -> dict:
     from rclpy.serialization import deserialize_message, serialize_message
 
+    from ..graph import topics
+
     print(f"\n(b) rclpy.serialization and the hand-written CDR of the raw path (fields -> bytes, bytes -> fields "
-          f"as numpy views), µs per message, median of {repeats} interleaved repetitions of {loops}")
+          f"as numpy views); publish to a topic without subscribers (rclpy's conversion and rmw's serialisation, no "
+          f"delivery), typed vs bytes; µs per message, median of {repeats} interleaved repetitions of {loops}")
     print(f"{'type':<20} {'bytes':>5} {'serialize':>10} {'deserialize':>12} {'CDR.pack':>9} {'CDR.unpack':>11} "
-          f"{'pack/serialize':>15} {'unpack/deserialize':>19}")
+          f"{'pack/serialize':>15} {'unpack/deserialize':>19} | {'publish(msg)':>12} {'publish(bytes)':>15} "
+          f"{'bytes/msg':>10}")
     result = {}
     for name in TYPES:
         cls = message_class(name)
@@ -369,16 +373,23 @@ def part_serialise(clock, loops: int, repeats: int) -> dict:
         data = serialize_message(msg)
         codec = CDR(name)
         codec.pack(values)
+        # A publisher nobody subscribes to (this process's own topic): rclpy's conversion and rmw's
+        # serialisation into the writer's history, without any delivery.
+        lonely = node.create_publisher(cls, f"bench_msg_lonely_{os.getpid()}/{name}", topics.LOCKSTEP_QOS)
         variants = {"serialize": lambda _: serialize_message(msg), "deserialize": lambda _: deserialize_message(data, cls),
-                    "pack": lambda _: codec.pack(values), "unpack": lambda _: codec.unpack(data)}
+                    "pack": lambda _: codec.pack(values), "unpack": lambda _: codec.unpack(data),
+                    "publish(msg)": lambda _: lonely.publish(msg), "publish(bytes)": lambda _: lonely.publish(data)}
         times = interleaved(variants, None, loops, repeats)
         row = {k: med(v) for k, v in times.items()}
         row["bytes"] = len(data)
         row["pack/serialize"] = median_ratio(times, "pack", "serialize")
         row["unpack/deserialize"] = median_ratio(times, "unpack", "deserialize")
+        row["bytes/msg"] = median_ratio(times, "publish(bytes)", "publish(msg)")
+        node.destroy_publisher(lonely)
         result[name] = row
         print(f"{name:<20} {len(data):>5} {row['serialize']:>10.2f} {row['deserialize']:>12.2f} {row['pack']:>9.2f} "
-              f"{row['unpack']:>11.2f} {row['pack/serialize']:>15.2f} {row['unpack/deserialize']:>19.2f}")
+              f"{row['unpack']:>11.2f} {row['pack/serialize']:>15.2f} {row['unpack/deserialize']:>19.2f} | "
+              f"{row['publish(msg)']:>12.2f} {row['publish(bytes)']:>15.2f} {row['bytes/msg']:>10.2f}")
     return result
 
 
@@ -426,6 +437,9 @@ for name in TYPES:
         else:
             callback = pub.publish  # bytes in, the same bytes out
         node.create_subscription(cls, ping, callback, topics.LOCKSTEP_QOS, raw=(mode != "typed"))
+        # The sink: taken (typed: converted) and dropped, so a publish there is not answered.
+        node.create_subscription(cls, ping.replace("/ping", "/sink"), lambda _: None, topics.LOCKSTEP_QOS,
+                                 raw=(mode != "typed"))
 executor = make_executor(node.context)
 executor.add_node(node)
 try:
@@ -455,6 +469,7 @@ class _Endpoint:
         self.values = sample_values(name)
         self.field = ARRAY_FIELD[name]
         self.pub = node.create_publisher(self.cls, ping, topics.LOCKSTEP_QOS)
+        self.sink = node.create_publisher(self.cls, ping.replace("/ping", "/sink"), topics.LOCKSTEP_QOS)
         self.got = []
         self.sub = node.create_subscription(self.cls, pong, self.got.append, topics.LOCKSTEP_QOS, raw=mode != "typed")
         # Not in any executor: its history is taken by hand, one message at a time (the take cost).
@@ -465,18 +480,20 @@ class _Endpoint:
         self.step = 0
         self.doubles, self.stamp, self.clock = doubles, stamp, clock
 
-    def send(self) -> None:
-        """Fill or pack one message of the next step and publish it (the publish cost)."""
+    def send(self, sink: bool = False) -> None:
+        """Fill or pack one message of the next step and publish it (the publish cost): on the
+        ping topic (echoed) or on the sink (taken by the other process, not answered)."""
+        pub = self.sink if sink else self.pub
         self.step += 1
         v = self.values
         v["step"] = self.step
         if self.mode == "typed":
-            self.pub.publish(self.fill(v))
+            pub.publish(self.fill(v))
         elif self.mode == "raw":
             v["sec"], v["nanosec"] = divmod(self.clock.now().nanoseconds, 1000000000)
-            self.pub.publish(self.codec.pack(v))
+            pub.publish(self.codec.pack(v))
         else:
-            self.pub.publish(self.bare)
+            pub.publish(self.bare)
 
     def decode(self, item):
         """What a node reads of a message it took: the step and the array field as numpy."""
@@ -536,31 +553,43 @@ def part_dds(clock, round_trips: int, burst: int, repeats: int) -> dict:
         print(f"\n(c) publish -> take through Fast DDS, this process <-> an echo process ({kind}, domain {domain}, "
               f"localhost, the graph's QoS and profiles); µs per message, median of {repeats} interleaved "
               f"repetitions")
-        print(f"    round trip: {round_trips} pings per repetition, each sent (fill or pack included), echoed by the "
-              f"other process (raw: unpacked and packed again there), received and decoded here; 'one way' = "
-              f"round trip / 2")
-        print(f"    publish: the send itself; take: {burst} echoed messages taken one by one from a subscription "
-              f"outside the executor, field decoding included")
+        print(f"    one way: round trip / 2; {round_trips} pings per repetition and type, the three modes taking "
+              f"turns ping by ping; each sent (fill or pack included), echoed by the other process (typed: taken "
+              f"and published again; raw: unpacked and packed again), received and decoded here")
+        print(f"    publish: one send (fill or pack included) to a topic the other process takes without answering, "
+              f"{round_trips} per repetition, modes taking turns; take: {burst} echoed messages taken one by one from a "
+              f"subscription outside the executor, field decoding included")
         rtt = {key: [] for key in ends}
         pub_cost = {key: [] for key in ends}
         take_cost = {key: [] for key in ends}
         for _ in range(repeats):
-            for key, end in ends.items():
-                samples, publishes = [], []
+            for name in TYPES:
+                group = [ends[(name, mode)] for mode in MODES]
+                samples = {end.mode: [] for end in group}
+                publishes = {end.mode: [] for end in group}
                 for i in range(round_trips + 5):
-                    end.got.clear()
-                    started = time.perf_counter()
-                    end.send()
-                    sent = time.perf_counter()
-                    while not end.got:
-                        executor.spin_once(timeout_sec=1.0)
-                    end.decode(end.got[0])
-                    done = time.perf_counter()
-                    if i >= 5:
-                        samples.append(done - started)
-                        publishes.append(sent - started)
-                rtt[key].append(1e6 * float(np.median(samples)) / 2)
-                pub_cost[key].append(1e6 * float(np.median(publishes)))
+                    for end in group:
+                        end.got.clear()
+                        started = time.perf_counter()
+                        end.send()
+                        while not end.got:
+                            executor.spin_once(timeout_sec=1.0)
+                        end.decode(end.got[0])
+                        done = time.perf_counter()
+                        if i >= 5:
+                            samples[end.mode].append(done - started)
+                for i in range(round_trips + 5):
+                    for end in group:
+                        started = time.perf_counter()
+                        end.send(sink=True)
+                        done = time.perf_counter()
+                        if i >= 5:
+                            publishes[end.mode].append(done - started)
+                    if i % 50 == 49:
+                        time.sleep(0.002)  # let the sink keep up (its history is 1000 deep)
+                for end in group:
+                    rtt[(name, end.mode)].append(1e6 * float(np.median(samples[end.mode])) / 2)
+                    pub_cost[(name, end.mode)].append(1e6 * float(np.median(publishes[end.mode])))
             for key, end in ends.items():  # the take cost, from a burst
                 while end.taker.handle.take_message(end.cls, end.taker.raw) is not None:
                     pass  # what the round trips left in its history
@@ -692,7 +721,7 @@ def run(args) -> int:
         clock = node.get_clock()
         check_codec(clock)
         fill = part_fill(clock, loops, repeats)
-        serial = part_serialise(clock, loops, repeats)
+        serial = part_serialise(clock, loops, repeats, node)
         receipt = part_receipt(clock, loops, repeats)
         node.destroy_node()
     finally:

@@ -593,9 +593,15 @@ def part_dds(clock, round_trips: int, burst: int, repeats: int) -> dict:
             for key, end in ends.items():  # the take cost, from a burst
                 while end.taker.handle.take_message(end.cls, end.taker.raw) is not None:
                     pass  # what the round trips left in its history
+                end.got.clear()
                 for _ in range(burst):
                     end.send()
-                time.sleep(0.05 + burst * 50e-6)
+                # The executor's subscription of the same topic counts the echoes in (both readers
+                # are in this participant): once it has them all, so has the taker.
+                deadline = time.monotonic() + 5.0
+                while len(end.got) < burst and time.monotonic() < deadline:
+                    executor.spin_once(timeout_sec=0.05)
+                time.sleep(0.01)
                 takes = []
                 while True:
                     started = time.perf_counter()
@@ -608,7 +614,6 @@ def part_dds(clock, round_trips: int, burst: int, repeats: int) -> dict:
                           file=sys.stderr)
                 if takes:
                     take_cost[key].append(1e6 * float(np.median(takes)))
-                executor.spin_once(timeout_sec=0)  # the executor's subscription got the burst too
                 end.got.clear()
         executor.spin_once(timeout_sec=0.1)
     finally:

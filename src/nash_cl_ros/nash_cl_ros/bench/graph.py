@@ -249,7 +249,7 @@ def user_run(duration: float, domain: str) -> dict | None:
 
 def user_runs(pairs: int) -> None:
     print("\nthe default game through run_game (recorder on), as a user starts it; 2 s and 6 s alternating")
-    print(f"{'duration':>9} {'wall s':>8} {'startup_s':>10} {'shutdown_s':>11} {'sum':>6}")
+    print(f"{'duration':>9} {'wall s':>8} {'startup_s':>10} {'shutdown_s':>11} {'sum':>6} {'load 1 min':>11}")
     walls = {2.0: [], 6.0: []}
     sums = []
     for pair in range(pairs):
@@ -260,13 +260,14 @@ def user_runs(pairs: int) -> None:
             walls[duration].append(result["wall"])
             sums.append(result["startup_s"] + result["shutdown_s"])
             print(f"{duration:>8g}s {result['wall']:>8.2f} {result['startup_s']:>10.2f} {result['shutdown_s']:>11.2f} "
-                  f"{sums[-1]:>6.2f}", flush=True)
+                  f"{sums[-1]:>6.2f} {os.getloadavg()[0]:>11.2f}", flush=True)
     if sums:
         print(f"start-up + shut-down: median {np.median(sums):.2f} s over {len(sums)} runs (target <= 3 s)")
     if walls[2.0] and walls[6.0]:
         per_second = [(long - short) / 4.0 for short, long in zip(walls[2.0], walls[6.0])]
         print(f"lockstep with the recorder: {np.median(per_second):.2f} wall s per simulated s "
-              f"((wall of 6 s - wall of 2 s) / 4, each pair: {', '.join(f'{v:.2f}' for v in per_second)}; target < 1.0)")
+              f"((wall of 6 s - wall of 2 s) / 4, each pair: {', '.join(f'{v:.2f}' for v in per_second)}; target < 1.0; "
+              f"load average {' '.join(f'{v:.2f}' for v in os.getloadavg())})")
 
 
 LEARNING_EVERY = 10  # the decoupled series: run.learning_rate = control rate / 10

@@ -418,7 +418,6 @@ MODES = ("typed", "raw", "raw, bare")
 _MODE_TAG = {"typed": "typed", "raw": "raw", "raw, bare": "bare"}
 
 ECHO = r"""
-import sys
 import rclpy
 from rclpy.node import Node
 from nash_cl_ros.bench.messages import TYPES, CDR, message_class, echo_topics
@@ -461,7 +460,6 @@ class _Endpoint:
 
     def __init__(self, node, taker, name: str, mode: str, ping: str, pong: str, clock):
         from ..graph import topics
-        from ..graph.node_util import doubles, stamp
 
         self.name, self.mode = name, mode
         self.cls = message_class(name)
@@ -478,7 +476,7 @@ class _Endpoint:
         self.fill = fill
         self.bare = serialize_message_of(self.msg, fill, self.values)
         self.step = 0
-        self.doubles, self.stamp, self.clock = doubles, stamp, clock
+        self.clock = clock
 
     def send(self, sink: bool = False) -> None:
         """Fill or pack one message of the next step and publish it (the publish cost): on the
@@ -518,7 +516,7 @@ def serialize_message_of(msg, fill, values):
     return serialize_message(msg)
 
 
-def part_dds(clock, round_trips: int, burst: int, repeats: int) -> dict:
+def part_dds(round_trips: int, burst: int, repeats: int) -> dict:
     import rclpy
     from rclpy.context import Context
     from rclpy.node import Node
@@ -732,7 +730,7 @@ def run(args) -> int:
     finally:
         rclpy.try_shutdown(context=context)
     print(f"  ({_loadavg()})")
-    dds = part_dds(None, round_trips=100 if quick else 300, burst=200 if quick else 500, repeats=3 if quick else 7)
+    dds = part_dds(round_trips=100 if quick else 300, burst=200 if quick else 500, repeats=3 if quick else 7)
     print(f"\nsummary per type (ratios within this run; {_loadavg()}):")
     for name in TYPES:
         f, s, c, d = fill[name], serial[name], dds[name], receipt[name]

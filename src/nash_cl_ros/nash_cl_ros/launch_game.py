@@ -505,6 +505,7 @@ def run(args) -> int:
             "recording": out_dir if record else None,
             "finished": monitor.finished_wall is not None,
             "learning_steps": [int(d.step) for d in diagnostics],
+            "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],
             "startup_s": round(startup_s, 3),
@@ -513,6 +514,10 @@ def run(args) -> int:
         },
     )
     print(format_table(summary))
+    not_final = [i + 1 for i, d in enumerate(diagnostics) if not d.final]
+    if not_final:
+        print(f"run_game: warning: no final diagnostics of player(s) {not_final}: their rows are their last "
+              "checkpoints, from before the end of the run", file=sys.stderr)
     for i, d in enumerate(diagnostics):
         if len(d.theta_hat) and not d.identifier_identified:
             print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "

@@ -95,7 +95,7 @@ def realtime_reader_qos(writers: int = 1) -> QoSProfile:
     would let one player's sample push out another's, or a foreign burst a real sample,
     before the node takes them."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10 * max(1, writers), reliability=_REALTIME_RELIABILITY,
-                      durability=DurabilityPolicy.VOLATILE)
+                      durability=REALTIME_QOS.durability)  # a late joiner is handed each writer's newest sample
 
 
 def coordinator_takes_state(realtime: bool, num_players: int) -> bool:

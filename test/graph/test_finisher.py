@@ -73,3 +73,54 @@ def test_in_lockstep_a_take_error_ends_the_node(monkeypatch):
     monkeypatch.setattr(node_util, "make_executor", lambda context, events: _RaisingExecutor(finisher, fails=1))
     with pytest.raises(RuntimeError):
         finisher.spin()
+
+
+SUBSCRIBER = r"""
+import rclpy, sys
+from rclpy.node import Node
+from std_msgs.msg import Float64
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+rclpy.init()
+node = Node("silent_peer")
+qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+for i in range(3):
+    node.create_subscription(Float64, f"budget_{i}", lambda m: None, qos)
+print("ready", flush=True)
+rclpy.spin(node)
+"""
+
+
+def test_one_acknowledgement_budget_for_all_publishers_when_a_peer_is_frozen(ros_context):
+    """A matched reader that never acknowledges (a frozen or killed peer, still matched until its
+    lease runs out) holds a node's exit for the budget once, not once per publisher."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64
+
+    node = Node("finishing", context=ros_context)
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    publishers = [node.create_publisher(Float64, f"budget_{i}", qos) for i in range(3)]
+    peer = subprocess.Popen([sys.executable, "-c", SUBSCRIBER], stdout=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not all(p.get_subscription_count() >= 1 for p in publishers):
+            assert time.monotonic() < deadline, "the peer never matched"
+            time.sleep(0.05)  # polling a graph count, not waiting for a result
+        peer.send_signal(signal.SIGSTOP)
+        for publisher in publishers:
+            publisher.publish(Float64(data=1.0))
+        finisher = node_util.Finisher(node, ack_timeout=0.5, events_executor=False)
+        started = time.monotonic()
+        finisher.finish(0, publishers)
+        elapsed = time.monotonic() - started
+        assert finisher.done and 0.45 <= elapsed < 1.2, elapsed  # one 0.5 s budget; per publisher it was 1.5 s
+    finally:
+        peer.send_signal(signal.SIGCONT)
+        peer.kill()
+        peer.wait(10)
+        node.destroy_node()

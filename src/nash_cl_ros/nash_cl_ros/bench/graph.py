@@ -322,6 +322,40 @@ def run(args) -> int:
                 rate, used = last
                 print(f"  at {rate} Hz (late): CPU us per tick sum {sum(used.values()):.0f} of the "
                       f"{1e6 * os.cpu_count() / rate:.0f} that {os.cpu_count()} cores give", flush=True)
+    if "qos" in parts:
+        realtime_qos(quick)
     if "startup" in parts:
         user_runs(1 if quick else 3)
     return 0
+
+
+def realtime_qos(quick: bool) -> None:
+    """The realtime hot topics reliable (the graph's choice) against best effort, 2 players,
+    interleaved run by run at the same rates: late steps and the CPU per tick of every node."""
+    seconds = 2.0 if quick else 4.0
+    rates = (500, 1000) if quick else (500, 700, 1000)
+    repeats = 1 if quick else 2
+    print(f"\nrealtime QoS, 2 players ({seconds:g} s runs, {repeats} of each, interleaved): late steps %, CPU us per tick (sum)")
+    before = os.environ.get("NASH_CL_REALTIME_RELIABILITY")
+    try:
+        for rate in rates:
+            cells = {}
+            for _ in range(repeats):
+                for mode in ("reliable", "best_effort"):
+                    os.environ["NASH_CL_REALTIME_RELIABILITY"] = mode  # read by every node at import
+                    cpu = {}
+                    late = realtime_late_fraction(2, rate, seconds, cpu)
+                    cells.setdefault(mode, []).append((late, sum(cpu.values()) if cpu else float("nan")))
+            text = []
+            for mode, runs in cells.items():
+                lates = ", ".join("-" if late is None else f"{100 * late:.2f}" for late, _ in runs)
+                cpus = ", ".join(f"{c:.0f}" for _, c in runs)
+                text.append(f"{mode}: late {lates} %, CPU {cpus} us")
+            ratio = np.nanmedian([c for _, c in cells["best_effort"]]) / np.nanmedian([c for _, c in cells["reliable"]])
+            print(f"  {rate} Hz  " + "; ".join(text) + f"; CPU best effort / reliable {ratio:.2f} (load {os.getloadavg()[0]:.1f})",
+                  flush=True)
+    finally:
+        if before is None:
+            os.environ.pop("NASH_CL_REALTIME_RELIABILITY", None)
+        else:
+            os.environ["NASH_CL_REALTIME_RELIABILITY"] = before

@@ -15,7 +15,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("which", choices=sorted(BENCHMARKS), help="what to measure")
     parser.add_argument("--quick", action="store_true", help="fewer repetitions (smoke run)")
     parser.add_argument("--only", metavar="PART", action="append",
-                        help="graph: run only this part (round-trip, lockstep, realtime, startup; repeatable)")
+                        help="graph: run only this part (round-trip, lockstep, realtime, qos, startup; repeatable)")
 
 
 def run(args) -> int:

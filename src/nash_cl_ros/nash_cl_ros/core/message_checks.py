@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 from typing import Optional
 
-import numpy as np
 
 # Reasons, as counted in LearningDiagnostics / GameStatus / State and by run_game --json.
 WRONG_SIZE = "wrong_size"  # a vector or matrix of the wrong length for this game
@@ -31,8 +30,9 @@ DEFAULT_MAX_STEP_JUMP = 1000  # realtime default of the nodes' max_step_jump par
 
 
 def finite(values) -> bool:
-    """All values finite (an empty vector is)."""
-    return bool(np.isfinite(np.asarray(values, dtype=float)).all()) if len(values) else True
+    """All values finite (an empty vector is). Element by element, not through numpy: at the
+    few values of a message it is about 6x cheaper (bench messages), once per field taken."""
+    return all(map(math.isfinite, values))
 
 
 def check_vector(values, size: int) -> Optional[str]:

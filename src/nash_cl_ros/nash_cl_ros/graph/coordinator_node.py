@@ -25,7 +25,7 @@ from rclpy.node import Node
 
 from . import topics
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, stamp
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
 from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
 
 
@@ -102,12 +102,12 @@ class CoordinatorNode(Node):
         self.get_logger().info(f"{self.mode} coordinator of {self.N} players, {self.num_steps} steps")
 
     def _now(self) -> int:
-        return self.get_clock().now().nanoseconds
+        return now_ns(self.clock)
 
     def _on_weights(self, msg: ActorWeights):
         i = msg.player - 1
         reason = checks.check_player(msg.player, self.N) or checks.check_vector(msg.actor_weights, self.p) or \
-            checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+            checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.present[i]:
             if self.realtime:
                 if checks.check_realtime_step(msg.step, int(self.latest_step[i]), self.max_step_jump, self.jump_gates, ("weights", i)):
@@ -169,7 +169,7 @@ class CoordinatorNode(Node):
 
     def _on_state(self, msg: State):
         reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
-            msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+            msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.realtime and checks.check_realtime_step(
                 msg.step, self.last_state_step if self.last_state_step >= 0 else None, self.max_step_jump, self.jump_gates, "state"):
             reason = checks.STEP_JUMP

@@ -17,14 +17,22 @@ def doubles(values) -> array:
     return out
 
 
+def now_ns(clock) -> int:
+    """Now on ``clock`` in nanoseconds: the system time unless the clock follows /clock
+    (use_sim_time). ``time.time_ns()`` is what the node's clock reads then, at about a
+    tenth of ``clock.now()``'s cost (bench messages), which is paid per message."""
+    if getattr(clock, "ros_time_is_active", False):
+        return clock.now().nanoseconds
+    return time.time_ns()
+
+
 def stamp(header, clock) -> None:
     """header.stamp = now on ``clock`` (system time unless use_sim_time), set in place.
 
     Filling the existing Time avoids building two Python objects per message, which is
     measurable at thousands of messages a second.
     """
-    ns = clock.now().nanoseconds
-    header.stamp.sec, header.stamp.nanosec = divmod(ns, 1000000000)
+    header.stamp.sec, header.stamp.nanosec = divmod(now_ns(clock), 1000000000)
 
 
 def fill_diagnostics(msg, diag) -> None:

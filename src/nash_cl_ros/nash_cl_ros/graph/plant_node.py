@@ -17,7 +17,6 @@ import sys
 import time
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from nash_cl_msgs.msg import Control, GameStatus, State
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -25,7 +24,7 @@ from rosgraph_msgs.msg import Clock
 from . import topics
 from ..core.agents import PlantAgent
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, stamp
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
 from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
 
 
@@ -72,6 +71,9 @@ class PlantNode(Node):
         self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(self.realtime))
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        self.state_msg = State()
+        self.state_msg.header.frame_id = self.frame_id
+        self.clock_msg = Clock()
         self.create_subscription(Control, topics.CONTROL, self._on_control,
                                  topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
@@ -114,9 +116,8 @@ class PlantNode(Node):
 
     def _publish_state(self):
         t = self.plant.time
-        msg = State()
+        msg = self.state_msg  # reused: filling fields costs about half of building a State (bench messages)
         stamp(msg.header, self.clock)
-        msg.header.frame_id = self.frame_id
         msg.step = self.plant.step
         msg.time = t
         msg.x = doubles(self.plant.measured)  # the state plus the measurement noise, if any
@@ -124,10 +125,9 @@ class PlantNode(Node):
         if self.guard.rejections.counts:
             self.guard.fill(msg, conflicts=False)
         self.state_pub.publish(msg)
-        clock = Clock()
         seconds = int(t)
-        clock.clock = Time(sec=seconds, nanosec=int(round((t - seconds) * 1e9)) % 1000000000)
-        self.clock_pub.publish(clock)
+        self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = seconds, int(round((t - seconds) * 1e9)) % 1000000000
+        self.clock_pub.publish(self.clock_msg)
 
     def _on_control(self, msg: Control):
         # Checked before use: player number, size, finite values (a non-finite control is
@@ -136,7 +136,7 @@ class PlantNode(Node):
         reason = checks.check_player(msg.player, self.num_players)
         if reason is None:
             reason = checks.check_vector(msg.u, self.input_dims[i]) or checks.check_stamp(
-                msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+                msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None:
             if self.realtime:
                 if checks.check_realtime_step(msg.step, self.control_steps[i], self.max_step_jump, self.jump_gates, i):

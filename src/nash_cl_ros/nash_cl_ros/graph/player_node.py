@@ -31,7 +31,7 @@ from ..core.agents import PlayerAgent
 from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, fill_diagnostics, stamp
+from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, fill_diagnostics, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, \
     warn_unused_overrides
 
@@ -131,7 +131,7 @@ class PlayerNode(Node):
     def _state_refused(self, msg: State) -> bool:
         """Checks of a State (sizes, finite values, stamp), counted and warned about."""
         reason = checks.check_state(msg.x, msg.applied_controls, self.n, self.m_total, msg.time) or checks.check_stamp(
-            msg.header.stamp.sec, msg.header.stamp.nanosec, self.clock.now().nanoseconds)
+            msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason:
             self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
         return reason is not None
@@ -299,7 +299,7 @@ class PlayerNode(Node):
         if self.game_state == "waiting":
             self._join()
             return
-        now = self.get_clock().now().nanoseconds
+        now = now_ns(self.clock)
         if self.join_deadline is None:
             if self.count_publishers(self.checkpoint_topic) > 0:
                 self.join_deadline = now + int(self.checkpoint_wait * 1e9)
@@ -328,7 +328,7 @@ class PlayerNode(Node):
         bundle_step, bundle = self.latest_bundle
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
         # publish once a period, so a fresh one is at most one period plus delivery old).
-        now = self.clock.now().nanoseconds
+        now = now_ns(self.clock)
         if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.bundle_late_ns:
             self.late_steps += 1
         self._publish_control(state_step, x, t)

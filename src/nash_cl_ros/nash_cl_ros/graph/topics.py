@@ -23,12 +23,14 @@ LOCKSTEP_QOS = QoSProfile(
 )
 # Realtime traffic on the hot topics (state, control, actor_weights, bundle) means the latest
 # value: each writer keeps only its newest sample, so a reader that was cut off or joins late
-# is handed the newest one and never a backlog (a gap in the steps is a lost message). Reliable
-# rather than best effort: measured in `bench graph` the two hold the same control rates here
-# (README, "Realtime QoS"), and reliable keeps every reader of the lockstep profile (recorder,
-# replay, rosbag2 tools) matched. Transient local for the same reason and so that a late
-# joiner gets the newest sample at once. NASH_CL_REALTIME_RELIABILITY=best_effort is the
-# other way, for measuring it (readers then must be best effort too).
+# is handed the newest one and never a backlog (a gap in the steps is a lost message).
+# Reliable rather than best effort: `bench graph --only qos` (2 players, runs interleaved)
+# measured best effort 2-7 % cheaper in CPU per tick and neither under 1 % late above
+# 500 Hz (README, "Realtime QoS"); reliable keeps every reader that asks for reliable
+# (the recorder, replay, rosbag2 tools, the lockstep profile) matched. Transient local for
+# the same reason and so that a late joiner gets the newest sample at once.
+# NASH_CL_REALTIME_RELIABILITY=best_effort is the other way, for measuring it (every reader,
+# this module's included, is then best effort too).
 _REALTIME_RELIABILITY = (ReliabilityPolicy.BEST_EFFORT if os.environ.get("NASH_CL_REALTIME_RELIABILITY") == "best_effort"
                          else ReliabilityPolicy.RELIABLE)
 REALTIME_QOS = QoSProfile(

@@ -222,6 +222,8 @@ def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(host
     marks = dict((name, float(value)) for name, value in re.findall(r"(\S+) ([+-][0-9.]+)", timeline))
     for node in ("plant", "coordinator"):  # seen by run_game, which polls its children every 10 ms
         exits[node] = (0, finished + marks[f"exit:{node}"] - marks["finished_seen"])
+    # The recorder is stopped by run_game once the others have exited, and drains first.
+    exits["recorder (stopped after the others)"] = (0, finished + marks["all_exited"] - marks["finished_seen"])
     late = {name: round(at - finished, 3) for name, (_, at) in exits.items()}
     print(f"exits after finished (s): {late}")
     assert all(delay <= 2.0 for delay in late.values()), late

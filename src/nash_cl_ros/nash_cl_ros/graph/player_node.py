@@ -122,7 +122,7 @@ class PlayerNode(Node):
         missing = []
         if not self.state_seen:
             missing.append(f"the first state on {self.resolve_topic_name(topics.STATE)} (from the plant, which waits "
-                           "for all its subscribers)")
+                           "for all its subscribers, or a robot_bridge)")
         if not self.bundle_seen:
             missing.append(f"the first actor weights bundle on {self.resolve_topic_name(topics.BUNDLE)} (from the coordinator)")
         return " and ".join(missing) or None

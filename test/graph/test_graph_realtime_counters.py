@@ -12,7 +12,8 @@ from nash_cl_ros.graph import topics
 
 from graph_nodes import NAMESPACE, NodeProcess, Probe, ros_args
 
-RATE = 400.0  # Hz: the players' subscriptions keep 1000 samples, so a 4 s freeze overflows them
+RATE = 400.0  # Hz
+KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: its depth (topics.realtime_reader_qos) and the writer's one
 REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20"]
 INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
 
@@ -64,20 +65,20 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         assert second.late_steps - first.late_steps == second.step - first.step, (first, second)
         assert second.late_steps <= second.step
 
-        # lost_messages: player 1 frozen while the plant and the coordinator publish 1600 steps;
-        # its subscriptions (1000 samples, as the publishers' histories) cannot hold them all,
-        # so it sees gaps in the step numbers of state and bundle.
+        # lost_messages: player 1 frozen while the plant and the coordinator publish 800 steps;
+        # latest-value topics keep only the newest few for it, so it sees gaps in the step
+        # numbers of state and bundle: all but KEPT a topic are lost.
         before = probe.diagnostics[1][-1]
         nodes["player_1"].process.send_signal(signal.SIGSTOP)
         stopped_ns = time.time_ns()
         try:
-            # 1600 states and bundles published after the freeze, by their stamps (the probe may
+            # 800 states and bundles published after the freeze, by their stamps (the probe may
             # lag behind the plant and the coordinator on a loaded machine).
             def published_since_stop(messages):
                 return sum(1 for m in messages if _stamp_ns(m) > stopped_ns)
 
-            probe.until(lambda: published_since_stop(probe.states) >= 1600 and published_since_stop(bundles) >= 1600,
-                        what="1600 states and bundles while player 1 is frozen", processes=[nodes["plant"], nodes["coordinator"]])
+            probe.until(lambda: published_since_stop(probe.states) >= 800 and published_since_stop(bundles) >= 800,
+                        what="800 states and bundles while player 1 is frozen", processes=[nodes["plant"], nodes["coordinator"]])
         finally:
             nodes["player_1"].process.send_signal(signal.SIGCONT)
             resumed_ns = time.time_ns()
@@ -90,6 +91,11 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         probe.until(lambda: any(_stamp_ns(d) > settled_ns for d in probe.diagnostics[1]), what="player 1 back", processes=everyone)
         after = next(d for d in probe.diagnostics[1] if _stamp_ns(d) > settled_ns)
         lost = after.lost_messages - before.lost_messages
+        # The probe takes its topics one message at a time: once it has a state and a bundle
+        # stamped after `after`, it has taken every earlier one it was given.
+        probe.until(lambda: any(_stamp_ns(m) > _stamp_ns(after) for m in probe.states)
+                    and any(_stamp_ns(m) > _stamp_ns(after) for m in bundles), what="the probe past player 1's diagnostics",
+                    processes=everyone)
         # What was published between the two diagnostics, by step numbers (the probe itself may
         # miss some of them on a loaded machine, so counting what it received undercounts).
         def step_span(messages):
@@ -97,15 +103,14 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
             return max(steps) - min(steps) + 1 if steps else 0
 
         published_meanwhile = step_span(probe.states) + step_span(bundles)
-        # at least what overflowed one 1000-sample history per topic, no more than was published
-        # (measured: 1223 of 3207, i.e. all but the 2 x 1000 kept)
-        overflow = sum(max(count - 1000, 0) for count in during)
-        assert overflow >= 2 * (1600 - 1000) - 2 * 40, during
-        assert overflow - 2 * 40 <= lost <= published_meanwhile, (lost, during, published_meanwhile)
+        # at least all that was published during the freeze but KEPT a topic (the probe's own
+        # count of it may be short, never long), no more than was published in all
+        assert sum(during) - 2 * KEPT - 2 * 40 <= lost <= published_meanwhile, (lost, during, published_meanwhile)
 
         # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
-        # What it starts from is its first ActorWeights, published on joining; that topic is
-        # transient local with 1000 samples, so a late-matched subscriber still gets it.
+        # What it starts from is its first ActorWeights, published on joining (to a probe
+        # subscribed before it starts; the writer keeps only its newest, so a loaded probe may
+        # get a later one first).
         nodes["player_2"].stop(signal.SIGKILL)
         old_step = probe.last_step(2)
         weights = probe.subscribe(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
@@ -123,8 +128,9 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         probe.until(lambda: restarted(), timeout=150.0, what="the restarted player 2's weights",
                     processes=others + [nodes["player_2"]])
         first = restarted()[0]
-        assert first.step == 0 and list(first.actor_weights) == INITIAL.tolist(), (first.step, list(first.actor_weights))
-        assert old_step > 200  # a checkpoint would have continued from there
+        assert first.step < 40 < 200 < old_step, (first.step, old_step)  # a checkpoint would continue from old_step
+        if first.step == 0:
+            assert list(first.actor_weights) == INITIAL.tolist(), list(first.actor_weights)
     finally:
         # (stopped first: a player restarted from the initial weights into this running game
         # has been seen to diverge later; see the branch's note)

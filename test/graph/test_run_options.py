@@ -106,8 +106,10 @@ def test_a_node_alone_says_what_it_waits_for_and_gives_up(ros_domain, tmp_path):
 
 def test_a_player_alone_names_the_plant_and_the_coordinator(ros_domain):
     result = subprocess.run(
-        [str(ROOT / "scripts" / "player.sh"), "1", str(CONFIG), "--peer-timeout", "2", "--namespace", "/alone"],
+        [str(ROOT / "scripts" / "player.sh"), "1", str(CONFIG), "--peer-timeout", "3", "--namespace", "/alone",
+         "-p", "peer_report_period:=0.5"],
         capture_output=True, text=True, timeout=60)
     out = result.stdout + result.stderr
     assert result.returncode == 3, out
+    assert re.search(r"WARN.*player_1\]: waiting [0-9] s for the first state", out), out  # after 0.5 s, not 5
     assert "the first state on /alone/state" in out and "the first actor weights bundle on /alone/actor_weights_bundle" in out

@@ -26,7 +26,7 @@ from rclpy.node import Node
 from . import topics
 from ..core import message_checks as checks
 from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
-from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
+from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
 class CoordinatorNode(Node):
@@ -40,7 +40,7 @@ class CoordinatorNode(Node):
         self.final_timeout = declare_node_parameter(
             self, "final_timeout", 1.0, "Realtime: seconds to wait after finished for the players' final diagnostics.",
             0.0, 60.0)
-        self.peer_timeout = declare_peer_timeout(self)
+        self.peer_timeout, self.peer_report = declare_peer_wait(self)
         game, run = self.config.game, self.config.run
         self.N, self.p, self.n = game.num_players, game.basis_size, game.state_dim
         self.frame_id = game.name
@@ -90,7 +90,8 @@ class CoordinatorNode(Node):
         self.awaiting_final: set = set()  # realtime, after finished: players whose final diagnostics are due
         self.final_deadline_ns = None
         self.create_timer(0.05, self._check_final)
-        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
+                                  self.peer_report, self.peer_report)
         if self.realtime:
             self.create_timer(run.learning_every / run.rate, self._on_tick)  # one bundle per learning update
         players = {f"player_{i + 1}" for i in range(self.N)}

@@ -273,14 +273,20 @@ def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
     return config
 
 
-def declare_peer_timeout(node) -> float:
-    """``peer_timeout``: seconds a node waits for its peers at start-up (0: for ever)."""
+def declare_peer_wait(node) -> tuple[float, float]:
+    """``peer_timeout`` (seconds a node waits for its peers at start-up; 0: for ever) and
+    ``peer_report_period`` (how long before it says what it waits for, and how often)."""
     from .run_options import DEFAULT_PEER_TIMEOUT_S
 
-    return declare_node_parameter(
+    timeout = declare_node_parameter(
         node, "peer_timeout", DEFAULT_PEER_TIMEOUT_S,
-        "Seconds to wait at start-up for the game's other nodes before giving up with exit code 3 (0: for ever); "
-        "what is awaited is logged every 5 s.", 0.0, 1e9)
+        "Seconds to wait at start-up for the game's other nodes before giving up with exit code 3 (0: for ever).",
+        0.0, 1e9)
+    report = declare_node_parameter(
+        node, "peer_report_period", 5.0,
+        "Seconds of waiting for the game's other nodes after which, and then as often, a node says what it waits for.",
+        0.1, 3600.0)
+    return timeout, report
 
 
 def warn_unused_overrides(node) -> None:

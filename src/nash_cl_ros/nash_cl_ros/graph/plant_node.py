@@ -25,7 +25,7 @@ from . import topics
 from ..core.agents import PlantAgent
 from ..core import message_checks as checks
 from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
-from .params import declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, warn_unused_overrides
+from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
 class PlantNode(Node):
@@ -51,7 +51,7 @@ class PlantNode(Node):
             "coordinator in realtime or a one-player game, the recorder with record, plus extra_subscribers).",
             0, 10000,
         )
-        self.peer_timeout = declare_peer_timeout(self)
+        self.peer_timeout, self.peer_report = declare_peer_wait(self)
         self.frame_id = game.name
         run = self.config.run
         self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed)
@@ -80,7 +80,8 @@ class PlantNode(Node):
         self.started = False
         # Start-up only: poll the match count (10 ms, wall clock); the hot path has no timer.
         self._wait_timer = self.create_timer(0.01, self._try_start)
-        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
+                                  self.peer_report, self.peer_report)
         self.guard.watch(topics.CONTROL, {f"player_{i + 1}" for i in range(self.num_players)})
         warn_unused_overrides(self)
         self.get_logger().info(

@@ -32,7 +32,7 @@ from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
 from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, fill_diagnostics, stamp
-from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_timeout, run_node, \
+from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
     warn_unused_overrides
 
 
@@ -48,7 +48,7 @@ class PlayerNode(Node):
             "discovered, when the game is already running.",
             0.0, 3600.0,
         )
-        self.peer_timeout = declare_peer_timeout(self)
+        self.peer_timeout, self.peer_report = declare_peer_wait(self)
         game = self.config.game
         self.agent = PlayerAgent(self.config, index - 1)
         self.num_players, self.basis_size = game.num_players, game.basis_size
@@ -108,7 +108,8 @@ class PlayerNode(Node):
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
         self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
         self.guard.watch(topics.BUNDLE, {"coordinator"})
-        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT))
+        self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
+                                  self.peer_report, self.peer_report)
         warn_unused_overrides(self)
         self.get_logger().info(
             f"player {index} of {self.num_players} ({run.mode}), p = {self.basis_size}, "

@@ -108,11 +108,11 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         assert sum(during) - 2 * KEPT - 2 * 40 <= lost <= published_meanwhile, (lost, during, published_meanwhile)
 
         # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
-        # What it starts from is its first ActorWeights, published on joining (to a probe
-        # subscribed before it starts; the writer keeps only its newest, so a loaded probe may
-        # get a later one first).
+        # What it starts from is its first ActorWeights, published on its first bundle after
+        # joining (to a probe subscribed before it starts).
         nodes["player_2"].stop(signal.SIGKILL)
         old_step = probe.last_step(2)
+        old_actor = np.array(probe.diagnostics[2][-1].actor_weights)
         weights = probe.subscribe(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
         restarted_ns = time.time_ns()
         args = ros_args(params=REALTIME + ["checkpoint_wait:=2.0"]) + [
@@ -128,12 +128,26 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         probe.until(lambda: restarted(), timeout=150.0, what="the restarted player 2's weights",
                     processes=others + [nodes["player_2"]])
         first = restarted()[0]
-        assert first.step < 40 < 200 < old_step, (first.step, old_step)  # a checkpoint would continue from old_step
-        if first.step == 0:
-            assert list(first.actor_weights) == INITIAL.tolist(), list(first.actor_weights)
+        # From the initial weights (a checkpoint would have continued the learned ones), and
+        # numbered on from its predecessor's last, so that the coordinator shares them.
+        # (The probe may miss the very first, step for step: the writer keeps only its newest.)
+        assert first.step > old_step > 200, (first.step, old_step)
+
+        def nearer_initial(actor):
+            actor = np.asarray(actor)
+            return np.abs(actor - INITIAL).max() < np.abs(actor - old_actor).max()
+
+        assert nearer_initial(first.actor_weights), (list(first.actor_weights), old_actor)
+        shared = []
+
+        def shared_rows():
+            shared[:] = [b for b in bundles if b.source_steps[1] >= first.step]
+            return shared
+
+        probe.until(shared_rows, what="a bundle with the restarted player 2's weights", processes=others + [nodes["player_2"]])
+        assert nearer_initial(shared[0].actor_weights[3:6]), (list(shared[0].actor_weights), old_actor)
     finally:
-        # (stopped first: a player restarted from the initial weights into this running game
-        # has been seen to diverge later; see the branch's note)
+        # (the restarted player first: it joined last)
         codes = {name: nodes[name].stop() for name in ("player_2", "player_1", "plant", "coordinator") if name in nodes}
         silent.destroy()
         probe.close()

@@ -98,6 +98,11 @@ class PlayerAgent:
         self.learning = LearnerState(critic[None].copy(), gamma[None].copy(), actor[None].copy())
         self.step = int(step)
 
+    def continue_from(self, step: int) -> None:
+        """Count the updates on from ``step``, the learning state unchanged (a player that
+        starts afresh in a running game continues the game's count for it)."""
+        self.step = max(self.step, int(step))
+
     def _checked_bundle(self, all_actor) -> np.ndarray:
         all_actor = np.asarray(all_actor, dtype=float).reshape(self.game.num_players, self.game.basis_size).copy()
         all_actor[self.player] = self.actor_weights  # own row: always the exact local weights

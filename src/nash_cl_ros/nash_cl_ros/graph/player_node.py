@@ -268,6 +268,8 @@ class PlayerNode(Node):
             weights = np.array(msg.actor_weights).reshape(self.num_players, self.basis_size)
             self.latest_bundle = (msg.step, weights)
             self.latest_bundle_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+            if self.count_pending:
+                self._continue_count(msg)
 
     def _on_checkpoint(self, msg: LearningDiagnostics):
         # The latched newest checkpoint of this player (depth 1); join on the next tick.
@@ -308,13 +310,30 @@ class PlayerNode(Node):
             self.get_logger().warning(
                 f"no checkpoint of this player arrived within {self.checkpoint_wait:g} s of finding the coordinator; "
                 "starting from the initial weights")
+            self.count_pending = True
             self._join()
 
     game_state = None
 
+    count_pending = False  # started from the initial weights into a running game (see _continue_count)
+
     def _join(self):
         self.joined = True
         self._join_timer.cancel()
+        if not self.count_pending:
+            self._publish_weights()
+
+    def _continue_count(self, bundle: ActorWeightsBundle):
+        """Started from the initial weights into a running game: the count of this player's
+        updates continues the coordinator's (the bundle's source step for it). Counted from 0,
+        its weights would be older by their step than the last ones the coordinator holds
+        of its predecessor, which it would go on sharing: the others would learn against an
+        actor this player no longer has (a run was seen to diverge that way)."""
+        i = self.index - 1
+        if bundle.present[i]:
+            self.agent.continue_from(int(bundle.source_steps[i]) + 1)
+            self.get_logger().info(f"the count of this player's updates continues from step {self.agent.step}")
+        self.count_pending = False
         self._publish_weights()
 
     def _on_lost(self):
@@ -323,7 +342,7 @@ class PlayerNode(Node):
     def _on_tick(self):
         # Created with the node, not in a callback (entities made inside a callback change the
         # executor's wait set under it); idle until joined.
-        if not self.joined or self.latest_state is None or self.latest_bundle is None:
+        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None:
             return  # nothing to act on yet (not a step)
         state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle

@@ -162,5 +162,6 @@ def test_a_game_without_a_reference_runs_with_a_one_line_warning(tmp_path):
     target.write_text(yaml.safe_dump(document))
     code, out, err = run_cli(["simulate", "--config", str(target)])
     assert code == 0, err
-    lines = [line for line in err.splitlines() if line.strip()]
+    # (the shortened run may also say that it had not settled: a line of its own)
+    lines = [line for line in err.splitlines() if line.strip() and "had not settled" not in line]
     assert len(lines) == 1 and lines[0].startswith("warning: no ideal weights for three_player_lq: game.A:"), lines

@@ -114,12 +114,6 @@ def test_simulation_is_deterministic_across_processes(tmp_path):
     assert np.array_equal(np.array([p["actor_weights"] for p in other["players"]]), here.final_learner.actor)
 
 
-def test_divergence_is_reported_not_returned_as_nan():
-    config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0})
-    with pytest.raises(FloatingPointError, match="non-finite"):
-        Simulator(config).run()
-
-
 def test_an_open_loop_unstable_three_player_lq_game_is_learned(tmp_path):
     from test_references import _unstable_three_player
 

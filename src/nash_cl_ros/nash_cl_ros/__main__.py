@@ -6,6 +6,7 @@ import importlib
 import sys
 import warnings
 
+from .core.divergence import DivergedError
 from .core.errors import ConfigError
 
 # command -> (module that defines add_arguments(parser) and run(args) -> int, help)
@@ -33,16 +34,19 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     with warnings.catch_warnings():  # a RuntimeWarning of the core (no ideal weights, ...) as one line
         warnings.showwarning = _one_line_warning
-        return _run(modules[args.command], args)
+        return _run(modules[args.command], args, args.command)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
     print(f"warning: {message}", file=sys.stderr)
 
 
-def _run(module, args) -> int:
+def _run(module, args, command: str) -> int:
     try:
         return int(module.run(args) or 0)
+    except DivergedError as exc:  # a run that left its bounds: an outcome, said in one line
+        print(f"{command}: DIVERGED: {exc}", file=sys.stderr)
+        return 1
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.config import load_params_file
+from ..core.divergence import Divergence, DivergedError
 from ..core.errors import ConfigError
 from ..core.best_response import ShootingSettings
 from ..core.nash_gap import (
@@ -64,11 +65,15 @@ def _recording_weights(source: str, config):
 def _json_weights(source: str):
     try:
         document = json.loads(Path(source).read_text())
-        return [p["actor_weights"] for p in document["players"]]
+        weights = [p["actor_weights"] for p in document["players"]]
+        diverged = document.get("diverged")
     except OSError as exc:
         raise ConfigError("--weights", f"cannot read {source}: {exc.strerror}") from None
     except (ValueError, KeyError, TypeError):
         raise ConfigError("--weights", f"{source} is not a `simulate --json` file (players[].actor_weights)") from None
+    if diverged:
+        raise DivergedError(Divergence.from_dict(diverged))  # the run of that file: its weights are no policy
+    return weights
 
 
 def load_weights(source: str, config_path):
@@ -81,7 +86,10 @@ def load_weights(source: str, config_path):
     game = config.game.build()
     if source == "learned":
         progress(f"simulating {config.run.duration:g} s of {config.game.name} for the learned weights")
-        weights = Simulator(config).run().final_learner.actor
+        trajectory = Simulator(config).run()
+        if trajectory.diverged is not None:
+            raise DivergedError(trajectory.diverged)  # no policy to measure
+        weights = trajectory.final_learner.actor
     elif source == "initial":
         weights = [p.actor_initial for p in config.players]
     elif source == "ideal":

@@ -11,7 +11,7 @@ from ..core.references import ideal_weights
 from ..core.identifier import identifier_warnings
 from ..core.progress import ProgressLine, progress_text
 from ..core.simulator import Simulator
-from ..core.summary import format_table, summarize, write_json
+from ..core.summary import format_table, summarize, unsettled_warning, write_json
 
 
 def add_arguments(parser) -> None:
@@ -28,7 +28,8 @@ def add_arguments(parser) -> None:
         help="baseline only: add A * sum_k sin(w_k t) (w = 1, 3.7, 7.3, 11.1 rad/s) to every input for the first half of the run",
     )
     parser.add_argument("--measurement-noise", type=float, metavar="SIGMA", help="override run.measurement_noise")
-    parser.add_argument("--json", metavar="FILE", help="write the summary as JSON")
+    parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (with \"diverged\": null, or where the run left its bounds)")
+    parser.add_argument("--quiet", action="store_true", help="no progress line")
     parser.add_argument("--nash-gap", action="store_true",
                         help="also print each player's gain from deviating alone (eps-Nash) for the learned weights")
 
@@ -48,7 +49,7 @@ def run(args) -> int:
         print(compare_with_baseline(config, _baseline(config, args.probing)))
         return 0
     simulator = Simulator(config)
-    line = ProgressLine(stream=sys.stderr)  # a terminal only; nothing when piped
+    line = ProgressLine(stream=sys.stderr, enabled=False if args.quiet else None)  # a terminal only; nothing when piped
     trajectory = simulator.run(progress=_progress(line, config, simulator.game) if line.enabled else None)
     line.done()
     summary = summarize(
@@ -56,8 +57,17 @@ def run(args) -> int:
         trajectory.final_state, trajectory.steps * config.run.time_step, trajectory.steps, trajectory.wall_time_s,
         cx=trajectory.cx[-1], extra={"integrator": config.run.integrator},
         theta_hat=None if trajectory.final_identifiers is None else [None if s is None else s.theta for s in trajectory.final_identifiers],
+        diverged=trajectory.diverged, settle_rate=trajectory.settle_rate, settled=trajectory.settled,
     )
+    if trajectory.diverged is not None:  # an outcome, not a result: one line, no table
+        print(f"simulate: DIVERGED: {trajectory.diverged.line()}", file=sys.stderr)
+        if args.json:
+            write_json(summary, args.json)
+        return 1
     print(format_table(summary))
+    warning = unsettled_warning(summary)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     for line in identifier_warnings(trajectory.final_identifiers):
         print(f"warning: {line}", file=sys.stderr)
     if args.json:

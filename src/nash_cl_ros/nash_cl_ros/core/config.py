@@ -19,6 +19,7 @@ from .errors import ConfigError
 from .game import Game
 from .learner import LearnerGains
 from .models import make_model, matrix_param
+from .settling import SETTLE_TOLERANCE
 
 INTEGRATORS = ("euler", "rk4")
 MODES = ("lockstep", "realtime")
@@ -324,6 +325,9 @@ class RunSettings:
     learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None: the control rate
     measurement_noise: float = 0.0  # standard deviation added to the published state
     noise_seed: int = 0
+    state_bound: float = 0.0  # |x|_inf beyond which the run has diverged; 0: from the game (core.divergence)
+    weight_bound: float = 0.0  # |W_c|, |W_a| beyond which the run has diverged; 0: from the game
+    settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.settling
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
@@ -340,6 +344,9 @@ class RunSettings:
             measurement_noise=_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
             noise_seed=_integer(params, "noise_seed", f"{prefix}.noise_seed", default=0),
             learning_rate=None if learning in (None, 0, 0.0) else _number(params, "learning_rate", f"{prefix}.learning_rate", positive=True),
+            state_bound=_number(params, "state_bound", f"{prefix}.state_bound", default=0.0, nonnegative=True),
+            weight_bound=_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
+            settle_tolerance=_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
         )
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate

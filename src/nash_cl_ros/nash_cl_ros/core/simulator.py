@@ -13,10 +13,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import GameConfig
+from .divergence import Divergence, RunBounds
 from .errors import ConfigError
 from .game import Game
 from .identifier import ExcitationSignal, Identifier
 from .learner import Learner, LearnerState, drift_regressor_at
+from .settling import SettleMeter
+
+CHECK_EVERY = 8  # steps between checks of the run's bounds (core.divergence), and at the last
 
 
 def initial_learner_state(config: GameConfig, players=None) -> LearnerState:
@@ -95,6 +99,17 @@ class Trajectory:
     identifier_lambda_min: np.ndarray | None = None
     excitation_active: np.ndarray | None = None
     final_identifiers: list | None = None  # IdentifierStatus per player (None where it knows f)
+    # The run's outcome: None when it finished, else where it left its bounds (the arrays then
+    # end at that time, final_* hold the values that left them).
+    diverged: Divergence | None = None
+    # Per player, the largest weight rate over the last tenth of the run and whether it was
+    # below run.settle_tolerance (core.settling).
+    settle_rate: np.ndarray | None = None
+    settled: np.ndarray | None = None
+
+    @property
+    def t_final(self) -> float:
+        return float(self.time[-1]) if len(self.time) else 0.0
 
 
 class Simulator:
@@ -129,31 +144,32 @@ class Simulator:
         state = np.array(run.initial_state, dtype=float)
         learner_state = initial_learner_state(self.config)
         samples = {key: [] for key in SAMPLED}
+        bounds, settle = RunBounds.of(self.config), SettleMeter(self.game.num_players, steps * h)
+        diverged = None
         started = time.perf_counter()
-        # A diverging run overflows on the way; the check below reports it as an error (numpy's
+        # A diverging run may overflow before a check sees it; the check reports it (numpy's
         # overflow warnings before it would only be noise).
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(steps + 1):
                 t = k * h
+                if k % CHECK_EVERY == 0 or k == steps:
+                    diverged = bounds.check_state(t, state) or bounds.check_learning(
+                        t, learner_state.critic, learner_state.gamma, learner_state.actor)
                 xdot, evaluation, controls = self.derivatives(t, state, learner_state)
-                if k % every == 0 or k == steps:
+                if k % every == 0 or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     if progress is not None:
                         progress(t, evaluation.delta[:, 0], learner_state.critic)
-                if k == steps:
+                if k == steps or diverged:
                     break
+                settle.observe(t, evaluation.rate.critic, evaluation.rate.actor)
                 if run.integrator == "euler":
                     state = state + h * xdot
                     learner_state.flat += h * evaluation.rate.flat  # in place: this loop owns the state
                 else:
                     state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
-                # One sum propagates any inf or NaN, and a non-finite value never turns finite again,
-                # so a check every 64 steps and at the end catches every divergence (within 64 steps).
-                if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
-                    state.sum() + learner_state.critic.sum() + learner_state.actor.sum() + learner_state.gamma.sum()
-                ):
-                    raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state or weights); reduce run.time_step or the gains")
-        return _trajectory(samples, steps, time.perf_counter() - started, state, learner_state)
+        return _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
+                           settle, run.settle_tolerance)
 
     def _steps(self, duration, record_every) -> tuple[int, int]:
         h = self.config.run.time_step
@@ -224,10 +240,16 @@ class Simulator:
         N, m = game.num_players, game.max_input_dim
         samples = {key: [] for key in SAMPLED + ("theta", "lambda_min", "excitation")}
         previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk) of the last step
+        bounds, settle = RunBounds.of(self.config), SettleMeter(N, steps * h)
+        diverged = None
         started = time.perf_counter()
         with np.errstate(over="ignore", invalid="ignore"):
             for k in range(steps + 1):
                 t = k * h
+                if k % CHECK_EVERY == 0 or k == steps:
+                    diverged = bounds.check_state(t, state) or bounds.check_learning(
+                        t, learner_state.critic, learner_state.gamma, learner_state.actor,
+                        [e.theta for e in distinct] if distinct else None)
                 if previous is not None:
                     for identifier in distinct:
                         identifier.observe(previous[0], previous[1], previous[2], measured)
@@ -245,7 +267,7 @@ class Simulator:
                     for row, i in enumerate(identified):
                         theta[row] = identifiers[i].theta
                 evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
-                if k % every == 0 or k == steps:
+                if k % every == 0 or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     status = [None if e is None else e.status() for e in identifiers]
                     samples["theta"].append(np.array([np.full(q, np.nan) if st is None else st.theta for st in status]))
@@ -253,8 +275,9 @@ class Simulator:
                     samples["excitation"].append(np.array([False if st is None else st.excitation_active for st in status]))
                     if progress is not None:
                         progress(t, evaluation.delta[:, 0], learner_state.critic)
-                if k == steps:
+                if k == steps or diverged:
                     break
+                settle.observe(t, evaluation.rate.critic, evaluation.rate.actor)
                 if noise.sigma == 0.0:  # the players measure the true state: one g u serves both
                     effect = game.input_effect(terms, controls)
                     state = state + h * (terms.drift[0] + effect)  # = state_derivative, term for term
@@ -266,11 +289,8 @@ class Simulator:
                     identifier.advance(h)
                 previous = (measured, regressor, effect)
                 measured = noise.measure(state)
-                if (k % 64 == 63 or k == steps - 1) and not math.isfinite(
-                    state.sum() + learner_state.flat.sum() + sum(float(e.theta.sum()) for e in distinct)
-                ):
-                    raise FloatingPointError(f"the closed loop diverged at t = {t + h:.6g} s (non-finite state, weights or theta_hat); reduce run.time_step or the gains")
-        trajectory = _trajectory(samples, steps, time.perf_counter() - started, state, learner_state)
+        trajectory = _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
+                                 settle, run.settle_tolerance)
         if identified:
             trajectory.theta = np.array(samples["theta"])
             trajectory.identifier_lambda_min = np.array(samples["lambda_min"])
@@ -279,13 +299,15 @@ class Simulator:
         return trajectory
 
 
-def _trajectory(samples, steps, wall, state, learner_state) -> Trajectory:
+def _trajectory(samples, steps, wall, state, learner_state, diverged, settle, tolerance) -> Trajectory:
     stacked = {key: np.array(samples[key]) for key in SAMPLED}
+    settle_rate, settled = settle.result(learner_state.critic, tolerance)
     return Trajectory(
         time=stacked["time"], state=stacked["state"], controls=stacked["controls"],
         critic=stacked["critic"], actor=stacked["actor"], gamma_norm=stacked["gamma_norm"],
         bellman_error=stacked["delta"], cx=stacked["cx"], rank=stacked["rank"],
         steps=steps, wall_time_s=wall, final_state=state, final_learner=learner_state,
+        diverged=diverged, settle_rate=settle_rate, settled=settled & (diverged is None),
     )
 
 

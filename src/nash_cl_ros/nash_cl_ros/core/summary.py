@@ -13,9 +13,13 @@ def true_drift_parameters(game):
     return None if theta is None else np.asarray(theta, dtype=float)
 
 
-def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None, theta_hat=None) -> dict:
+def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None, theta_hat=None,
+              diverged=None, settle_rate=None, settled=None) -> dict:
     """Learned weights against W_i* where known; errors are max-abs and relative 2-norm.
-    ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta."""
+    ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta.
+    ``diverged``: the run's core.divergence.Divergence, or None when it finished;
+    ``settle_rate[i]``, ``settled[i]``: player i's largest weight rate over the last tenth of
+    the run and whether it was below run.settle_tolerance (core.settling), None where unknown."""
     from .references import ideal_weights  # scipy: only once there is a result to compare
 
     ideal = ideal_weights(config.game, game)
@@ -33,6 +37,8 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
             "cx": None if cx is None else float(cx[i]),
             "theta_hat": None,
             "theta_error": None,
+            "settled": None if settled is None or settled[i] is None else bool(settled[i]),
+            "settle_rate": None if settle_rate is None or settle_rate[i] is None else float(settle_rate[i]),
         }
         estimate = None if theta_hat is None else theta_hat[i]
         if estimate is not None and len(estimate):
@@ -55,6 +61,8 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
         "basis": game.bases[0].names(),
         "players": players,
         "theta": None if theta is None else [float(v) for v in theta],
+        "diverged": None if diverged is None else diverged.as_dict(),
+        "settle_tolerance": float(config.run.settle_tolerance),
     }
     result.update(extra or {})
     return result
@@ -81,7 +89,20 @@ def format_table(summary: dict) -> str:
             lines.append(f"{'':>6}  {'c_x':8} {entry['cx']:.4e}")
         if entry.get("theta_hat") is not None:
             lines.append(f"{'':>6}  {'theta^':8} {_fmt(entry['theta_hat']):<40} {err('theta_error'):>12}")
+        if entry.get("settled") is not None:
+            verdict = "yes" if entry["settled"] else "NO, still learning"
+            lines.append(f"{'':>6}  {'settled':8} {verdict} (max |dW/dt| over the last 10 % of the run "
+                         f"{entry['settle_rate']:.2e}/s, tolerance {summary['settle_tolerance']:g} x max(1, |W_c|))")
     return "\n".join(lines)
+
+
+def unsettled_warning(summary: dict) -> str | None:
+    """One line naming the players still learning at the end, or None."""
+    players = [entry["player"] for entry in summary["players"] if entry.get("settled") is False]
+    if not players:
+        return None
+    return (f"player(s) {players} had not settled by the end of the run (still learning): the table is not a "
+            "converged result; a longer run.duration helps")
 
 
 def write_json(summary: dict, path) -> None:

@@ -19,7 +19,7 @@ def write_diverging_game(path, eta_a1=DIVERGING_ETA_A1, **run):
                 "initial_state": [1.0, -1.0], "record_every": 10, **run}
     document = {"/**": {"ros__parameters": {
         "game": {"name": "unstable_lq", "model": "linear", "num_players": 2, "state_dim": 2, "input_dims": [1, 1],
-                 "basis_degrees": [2], "A": A,
+                 "basis_degrees": [2], "A": list(A),
                  "player_1": {"B": [1.0, 0.0], "Q": [2.0, 0.0, 0.0, 1.0], "R": [1.0, 0.5]},
                  "player_2": {"B": [0.5, 1.0], "Q": [1.0, 0.0, 0.0, 2.0], "R": [0.5, 1.0]}},
         "run": settings}}}
@@ -27,7 +27,7 @@ def write_diverging_game(path, eta_a1=DIVERGING_ETA_A1, **run):
         document[f"/**/player_{i}"] = {"ros__parameters": {"learner": {
             "eta_c1": 1.0, "eta_c2": 1.0, "eta_a1": float(eta_a1), "eta_a2": 0.01, "beta": 1.0, "nu": 0.005,
             "gamma_max": 10000.0, "gamma_initial": 100.0,
-            "critic_initial": INITIAL_WEIGHTS, "actor_initial": INITIAL_WEIGHTS,
+            "critic_initial": list(INITIAL_WEIGHTS), "actor_initial": list(INITIAL_WEIGHTS),
             "extrapolation": {"kind": "grid", "low": [-1.0, -1.0], "high": [1.0, 1.0], "counts": [5, 5]}}}}
     path.write_text(yaml.safe_dump(document))
     return path

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ActorWeightsBundle.msg"
   "msg/LearningDiagnostics.msg"
   "msg/GameStatus.msg"
+  "msg/Divergence.msg"
   DEPENDENCIES std_msgs
 )
 

@@ -102,7 +102,7 @@ def test_a_finished_run_has_a_null_diverged_and_nash_gap_refuses_the_weights_of_
 
 
 def test_a_time_step_the_laws_cannot_take_ends_as_a_divergence_of_the_weights_not_a_nan():
-    config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0})
+    config = load_params_file(TWO_PLAYER, {"time_step": 0.5, "duration": 200.0, "step_check": "warn"})
     trajectory = Simulator(config).run()
     d = trajectory.diverged
     assert d is not None and math.isfinite(d.time) and not d.value <= d.bound

@@ -7,7 +7,7 @@ uint64 step
 float64 time
 # Synchronisation mode: "lockstep" (every step waits for all players) or "realtime".
 string mode
-# "waiting" (for players to appear), "running" or "finished".
+# "waiting" (for players to appear), "running", "finished" or "diverged" (see `diverged`).
 string state
 # Number of players N in the game.
 uint32 num_players
@@ -22,3 +22,6 @@ uint64[] rejected_counts
 # Publishers on a stream other than its own source ("topic: node (gid)"): actor_weights of
 # player i from a node other than player_i, a second state publisher, a second coordinator.
 string[] source_conflicts
+# With state "diverged": the Divergence that ended the run (one entry; empty otherwise). Every
+# node stops on it and exits with code 1.
+Divergence[] diverged

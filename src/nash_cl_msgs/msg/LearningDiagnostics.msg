@@ -51,3 +51,10 @@ string[] source_conflicts
 # the coordinator's "finished"; lockstep: the diagnostics of the last step). The coordinator
 # ends a realtime run once every present player's final diagnostics are in.
 bool final
+# Empty, or the one Divergence that ended this player's run (its weights, gain or theta_hat, or
+# the state it took, left their bounds); these diagnostics are then its last.
+Divergence[] diverged
+# The largest max(|dW_c/dt|, |dW_a/dt|) over the last tenth of the run so far (1/s; 0 before it
+# begins), and whether it stays below run.settle_tolerance x max(1, |W_c|): a settled player.
+float64 settle_rate
+bool settled

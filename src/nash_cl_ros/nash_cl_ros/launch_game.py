@@ -32,8 +32,11 @@ import numpy as np
 from .core.config import load_params_file
 from .core.errors import ConfigError
 from .core.progress import ProgressLine, progress_text
-from .core.summary import format_table, summarize, write_json
+from .core.step_limit import check_graph_learning_step
+from .core.divergence import Divergence
+from .core.summary import format_table, summarize, unsettled_warning, write_json
 from .graph.dds import use_discovery, use_graph_profiles
+from .graph.node_util import DIVERGED_EXIT
 from .graph.run_options import RunOptions, add_run_options
 
 
@@ -168,6 +171,7 @@ class Monitor:
         self.max_step = None if config is None else (
             2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_steps)
         self.refused_states = 0
+        self.diverged = None  # the nash_cl_msgs/Divergence that ended the run, from status or diagnostics
         self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
         # The result: the coordinator's latched last learning state of each player (transient
@@ -193,12 +197,16 @@ class Monitor:
     def _on_status(self, msg):
         self.received += 1
         self.status = msg
+        if msg.state == "diverged" and len(msg.diverged) and self.diverged is None:
+            self.diverged = msg.diverged[0]
         if msg.state == "finished" and self.finished_wall is None:
             self.finished_wall = time.perf_counter()
             self.finished_time = time.time()
 
     def _on_diag(self, msg):
         self.received += 1
+        if len(msg.diverged) and self.diverged is None:
+            self.diverged = msg.diverged[0]
         i = msg.player - 1
         if 0 <= i < len(self.diagnostics) and (self.diagnostics[i] is None or msg.step >= self.diagnostics[i].step):
             self.diagnostics[i] = msg
@@ -316,9 +324,12 @@ def run(args) -> int:
     try:
         config = load_params_file(config_path, overrides)  # fail fast, before any process
         game = config.game.build()
+        step_warning = check_graph_learning_step(config, game)  # a learning step the laws cannot take
     except ConfigError as exc:
         print(f"run_game: error: {exc}", file=sys.stderr)
         return 2
+    if step_warning:
+        print(f"run_game: warning: {step_warning}", file=sys.stderr)
     N, run_settings = config.game.num_players, config.run
     realtime = run_settings.mode == "realtime"
     namespace = options.namespace = options.resolved_namespace()
@@ -403,19 +414,27 @@ def run(args) -> int:
         while not interrupted and not failed:
             # Once finished, look at the processes often: their exits are the run's end.
             monitor.spin_for(0.1 if monitor.finished_wall is None else 0.01)
+            # One look at every process per pass, and every decision below from that look: a
+            # process that exits while they are made is seen on the next pass, never missed
+            # (its exit mark with it).
+            exit_codes = {child.name: child.poll() for child in children}
             for child in children:
-                code = child.poll()
+                code = exit_codes[child.name]
                 if code is not None:
                     marks.setdefault(f"exit:{child.name}", time.time())
-                if code is not None and child.name != "recorder" and code != 0 and child not in failed:
+                if code not in (0, None) and child not in failed:
                     failed.append(child)
-                elif code is not None and child.name == "recorder" and code != 0 and child not in failed:
-                    failed.append(child)
+            if failed and monitor.diverged is None:
+                monitor.spin_for(0.5)  # a node that stopped on a divergence: its word may still be on the way
+            if monitor.diverged is not None:  # the run's end: the nodes stop by themselves, with DIVERGED_EXIT
+                failed = [c for c in failed if exit_codes[c.name] != DIVERGED_EXIT]
+                if monitor.finished_wall is None:
+                    monitor.finished_wall = time.perf_counter()
             if failed:
                 break
             graph = [c for c in children if c.name != "recorder"]
             now = time.perf_counter()
-            if monitor.finished_wall is None and all(c.poll() == 0 for c in graph):
+            if monitor.finished_wall is None and all(exit_codes[c.name] == 0 for c in graph):
                 marks["graph_exited"] = time.time()  # a `finished` this launcher did not see
                 break
             if monitor.finished_wall is not None:
@@ -425,7 +444,7 @@ def run(args) -> int:
                     else:
                         print(progress_line(monitor, ideal, run_settings.duration), flush=True)
                 final_line_printed = True
-                running = [c.name for c in graph if c.poll() is None]
+                running = [c.name for c in graph if exit_codes[c.name] is None]
                 if not running:
                     marks["graph_exited"] = time.time()
                     break
@@ -472,8 +491,15 @@ def run(args) -> int:
         print(f"run_game: recorded to {out_dir}")
     diagnostics = [f if f is not None else d for f, d in zip(monitor.final, monitor.diagnostics)]
     state = monitor.state
+    diverged = None if monitor.diverged is None else Divergence(
+        monitor.diverged.time, f"{monitor.diverged.node}: {monitor.diverged.what}", monitor.diverged.value, monitor.diverged.bound)
     if any(d is None for d in diagnostics) or state is None:
-        print("run_game: no result (the graph did not run)", file=sys.stderr)
+        if diverged is not None:  # it diverged before every player had reported a learning state
+            print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr)
+            if args.json:
+                write_json({"diverged": diverged.as_dict(), "players": None}, args.json)
+        else:
+            print("run_game: no result (the graph did not run)", file=sys.stderr)
         return 130 if interrupted else 1
     p = config.game.basis_size
     critic = np.array([np.asarray(d.critic_weights) for d in diagnostics]).reshape(N, p)
@@ -498,6 +524,8 @@ def run(args) -> int:
         config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],
         theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
+        diverged=diverged, settle_rate=[d.settle_rate for d in diagnostics],
+        settled=[d.settled if d.final else None for d in diagnostics],
         extra={
             "mode": run_settings.mode,
             "integrator": "euler",
@@ -513,7 +541,19 @@ def run(args) -> int:
             **rejection_report(monitor, diagnostics),
         },
     )
+    if diverged is not None:
+        # An outcome, not a result: the one line, then what there is under a heading that says so.
+        print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr, flush=True)
+        print(f"DIVERGED at t = {diverged.time:.6g} s: each player's last learning state before the run stopped "
+              "(not a result)")
+        print(format_table(summary), flush=True)
+        if args.json:
+            write_json(summary, args.json)
+        return 130 if interrupted else 1
     print(format_table(summary))
+    warning = unsettled_warning(summary)
+    if warning:
+        print(f"run_game: warning: {warning}", file=sys.stderr)
     not_final = [i + 1 for i, d in enumerate(diagnostics) if not d.final]
     if not_final:
         print(f"run_game: warning: no final diagnostics of player(s) {not_final}: their rows are their last "

@@ -49,6 +49,8 @@ def run(args) -> int:
         print(compare_with_baseline(config, _baseline(config, args.probing)))
         return 0
     simulator = Simulator(config)
+    for warning in simulator.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     line = ProgressLine(stream=sys.stderr, enabled=False if args.quiet else None)  # a terminal only; nothing when piped
     trajectory = simulator.run(progress=_progress(line, config, simulator.game) if line.enabled else None)
     line.done()

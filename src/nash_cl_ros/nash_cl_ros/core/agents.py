@@ -10,10 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import GameConfig
+from .divergence import DivergedError, RunBounds
 from .errors import ConfigError
 from .game import Game
 from .identifier import ExcitationSignal, IdentifierStatus
 from .learner import LearnerState, drift_regressor_at
+from .settling import SettleMeter
 from .simulator import MeasurementNoise, build_identifier, build_learner, initial_learner_state
 
 
@@ -28,6 +30,8 @@ class PlayerDiagnostics:
     rank: int
     gamma_norm: float
     identifier: IdentifierStatus | None = None  # None: the player knows f
+    settle_rate: float = 0.0  # the largest weight rate over the last tenth of the run so far (core.settling)
+    settled: bool = False
 
 
 class PlayerAgent:
@@ -50,6 +54,8 @@ class PlayerAgent:
             self._excitation = ExcitationSignal(settings, player, self.game.input_dims[player])
         self._regressor = (None, None)  # (state bytes, Y(x))
         self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
+        self.bounds = RunBounds.of(config, [player])
+        self.settle = SettleMeter(1, config.run.duration)
 
     def observe(self, step: int, state, applied_controls, time: float | None = None) -> None:
         """State ``step`` (at ``time``) arrived with the inputs the plant applied over the step
@@ -128,14 +134,22 @@ class PlayerAgent:
             u = u + self._excitation.value(time, self.identifier.probing(time))
         return u
 
-    def update(self, state, all_actor, time_step: float, diagnostics: bool = True):
-        """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k and the bundle of step k.
+    def update(self, state, all_actor, time_step: float, diagnostics: bool = True, time: float | None = None):
+        """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k (taken at ``time``,
+        default step * time_step) and the bundle of step k.
 
         Returns the PlayerDiagnostics, or None with ``diagnostics=False`` (a node that
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
+        Raises DivergedError when x_k or the new weights, gain or theta_hat leave the run's
+        bounds (core.divergence); the learning state is then the one that left them.
         """
         state = np.asarray(state, dtype=float)
+        time = self.step * time_step if time is None else time
+        diverged = self.bounds.check_state(time, state)
+        if diverged:
+            raise DivergedError(diverged)
         evaluation = self._evaluate(state, all_actor)
+        self.settle.observe(time, evaluation.rate.critic, evaluation.rate.actor)
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             rms = self.learner.extrapolation_rms(evaluation)
@@ -143,8 +157,11 @@ class PlayerAgent:
         if self.identifier is not None:
             self.identifier.advance(time_step)
         self.step += 1
-        if not (np.all(np.isfinite(self.learning.critic)) and np.all(np.isfinite(self.learning.actor))):
-            raise FloatingPointError(f"player {self.player + 1}: weights became non-finite at step {self.step}")
+        learning = self.learning
+        diverged = self.bounds.check_learning(time + time_step, learning.critic, learning.gamma, learning.actor,
+                                              None if self.identifier is None else self.identifier.theta)
+        if diverged:
+            raise DivergedError(diverged)
         if not diagnostics:
             return None
         return self._diagnostics(evaluation, cx, rank, rms)
@@ -165,6 +182,7 @@ class PlayerAgent:
     def _diagnostics(self, evaluation, cx, rank, rms) -> PlayerDiagnostics:
         identifier = self.identifier
         gamma = self.learning.gamma[0]
+        settle_rate, settled = self.settle.result(self.learning.critic, self.config.run.settle_tolerance)
         return PlayerDiagnostics(
             critic_weights=self.learning.critic[0].copy(),
             actor_weights=self.learning.actor[0].copy(),
@@ -175,14 +193,18 @@ class PlayerAgent:
             rank=int(rank[0]),
             gamma_norm=float(np.linalg.eigvalsh(gamma)[-1]),
             identifier=None if identifier is None else identifier.status(),
+            settle_rate=float(settle_rate[0]),
+            settled=bool(settled[0]),
         )
 
 
 class PlantAgent:
     """x_{k+1} = x_k + h (f(x_k) + sum_i g_i(x_k) u_i) (eq. Dynamics, explicit Euler)."""
 
-    def __init__(self, game: Game, initial_state, time_step: float, measurement_noise: float = 0.0, noise_seed: int = 0):
+    def __init__(self, game: Game, initial_state, time_step: float, measurement_noise: float = 0.0, noise_seed: int = 0,
+                 bounds: RunBounds | None = None):
         self.game = game
+        self.bounds = bounds  # core.divergence; None: only a non-finite state ends the run
         self.state = np.asarray(initial_state, dtype=float).copy()
         if self.state.shape != (game.state_dim,):
             raise ConfigError("run.initial_state", f"must have {game.state_dim} values, got {self.state.size}")
@@ -205,7 +227,11 @@ class PlantAgent:
         self.state = self.state + self.time_step * self.game.state_derivative(terms, self.game.pad_controls(controls))
         self.applied = np.concatenate([np.asarray(u, dtype=float) for u in controls])
         self.step += 1
-        if not np.all(np.isfinite(self.state)):
-            raise FloatingPointError(f"plant state became non-finite at step {self.step}")
         self.measured = self._noise.measure(self.state)
+        if self.bounds is not None:  # raised once the step is complete: its state can still be published
+            diverged = self.bounds.check_state(self.time, self.state)
+            if diverged:
+                raise DivergedError(diverged)
+        elif not np.all(np.isfinite(self.state)):
+            raise FloatingPointError(f"plant state became non-finite at step {self.step}")
         return self.state

@@ -25,6 +25,7 @@ INTEGRATORS = ("euler", "rk4")
 MODES = ("lockstep", "realtime")
 EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
 PAIR_FORMS = ("integral", "derivative")
+STEP_CHECKS = ("refuse", "warn", "off")  # core.step_limit
 EXCITATION_MODES = ("auto", "on", "off")
 
 
@@ -328,6 +329,7 @@ class RunSettings:
     state_bound: float = 0.0  # |x|_inf beyond which the run has diverged; 0: from the game (core.divergence)
     weight_bound: float = 0.0  # |W_c|, |W_a| beyond which the run has diverged; 0: from the game
     settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.settling
+    step_check: str = "refuse"  # a learning step above the estimated stable one (core.step_limit): refuse, warn, off
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
@@ -347,6 +349,7 @@ class RunSettings:
             state_bound=_number(params, "state_bound", f"{prefix}.state_bound", default=0.0, nonnegative=True),
             weight_bound=_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
             settle_tolerance=_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
+            step_check=_choice(params, "step_check", f"{prefix}.step_check", STEP_CHECKS, "refuse"),
         )
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate

@@ -59,7 +59,8 @@ def _largest(*arrays) -> float:
 
 @dataclass(frozen=True)
 class RunBounds:
-    """The bounds of one run; arrays per local player (rows of the learner's state)."""
+    """The bounds of one run; arrays per local player (rows of the learner's state).
+    ``state`` is inf where only a non-finite state counts (see ``of``)."""
 
     state: float
     weights: float
@@ -69,12 +70,17 @@ class RunBounds:
 
     @classmethod
     def of(cls, config, players=None) -> "RunBounds":
-        """The bounds of ``config``'s run for the players ``players`` (0-based; default all)."""
-        players = list(range(config.game.num_players)) if players is None else list(players)
+        """The bounds of ``config``'s run for the players ``players`` (0-based; default every
+        player whose settings ``config`` holds)."""
         run = config.run
         known = [config.players[i] for i in range(config.game.num_players) if config.players[i] is not None]
+        players = [i for i in range(config.game.num_players) if config.players[i] is not None] if players is None else list(players)
         boxes = [spec.extrapolation.build(config.game.state_dim) for spec in known]
-        state = run.state_bound or STATE_BOUND_FACTOR * max(_largest(run.initial_state, *boxes), 1.0 / STATE_BOUND_FACTOR)
+        # A node that knows no player's settings (the plant) cannot know the boxes: it holds the
+        # state to run.state_bound only, else to finite values, and the players (who take every
+        # state) hold it to the default.
+        state = run.state_bound or (STATE_BOUND_FACTOR * max(_largest(run.initial_state, *boxes), 1.0 / STATE_BOUND_FACTOR)
+                                    if known else math.inf)
         ideal = [w for w in config.game.ideal_weights if w is not None]  # a W* given in the params file
         weights = run.weight_bound or WEIGHT_BOUND_FACTOR * max(
             1.0, _largest(*[s.critic_initial for s in known], *[s.actor_initial for s in known], *ideal))
@@ -84,7 +90,7 @@ class RunBounds:
 
     def check_state(self, time: float, state) -> Divergence | None:
         value = float(np.max(np.abs(state)))
-        if not value <= self.state:  # NaN fails too
+        if not (value <= self.state and math.isfinite(value)):  # NaN fails too
             return Divergence(time, "the state |x|_inf", _finite_or_inf(value), self.state)
         return None
 

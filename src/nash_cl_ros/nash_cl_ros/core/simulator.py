@@ -19,6 +19,7 @@ from .game import Game
 from .identifier import ExcitationSignal, Identifier
 from .learner import Learner, LearnerState, drift_regressor_at
 from .settling import SettleMeter
+from .step_limit import check_learning_step, smaller_time_step
 
 CHECK_EVERY = 8  # steps between checks of the run's bounds (core.divergence), and at the last
 
@@ -124,6 +125,12 @@ class Simulator:
         if config.run.integrator != "euler" and (any(self.identified) or config.run.measurement_noise > 0):
             raise ConfigError("run.integrator", "the identifier and measurement noise run on the graph's explicit Euler step; use euler")
         self._identifiers()  # validates every identifier's settings now, not at the first step
+        # Caught before the run where it can be: an Euler step the learning laws cannot take.
+        self.warnings = []
+        if config.run.integrator == "euler":
+            warning = check_learning_step(config, config.run.time_step, "run.time_step", smaller_time_step, self.game)
+            if warning:
+                self.warnings.append(warning)
 
     def derivatives(self, t: float, state: np.ndarray, learner_state: LearnerState):
         """x' (eq. Dynamics) and the learners' rates (eqs. CriticUpdate, ActorUpdate) at one instant."""

@@ -37,7 +37,7 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
             "cx": None if cx is None else float(cx[i]),
             "theta_hat": None,
             "theta_error": None,
-            "settled": None if settled is None or settled[i] is None else bool(settled[i]),
+            "settled": None if settled is None or settled[i] is None or diverged is not None else bool(settled[i]),
             "settle_rate": None if settle_rate is None or settle_rate[i] is None else float(settle_rate[i]),
         }
         estimate = None if theta_hat is None else theta_hat[i]

@@ -25,7 +25,7 @@ from rclpy.node import Node
 
 from . import topics
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
@@ -161,7 +161,7 @@ class CoordinatorNode(Node):
 
     def _on_tick(self):
         # realtime: the latest weights of everyone, whatever their age.
-        if not any(self.present) or self.state == "finished":
+        if not any(self.present) or self.state in ("finished", "diverged"):
             return
         self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
         self.next_bundle += 1
@@ -204,7 +204,7 @@ class CoordinatorNode(Node):
         return "players " + ", ".join(str(i + 1) for i in range(self.N) if not self.present[i]) + " (no actor weights yet)"
 
     def _finish(self):
-        if self.state == "finished":
+        if self.state in ("finished", "diverged"):
             return
         # Realtime: the result is every present player's final learning state, which each
         # sends on "finished"; a player silent at the end (stale) is not waited for.
@@ -222,6 +222,21 @@ class CoordinatorNode(Node):
             self._check_final()
         else:
             self._close()
+
+    def _diverge(self, divergence):
+        """A player's run left its bounds: say "diverged" on status (with what and where), so that
+        every node stops, and exit with DIVERGED_EXIT; the checkpoints keep each player's last state."""
+        if self.state in ("finished", "diverged"):
+            return
+        self.state = "diverged"
+        self.diverged = divergence
+        self.get_logger().error(f"DIVERGED: {divergence.node} at t = {divergence.time:.6g} s: {divergence.what} reached "
+                                f"{divergence.value:.3g}, beyond its bound {divergence.bound:.3g}; every node stops")
+        self._publish_checkpoints()
+        self._publish_status()
+        self.finisher.finish(DIVERGED_EXIT, [self.status_pub, *self.checkpoint_pubs])
+
+    diverged = None  # the nash_cl_msgs/Divergence that ended the run
 
     def _check_final(self):
         if self.final_deadline_ns is None or self.finisher.done:
@@ -259,6 +274,9 @@ class CoordinatorNode(Node):
                 self.checkpoints[i] = msg
                 self.checkpoint_dirty.add(i)
             self.heard_ns[i] = self._now()
+            if len(msg.diverged):
+                self._diverge(msg.diverged[0])
+                return
             if msg.final and i in self.awaiting_final:
                 self.awaiting_final.discard(i)
                 self._check_final()
@@ -299,11 +317,13 @@ class CoordinatorNode(Node):
         msg.time = float(self.step * self.h)
         msg.missing_players = [i + 1 for i in range(self.N) if not self.present[i]]
         msg.stale_players = self._stale()
+        if self.diverged is not None:
+            msg.diverged = [self.diverged]
         self.guard.fill(msg)
         self.status_pub.publish(msg)
 
     def _on_status_timer(self):
-        if self.state != "finished":
+        if self.state not in ("finished", "diverged"):
             self._publish_status()
 
     def run(self) -> int:

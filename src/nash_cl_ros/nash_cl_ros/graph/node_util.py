@@ -45,6 +45,8 @@ def fill_diagnostics(msg, diag) -> None:
     msg.cx = diag.cx
     msg.rank = diag.rank
     msg.gamma_norm = diag.gamma_norm
+    msg.settle_rate = diag.settle_rate
+    msg.settled = diag.settled
     status = diag.identifier
     if status is not None:
         msg.theta_hat = doubles(status.theta)
@@ -124,6 +126,15 @@ STOP = StopRequest()  # the process's one stop flag (signals are per process)
 LOCKSTEP_ACK_BUDGET_S = 3.0  # s for all of a lockstep node's last acknowledgements
 REALTIME_ACK_BUDGET_S = 0.5  # the same in realtime: a node exits within about 1 s of "finished"
 PEER_TIMEOUT_EXIT = 3  # exit code of a node that gave up waiting for its peers
+DIVERGED_EXIT = 1  # exit code of every node of a run that left its bounds (core.divergence)
+
+
+def divergence_msg(divergence, node: str):
+    """A nash_cl_msgs/Divergence from core.divergence.Divergence, seen by ``node``."""
+    from nash_cl_msgs.msg import Divergence
+
+    return Divergence(time=float(divergence.time), what=divergence.what, value=float(divergence.value),
+                      bound=float(divergence.bound), node=node)
 
 
 class PeerWait:

@@ -83,6 +83,14 @@ RUN_SPECS = [
          "a divisor of control_rate (0 = control_rate).", 0.0, 0.0, math.inf),
     Spec("measurement_noise", "double", "Standard deviation of the noise the plant adds to the state it publishes.", 0.0, 0.0, math.inf),
     Spec("noise_seed", "integer", "Seed of the measurement noise.", 0, 0, INT_MAX),
+    Spec("state_bound", "double", "|x|_inf beyond which the run has diverged (0 = 100 x max(|x(0)|, the extrapolation boxes)).",
+         0.0, 0.0, math.inf),
+    Spec("weight_bound", "double", "|W_c|, |W_a| beyond which the run has diverged (0 = 1e6 x max(1, |W(0)|, |W*|)).",
+         0.0, 0.0, math.inf),
+    Spec("settle_tolerance", "double", "A player has settled when its weights move by less than this times max(1, |W_c|) "
+         "per second over the last tenth of the run.", 1e-2, 0.0, math.inf),
+    Spec("step_check", "string", "A learning step above the largest stable one estimated at start: refuse, warn or off.",
+         "refuse"),
 ]
 
 LEARNER_SPECS = [

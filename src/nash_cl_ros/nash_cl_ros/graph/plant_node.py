@@ -23,9 +23,13 @@ from rosgraph_msgs.msg import Clock
 
 from . import topics
 from ..core.agents import PlantAgent
+from ..core.divergence import DivergedError, RunBounds
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
+
+
+DIVERGED_WAIT_S = 5.0  # after its state left its bound, the plant waits this long for "diverged"
 
 
 class PlantNode(Node):
@@ -54,7 +58,8 @@ class PlantNode(Node):
         self.peer_timeout, self.peer_report = declare_peer_wait(self)
         self.frame_id = game.name
         run = self.config.run
-        self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed)
+        self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed,
+                                RunBounds.of(self.config))
         self.input_dims = game.input_dims
         self.num_steps = self.config.run.num_steps
         self.finish_requested = False
@@ -78,6 +83,9 @@ class PlantNode(Node):
                                  topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
+        # Made here, not in the callback that finds a divergence (entities made inside a callback
+        # change the executor's wait set under it): idle until then.
+        self.create_timer(0.5, self._check_diverged_wait)
         # Start-up only: poll the match count (10 ms, wall clock); the hot path has no timer.
         self._wait_timer = self.create_timer(0.01, self._try_start)
         self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
@@ -160,23 +168,46 @@ class PlantNode(Node):
             self.guard.reject(checks.DUPLICATE_CONFLICT, "control", f"player {msg.player}, step {msg.step}")
             return
         self.controls[i] = np.array(msg.u)
-        if self.received == self.num_players and self.plant.step < self.num_steps:
-            self.plant.advance(self.controls)
+        if self.received == self.num_players and self.plant.step < self.num_steps and self.diverged is None:
+            self._advance()
             self.controls = [None] * self.num_players
             self.received = 0
-            self._publish_state()
             if self.finish_requested and self.plant.step >= self.num_steps:
                 self._finish()
 
     def _on_tick(self):
-        self.plant.advance(self.controls)
+        if self.diverged is None:
+            self._advance()
+
+    diverged = None  # the core.divergence.Divergence of the state, once it left its bound
+
+    def _advance(self):
+        """One step and its State. A state beyond run.state_bound is still published (the players
+        see it, and the one that takes it says "diverged" through the coordinator), then the plant
+        steps no more and waits for the coordinator's "diverged", DIVERGED_WAIT_S at most."""
+        try:
+            self.plant.advance(self.controls)
+        except DivergedError as exc:
+            self.diverged = exc.divergence
+            self.get_logger().error(f"DIVERGED: {exc.divergence.line()}")
+            self.diverged_wall = time.monotonic()
         self._publish_state()
 
+    def _check_diverged_wait(self):
+        if self.diverged is not None and time.monotonic() - self.diverged_wall >= DIVERGED_WAIT_S:
+            self.get_logger().error(f"no \"diverged\" from the coordinator within {DIVERGED_WAIT_S:g} s; stopping")
+            self.finisher.finish(DIVERGED_EXIT, [self.state_pub])
+
     def _on_status(self, msg: GameStatus):
-        if msg.state != "finished" or self.finisher.done:
+        if msg.state not in ("finished", "diverged") or self.finisher.done:
             return
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
+            return
+        if msg.state == "diverged":
+            self.get_logger().error(f"stopping at step {self.plant.step}: the run diverged"
+                                    + (f" ({msg.diverged[0].node}: {msg.diverged[0].what})" if len(msg.diverged) else ""))
+            self.finisher.finish(DIVERGED_EXIT, [self.state_pub])
             return
         # Lockstep: "finished" means every player has sent every control, but the last ones
         # may still be on their way here; the last state goes out before the plant stops.

@@ -28,10 +28,13 @@ from rclpy.node import Node
 
 from . import topics
 from ..core.agents import PlayerAgent
+from ..core.divergence import DivergedError
+from ..core.step_limit import check_graph_learning_step
 from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, fill_diagnostics, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, divergence_msg, doubles, now_ns, \
+    fill_diagnostics, stamp
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
     warn_unused_overrides
 
@@ -51,6 +54,9 @@ class PlayerNode(Node):
         self.peer_timeout, self.peer_report = declare_peer_wait(self)
         game = self.config.game
         self.agent = PlayerAgent(self.config, index - 1)
+        step_warning = check_graph_learning_step(self.config, self.agent.game, [index - 1])  # ConfigError: refused
+        if step_warning:
+            self.get_logger().warning(step_warning)
         self.num_players, self.basis_size = game.num_players, game.basis_size
         self.frame_id = game.name
         run = self.config.run
@@ -184,7 +190,7 @@ class PlayerNode(Node):
         # x_k is here: the plant steps while the weights make their round through the
         # coordinator. The update of step k needs x_k and Bundle k; its weights go out
         # before the next control, as they are what the next step waits for.
-        while self.agent.step < self.num_steps:
+        while self.agent.step < self.num_steps and not self.finisher.done:
             k = self.agent.step
             state = self.states.get(k)
             if state is None:
@@ -215,7 +221,11 @@ class PlayerNode(Node):
     def _update(self, k: int, x, bundle):
         step = k + 1
         publish = step % self.record_every == 0 or step >= self.num_steps
-        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        try:
+            diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        except DivergedError as exc:
+            self._diverged(exc.divergence)
+            return
         self._publish_weights()
         if publish:
             self._publish_diagnostics(diag, final=step >= self.num_steps)
@@ -342,8 +352,9 @@ class PlayerNode(Node):
     def _on_tick(self):
         # Created with the node, not in a callback (entities made inside a callback change the
         # executor's wait set under it); idle until joined.
-        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None:
-            return  # nothing to act on yet (not a step)
+        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None \
+                or self.finisher.done:
+            return  # nothing to act on yet (not a step), or the run is over
         state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
@@ -356,17 +367,47 @@ class PlayerNode(Node):
         if self.ticks % self.learn_every:
             return  # control only: the next update integrates over this tick too
         publish = (self.agent.step + 1) % self.record_every == 0
-        diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish)
+        try:
+            diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish, time=t)
+        except DivergedError as exc:
+            self._diverged(exc.divergence)
+            return
         self._publish_weights()
         if publish:
             self._publish_diagnostics(diag)
 
     # -- both -----------------------------------------------------------------------------
+    def _diverged(self, divergence):
+        """This player's run left its bounds: its last diagnostics say so (the coordinator then
+        says "diverged" on status and every node stops), and it exits with DIVERGED_EXIT."""
+        if self.finisher.done:
+            return
+        self.get_logger().error(f"DIVERGED: {divergence.line()}")
+        msg = LearningDiagnostics(player=self.index, step=self.agent.step, final=True)
+        stamp(msg.header, self.clock)
+        msg.header.frame_id = self.frame_id
+        learning = self.agent.learning
+        msg.critic_weights, msg.actor_weights = doubles(learning.critic[0]), doubles(learning.actor[0])
+        msg.gamma = doubles(learning.gamma[0])
+        msg.bellman_error = msg.bellman_error_extrapolation_rms = float("nan")  # not evaluated beyond the bounds
+        msg.late_steps, msg.lost_messages = self.late_steps, self.lost_messages
+        msg.diverged = [divergence_msg(divergence, self.get_name())]
+        self.guard.fill(msg)
+        self.diag_pub.publish(msg)
+        self.finisher.finish(DIVERGED_EXIT, [self.diag_pub])
+
     def _on_status(self, msg: GameStatus):
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
             return
         self.game_state = msg.state
+        if msg.state == "diverged" and not self.finisher.done:
+            what = msg.diverged[0] if len(msg.diverged) else None
+            self.get_logger().error("stopping: the run diverged" + (
+                f" ({what.node} at t = {what.time:.6g} s: {what.what} reached {what.value:.3g}, beyond {what.bound:.3g})"
+                if what is not None else ""))
+            self.finisher.finish(DIVERGED_EXIT, [self.control_pub, self.weights_pub, self.diag_pub])
+            return
         if msg.state == "finished":
             if self.realtime and not self.finisher.done and self.joined and self.latest_state is not None \
                     and self.latest_bundle is not None:

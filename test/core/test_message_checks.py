@@ -84,3 +84,21 @@ def test_a_jump_confirmed_by_the_next_message_is_believed_a_lone_one_never():
     assert checks.check_realtime_step(11, 10, 1000, gates, "state") is None  # the real stream goes on
     assert checks.check_realtime_step(10 ** 12, 10, 1000, gates, "bundle") == checks.STEP_JUMP  # streams apart
     assert checks.check_realtime_step(2500, 10, 1000, gates, "state") == checks.STEP_JUMP
+
+
+def test_the_sequence_lock_believes_only_the_next_publication_of_the_first_writer():
+    from nash_cl_ros.core.message_checks import NOT_THE_SOURCE, SequenceLock
+
+    lock = SequenceLock()
+    assert lock.check("state", 5) is None  # the first message locks the stream (a late joiner starts anywhere)
+    assert lock.check("state", 6) is None
+    assert lock.check("state", 1) == NOT_THE_SOURCE  # another writer counts from 1
+    assert lock.check("state", 8) == NOT_THE_SOURCE  # a gap is another writer too
+    assert lock.check("state", 7) is None  # the locked writer goes on
+    assert lock.check(("control", 1), 3) is None and lock.check(("control", 2), 9) is None  # streams apart
+    assert lock.check("state", None) is None  # no number: nothing to tell writers apart by
+    lock.unlock("control")  # its sub-streams with it
+    assert lock.check(("control", 1), 1) is None and lock.check(("control", 2), 1) is None
+    assert lock.check("state", 1) == NOT_THE_SOURCE
+    lock.unlock()
+    assert lock.check("state", 1) is None

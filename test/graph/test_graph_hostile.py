@@ -84,10 +84,12 @@ def _attack(context, probe, realtime: bool, process):
 def _expect(graph, realtime: bool):
     rejected = graph["rejected"]
     for i in range(1, N + 1):
-        jump = "step_jump" if realtime else "step_out_of_window"
-        assert rejected[f"player_{i}"] == {"wrong_size": 1, "non_finite": 1, jump: 1}, rejected
-    assert rejected["plant"] == {"bad_player": 1, "non_finite": 1}, rejected
-    coordinator = {"wrong_size": 2, "non_finite": 1, "step_jump": 1} if realtime else {"wrong_size": 1}
+        # Lockstep: none of another writer's states is believed (the publication sequence of the
+        # plant's writer, core.message_checks.SequenceLock), the second plant's included.
+        expected = {"wrong_size": 1, "non_finite": 1, "step_jump": 1} if realtime else {"not_the_source": 4}
+        assert rejected[f"player_{i}"] == expected, rejected
+    assert rejected["plant"] == ({"bad_player": 1, "non_finite": 1} if realtime else {"bad_player": 1, "not_the_source": 1}), rejected
+    coordinator = {"wrong_size": 2, "non_finite": 1, "step_jump": 1} if realtime else {"not_the_source": 1}
     assert rejected["coordinator"] == coordinator, rejected
     conflicts = graph["source_conflicts"]
     assert any("/state: " in c and "/plant_2 (" in c for c in conflicts), conflicts
@@ -96,9 +98,6 @@ def _expect(graph, realtime: bool):
 
 
 def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
-    from nash_cl_ros.core.config import load_params_file
-    from nash_cl_ros.core.simulator import Simulator
-
     duration = 3.0
     probe = Probe(ros_context)
     process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
@@ -113,6 +112,13 @@ def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
             node.destroy_node()
         probe.close()
     _expect(graph, realtime=False)
+    _equals_the_simulator(graph, duration)
+
+
+def _equals_the_simulator(graph, duration: float) -> None:
+    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.simulator import Simulator
+
     trajectory = Simulator(load_params_file(CONFIG, {"duration": duration, "integrator": "euler"})).run()
     assert graph["steps"] == trajectory.steps
     for i, player in enumerate(graph["players"]):
@@ -121,6 +127,59 @@ def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
             error = np.abs(np.asarray(player[key]) - expected).max() / np.abs(expected).max()
             assert error < 1e-9, (key, error)
     assert np.abs(np.asarray(graph["x_final"]) - trajectory.final_state).max() < 1e-9
+
+
+def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_foreign_states_and_controls(ros_context, tmp_path):
+    """Messages a content check cannot tell from the real ones: a GameStatus "finished" with the
+    game's player count and mode, and States and Controls of the right sizes for every step
+    ahead of the game (some within the window, there before the real ones). Without the
+    sources' sequence lock the first ends the game early and the others win their steps."""
+    from nash_cl_msgs.msg import Control, GameStatus, State
+    from rclpy.duration import Duration
+    from rclpy.node import Node
+
+    from nash_cl_ros.graph import topics
+
+    duration, ahead = 4.0, 300
+    probe = Probe(ros_context)
+    process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
+    intruder = None
+    try:
+        probe.until(lambda: probe.last_step(1) >= 20 and probe.last_step(2) >= 20, what="the game running")
+        intruder = Node("intruder", namespace=NAMESPACE, context=ros_context)
+        status_pub = intruder.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
+        state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+        control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
+        probe.until(lambda: status_pub.get_subscription_count() >= N + 2 and state_pub.get_subscription_count() >= N + 1
+                    and control_pub.get_subscription_count() >= 1, what="the graph matching the intruder")
+        probe.until(lambda: bool(probe.states), what="a state")
+        step = probe.states[-1].step
+        clock = intruder.get_clock()
+
+        def stamped(msg):
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(clock.now().nanoseconds, 10 ** 9)
+            return msg
+
+        status_pub.publish(stamped(GameStatus(state="finished", mode="lockstep", num_players=N, step=step)))
+        for k in range(step + 1, step + 1 + ahead):
+            state_pub.publish(stamped(State(step=k, time=k * 0.001, x=[0.5, -0.5], applied_controls=[0.1, 0.1])))
+            control_pub.publish(stamped(Control(player=1, step=k, u=[2.0])))
+        for pub in (status_pub, state_pub, control_pub):
+            assert pub.wait_for_all_acked(Duration(seconds=DEADLINE)), "the graph did not acknowledge the intruder"
+        graph = _finish(process, out, log)
+    finally:
+        if process.poll() is None:
+            process.kill()
+        if intruder is not None:
+            intruder.destroy_node()
+        probe.close()
+    rejected = graph["rejected"]
+    for i in range(1, N + 1):  # every foreign state and the status, before any other check
+        assert rejected[f"player_{i}"] == {"not_the_source": ahead + 1}, rejected
+    assert rejected["plant"] == {"not_the_source": ahead + 1}, rejected  # the controls and the status
+    assert rejected["run_game"] == {"status": 1}, rejected  # its watch of the game too
+    assert any("/status: " in c and "/intruder (" in c for c in graph["source_conflicts"]), graph["source_conflicts"]
+    _equals_the_simulator(graph, duration)  # the whole run, as if nobody had spoken
 
 
 REALTIME = ("--mode", "realtime", "--control-rate", 200, "--duration", 6.0)

@@ -36,7 +36,8 @@ from .core.step_limit import check_graph_learning_step
 from .core.divergence import Divergence
 from .core.summary import format_table, summarize, unsettled_warning, write_json
 from .graph.dds import use_discovery, use_graph_profiles
-from .graph.node_util import DIVERGED_EXIT
+from .core.message_checks import SequenceLock
+from .graph.node_util import DIVERGED_EXIT, sequence_number, subscribe_with_info
 from .graph.run_options import RunOptions, add_run_options
 
 
@@ -172,7 +173,11 @@ class Monitor:
             2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_steps)
         self.refused_states = 0
         self.diverged = None  # the nash_cl_msgs/Divergence that ended the run, from status or diagnostics
-        self.node.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        # Status from the coordinator's writer only (its publication sequence): a foreign
+        # "finished" must not end the watch of a running game.
+        self.status_lock = SequenceLock()
+        self.refused_status = 0
+        subscribe_with_info(self.node, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
         # The result: the coordinator's latched last learning state of each player (transient
         # local, so it arrives even if diagnostics from a player were matched late).
@@ -194,7 +199,10 @@ class Monitor:
         self.state_executor = SingleThreadedExecutor(context=context)
         self.state_executor.add_node(self.state_node)
 
-    def _on_status(self, msg):
+    def _on_status(self, msg, info=None):
+        if self.status_lock.check("status", sequence_number(info)):
+            self.refused_status += 1
+            return
         self.received += 1
         self.status = msg
         if msg.state == "diverged" and len(msg.diverged) and self.diverged is None:
@@ -286,8 +294,9 @@ def rejection_report(monitor: Monitor, diagnostics) -> dict:
     for i, d in enumerate(diagnostics):
         by_node[f"player_{i + 1}"] = merge_counts((d.rejected_reasons, d.rejected_counts))
         conflicts += [c for c in d.source_conflicts if c not in conflicts]
-    if monitor.refused_states:
-        by_node["run_game"] = {"state": monitor.refused_states}
+    if monitor.refused_states or monitor.refused_status:
+        by_node["run_game"] = {stream: count for stream, count in
+                               (("state", monitor.refused_states), ("status", monitor.refused_status)) if count}
     total = merge_counts(*[(list(c), list(c.values())) for c in by_node.values()])
     return {"rejected": by_node, "rejected_total": total, "source_conflicts": conflicts}
 

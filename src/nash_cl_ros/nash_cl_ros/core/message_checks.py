@@ -22,7 +22,8 @@ STEP_OUT_OF_WINDOW = "step_out_of_window"  # lockstep: beyond the step waited fo
 STEP_JUMP = "step_jump"  # realtime: more than max_step_jump steps past the last one taken
 DUPLICATE_CONFLICT = "duplicate_conflict"  # lockstep: a second, different message for a step already held
 BAD_STAMP = "bad_stamp"  # header stamp in the far future or not a valid time
-REASONS = (WRONG_SIZE, NON_FINITE, BAD_PLAYER, STEP_OUT_OF_WINDOW, STEP_JUMP, DUPLICATE_CONFLICT, BAD_STAMP)
+NOT_THE_SOURCE = "not_the_source"  # not the next publication of the writer its stream is locked onto
+REASONS = (WRONG_SIZE, NON_FINITE, BAD_PLAYER, STEP_OUT_OF_WINDOW, STEP_JUMP, DUPLICATE_CONFLICT, BAD_STAMP, NOT_THE_SOURCE)
 
 LOCKSTEP_WINDOW = 2  # a lockstep input is at most this many steps ahead of the one waited for
 STAMP_FUTURE_S = 60.0  # a stamp this far ahead of the receiver's clock is absurd
@@ -96,6 +97,37 @@ def check_bundle(num_players: int, basis_size: int, weights, source_steps, prese
     if num_players != N or basis_size != p or len(weights) != N * p or len(source_steps) != N or len(present) != N:
         return WRONG_SIZE
     return None if finite(weights) else NON_FINITE
+
+
+class SequenceLock:
+    """One writer per stream, told apart by the publication sequence number DDS gives each of
+    its messages (1, 2, 3, ... per writer; the only sign of the sender rclpy hands a
+    subscription). The first message a stream takes locks the stream onto its writer; after
+    that only that writer's next number is believed, so a well-formed message of another writer
+    (which counts its own numbers) is refused whatever it claims, even when it comes first.
+    For streams that lose nothing (lockstep's reliable, deep-history topics, status): a gap in
+    the numbers is another writer. ``unlock`` when the writer left the graph (a restart)."""
+
+    def __init__(self):
+        self._next: dict = {}
+
+    def check(self, stream, sequence) -> Optional[str]:
+        """None (believed; the lock moves on) or NOT_THE_SOURCE. ``sequence`` None: the
+        middleware gave no number, and nothing tells writers apart."""
+        if sequence is None:
+            return None
+        expected = self._next.get(stream)
+        if expected is not None and sequence != expected:
+            return NOT_THE_SOURCE
+        self._next[stream] = sequence + 1
+        return None
+
+    def unlock(self, stream=None) -> None:
+        """Forget the writer of ``stream`` and of its sub-streams ``(stream, ...)`` (every
+        stream with None): the next message locks it."""
+        for key in list(self._next):
+            if stream is None or key == stream or (isinstance(key, tuple) and key[0] == stream):
+                del self._next[key]
 
 
 class Rejections:

@@ -25,7 +25,8 @@ from rclpy.node import Node
 
 from . import topics
 from ..core import message_checks as checks
-from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
+    subscribe_with_info
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
@@ -76,12 +77,12 @@ class CoordinatorNode(Node):
             self.create_publisher(LearningDiagnostics, topics.checkpoint_topic(i + 1), topics.CHECKPOINT_QOS)
             for i in range(self.N)
         ]
-        self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights,
-                                 topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
+        subscribe_with_info(self, ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights,
+                            topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
         self.takes_state = topics.coordinator_takes_state(self.realtime, self.N)
         if self.takes_state:
-            self.create_subscription(State, topics.STATE, self._on_state,
-                                     topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
+            subscribe_with_info(self, State, topics.STATE, self._on_state,
+                                topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
         self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
         self.bundle_msg.header.frame_id = self.frame_id
@@ -105,9 +106,12 @@ class CoordinatorNode(Node):
     def _now(self) -> int:
         return now_ns(self.clock)
 
-    def _on_weights(self, msg: ActorWeights):
+    def _on_weights(self, msg: ActorWeights, info=None):
         i = msg.player - 1
-        reason = checks.check_player(msg.player, self.N) or checks.check_vector(msg.actor_weights, self.p) or \
+        reason = checks.check_player(msg.player, self.N)
+        if reason is None and not self.realtime and not self.guard.from_source(topics.ACTOR_WEIGHTS, info, msg.player):
+            return  # lockstep: not the next weights of that player's writer
+        reason = reason or checks.check_vector(msg.actor_weights, self.p) or \
             checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.present[i]:
             if self.realtime:
@@ -168,7 +172,9 @@ class CoordinatorNode(Node):
         if self.started_ns is not None and self._now() - self.started_ns >= self.duration_ns:
             self._finish()
 
-    def _on_state(self, msg: State):
+    def _on_state(self, msg: State, info=None):
+        if not self.realtime and not self.guard.from_source(topics.STATE, info):
+            return
         reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
             msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.realtime and checks.check_realtime_step(

@@ -58,6 +58,30 @@ def fill_diagnostics(msg, diag) -> None:
         msg.identifier_identified = status.identified
 
 
+def subscribe_with_info(node, msg_type, topic: str, callback, qos):
+    """A subscription whose ``callback(msg, info)`` also gets the message info (a dict with
+    ``publication_sequence_number``, see core.message_checks.SequenceLock), under either
+    executor. Jazzy's C++ EventsExecutor hands a callback marked WithMessageInfo the
+    (msg, info) tuple as one argument (rclpy's events_executor.cpp, HandleSubscriptionReady),
+    the SingleThreadedExecutor unpacks it; rclpy marks a callback WithMessageInfo only if it
+    cannot take one argument, so the mark is set here."""
+    from rclpy.subscription import Subscription
+
+    def take(msg, info=None):
+        if info is None and isinstance(msg, tuple):
+            msg, info = msg
+        callback(msg, info)
+
+    subscription = node.create_subscription(msg_type, topic, take, qos)
+    subscription._callback_type = Subscription.CallbackType.WithMessageInfo
+    return subscription
+
+
+def sequence_number(info):
+    """The publication sequence number of a message's info, or None."""
+    return None if info is None else info.get("publication_sequence_number")
+
+
 def make_executor(context=None, events: bool = True):
     """The executor the nodes spin in.
 
@@ -282,6 +306,12 @@ class InputGuard:
         self.conflicts: list = []  # "topic: /ns/node (gid)"
         self.single: set = set()  # topics with one source, locked by GID
         self._watch: list = []
+        from ..core.message_checks import SequenceLock
+
+        # The writer of each single-source stream, by its messages' sequence numbers: the lock
+        # moves to a new writer only when the locked source has left the graph.
+        self.sequences = SequenceLock()
+        self._relative: dict = {}
 
     def reject(self, reason: str, stream: str, detail: str = "") -> None:
         now = time.monotonic()
@@ -291,11 +321,24 @@ class InputGuard:
                 f"refused a message on {stream} ({reason}{': ' + detail if detail else ''}); "
                 f"{count} refused for this reason so far")
 
+    def from_source(self, topic: str, info, stream=None) -> bool:
+        """Whether a message of ``topic`` (with its message ``info``) continues the publication
+        sequence of the writer the stream is locked onto (``stream``, default the topic: one
+        lock per player on a shared topic, say); refused ones are counted (NOT_THE_SOURCE)."""
+        from ..core.message_checks import NOT_THE_SOURCE
+
+        key = topic if stream is None else (topic, stream)
+        if self.sequences.check(key, sequence_number(info)) is None:
+            return True
+        self.reject(NOT_THE_SOURCE, topic, f"publication {sequence_number(info)} is not the next of the locked writer")
+        return False
+
     def watch(self, topic: str, allowed_nodes=None, single: bool = False) -> None:
         """Report every publisher of ``topic`` from a node not in ``allowed_nodes`` (None: any
         node) and, if ``single``, every one but the first found (one source per stream)."""
         resolved = self.node.resolve_topic_name(topic)
         self._watch.append(resolved)
+        self._relative[resolved] = topic  # from_source keys its locks by the name the node uses
         if allowed_nodes is not None:
             self.allowed[resolved] = set(allowed_nodes)
         if single:
@@ -313,6 +356,7 @@ class InputGuard:
             gids = {"".join(f"{b:02x}" for b in info.endpoint_gid[:16]) for info in infos}
             if topic in self.sources and self.sources[topic] not in gids:
                 del self.sources[topic]  # the source left the graph: the next one takes over
+                self.sequences.unlock(self._relative[topic])
             for info in infos:
                 if info.node_name == own and info.node_namespace == self.node.get_namespace():
                     continue

@@ -25,7 +25,8 @@ from . import topics
 from ..core.agents import PlantAgent
 from ..core.divergence import DivergedError, RunBounds
 from ..core import message_checks as checks
-from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
+    subscribe_with_info
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
@@ -79,9 +80,9 @@ class PlantNode(Node):
         self.state_msg = State()
         self.state_msg.header.frame_id = self.frame_id
         self.clock_msg = Clock()
-        self.create_subscription(Control, topics.CONTROL, self._on_control,
-                                 topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
-        self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        subscribe_with_info(self, Control, topics.CONTROL, self._on_control,
+                            topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
+        subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
         # Made here, not in the callback that finds a divergence (entities made inside a callback
         # change the executor's wait set under it): idle until then.
@@ -91,6 +92,7 @@ class PlantNode(Node):
         self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
                                   self.peer_report, self.peer_report)
         self.guard.watch(topics.CONTROL, {f"player_{i + 1}" for i in range(self.num_players)})
+        self.guard.watch(topics.STATUS, {"coordinator"}, single=True)
         warn_unused_overrides(self)
         self.get_logger().info(
             f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.time_step} s; "
@@ -138,11 +140,14 @@ class PlantNode(Node):
         self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = seconds, int(round((t - seconds) * 1e9)) % 1000000000
         self.clock_pub.publish(self.clock_msg)
 
-    def _on_control(self, msg: Control):
+    def _on_control(self, msg: Control, info=None):
         # Checked before use: player number, size, finite values (a non-finite control is
-        # never applied), stamp, and a step that fits the plant's own.
+        # never applied), stamp, a step that fits the plant's own, and in lockstep the
+        # publication sequence of that player's writer.
         i = msg.player - 1
         reason = checks.check_player(msg.player, self.num_players)
+        if reason is None and not self.realtime and not self.guard.from_source(topics.CONTROL, info, msg.player):
+            return
         if reason is None:
             reason = checks.check_vector(msg.u, self.input_dims[i]) or checks.check_stamp(
                 msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
@@ -198,7 +203,9 @@ class PlantNode(Node):
             self.get_logger().error(f"no \"diverged\" from the coordinator within {DIVERGED_WAIT_S:g} s; stopping")
             self.finisher.finish(DIVERGED_EXIT, [self.state_pub])
 
-    def _on_status(self, msg: GameStatus):
+    def _on_status(self, msg: GameStatus, info=None):
+        if not self.guard.from_source(topics.STATUS, info):  # the coordinator's status only
+            return
         if msg.state not in ("finished", "diverged") or self.finisher.done:
             return
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:

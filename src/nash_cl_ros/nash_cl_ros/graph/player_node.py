@@ -34,7 +34,7 @@ from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
 from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, divergence_msg, doubles, now_ns, \
-    fill_diagnostics, stamp
+    fill_diagnostics, stamp, subscribe_with_info
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
     warn_unused_overrides
 
@@ -80,7 +80,7 @@ class PlayerNode(Node):
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.hot_qos(self.realtime))
         self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.hot_qos(self.realtime))
         self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_QOS)
-        self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         # Reusable messages: the hot path fills fields instead of building objects.
         self.control_msg = Control(player=index)
         self.control_msg.header.frame_id = self.frame_id
@@ -109,11 +109,13 @@ class PlayerNode(Node):
             self._join_timer = self.create_timer(0.05, self._try_join)
             self.create_timer(1.0 / run.rate, self._on_tick)
         else:
-            self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
-            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
+            # Lockstep loses nothing: each stream is its writer's unbroken sequence (InputGuard.from_source).
+            subscribe_with_info(self, State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
+            subscribe_with_info(self, ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
         self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
-        self.guard.watch(topics.BUNDLE, {"coordinator"})
+        self.guard.watch(topics.BUNDLE, {"coordinator"}, single=True)
+        self.guard.watch(topics.STATUS, {"coordinator"}, single=True)
         self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
                                   self.peer_report, self.peer_report)
         warn_unused_overrides(self)
@@ -156,8 +158,8 @@ class PlayerNode(Node):
             return True
         return False
 
-    def _on_state(self, msg: State):
-        if self._state_refused(msg):  # whatever its step: a wrong State is counted even if old
+    def _on_state(self, msg: State, info=None):
+        if not self.guard.from_source(topics.STATE, info) or self._state_refused(msg):  # counted even if old
             return
         self.state_seen = True
         if msg.step >= self.agent.step:
@@ -171,8 +173,8 @@ class PlayerNode(Node):
             self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time, np.frombuffer(msg.applied_controls, dtype=float))
             self._advance()
 
-    def _on_bundle(self, msg: ActorWeightsBundle):
-        if self._bundle_refused(msg):
+    def _on_bundle(self, msg: ActorWeightsBundle, info=None):
+        if not self.guard.from_source(topics.BUNDLE, info) or self._bundle_refused(msg):
             return
         self.bundle_seen = True
         if msg.step >= self.agent.step:
@@ -396,7 +398,9 @@ class PlayerNode(Node):
         self.diag_pub.publish(msg)
         self.finisher.finish(DIVERGED_EXIT, [self.diag_pub])
 
-    def _on_status(self, msg: GameStatus):
+    def _on_status(self, msg: GameStatus, info=None):
+        if not self.guard.from_source(topics.STATUS, info):  # the coordinator's status only
+            return
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
             return

@@ -1,9 +1,9 @@
 """bench messages: the Python-side cost of one message of each hot topic (State, Control,
 ActorWeights, ActorWeightsBundle at the default sizes n = 2, N = 2, m_i = 1, p = 3).
 
-(a) filling a reused message (as the nodes do) against building a new one, and how a
-    float64[] field is best assigned;
-(b) rclpy.serialization.serialize_message / deserialize_message;
+(a) filling a reused message (as the nodes do) against building a new one;
+(b) rclpy.serialization.serialize_message / deserialize_message beside the hand-written CDR
+    of the raw path, and publish(msg) against publish(bytes) to a topic without subscribers;
 (c) publish -> take through Fast DDS between this process and an echo process, typed
     (``publish(msg)``, a normal subscription) against raw (``publish(bytes)``,
     ``create_subscription(..., raw=True)``): "raw" packs and unpacks the CDR in Python
@@ -11,7 +11,7 @@ ActorWeights, ActorWeightsBundle at the default sizes n = 2, N = 2, m_i = 1, p =
     sends fixed bytes and decodes nothing (the floor of the raw path). Round trip / 2, and
     the cost of one publish (fill or pack included) and of one take (field decoding included);
 (d) conversions on receipt: np.array / np.asarray / np.frombuffer of the array field, and
-    the finite check.
+    the finite check (checks.finite against math.isfinite element by element).
 
 Every figure is the median over interleaved repetitions; ratios are taken within a
 repetition, then their median. Absolute times are context only (shared machine; the load
@@ -25,7 +25,6 @@ import struct
 import subprocess
 import sys
 import time
-from array import array
 
 import numpy as np
 
@@ -262,8 +261,6 @@ def med(values) -> float:
 
 
 def part_fill(clock, loops: int, repeats: int) -> dict:
-    from ..graph.node_util import doubles, stamp
-
     print(f"\n(a) filling a message: a new one per message vs the node's reused one (header stamp, step, arrays via "
           f"node_util.doubles); µs per message, median of {repeats} interleaved repetitions of {loops}")
     print(f"{'type':<20} {'new':>8} {'reused':>8} {'reused/new':>11}")
@@ -275,80 +272,6 @@ def part_fill(clock, loops: int, repeats: int) -> dict:
         ratio = median_ratio(times, "reused", "new")
         result[name] = {"new": med(times["new"]), "reused": med(times["reused"]), "ratio": ratio}
         print(f"{name:<20} {result[name]['new']:>8.2f} {result[name]['reused']:>8.2f} {ratio:>11.2f}")
-    # The pieces of a fill: the stamp, and how a float64[] field is assigned (State.x, n = 2).
-    msg = message_class("State")()
-    x = sample_values("State")["x"]
-    import rclpy.clock
-
-    ros_time = clock.clock_type == rclpy.clock.ClockType.ROS_TIME
-
-    def stamp_time_ns(header):
-        header.stamp.sec, header.stamp.nanosec = divmod(time.time_ns(), 1000000000)
-
-    def assign(how):
-        def run(value):
-            msg.x = how(value)
-        return run
-
-    def now_ns_guarded(header):  # system time unless the ROS clock is driven by /clock (use_sim_time)
-        return clock.now().nanoseconds if clock.ros_time_is_active else time.time_ns()
-
-    pieces = {
-        "stamp(): clock.now()": lambda h: stamp(h, clock),
-        "stamp from time.time_ns()": stamp_time_ns,
-        "clock.now().nanoseconds": lambda h: clock.now().nanoseconds,
-        "time.time_ns()": lambda h: time.time_ns(),
-        "time.time_ns() unless clock.ros_time_is_active": now_ns_guarded,
-    }
-    times = interleaved(pieces, msg.header, loops, repeats)
-    print(f"  stamp and clock (the nodes' clock is {'ROS time' if ros_time else clock.clock_type}; time.time_ns() is "
-          f"only equivalent without use_sim_time), µs:")
-    print("    " + ", ".join(f"{k} {med(v):.2f}" for k, v in times.items()))
-    result["stamp"] = {k: med(v) for k, v in times.items()}
-    ways = {
-        "doubles(x)": assign(doubles),
-        "array('d', x.tobytes())": assign(lambda v: array("d", v.tobytes())),
-        "x.tolist()": assign(lambda v: v.tolist()),
-        "x (numpy)": assign(lambda v: v),
-    }
-    times = interleaved(ways, x, loops, repeats)
-    base = "doubles(x)"
-    print("  assigning State.x (n = 2; the setter copies into an array('d') without ROS_PYTHON_CHECK_FIELDS), µs "
-          "(ratio to doubles):")
-    print("    " + ", ".join(f"{k} {med(v):.2f} ({median_ratio(times, k, base):.2f})" for k, v in times.items()))
-    steps = [7] * N_PLAYERS
-    seq = message_class("ActorWeightsBundle")()
-
-    def q_list(s):
-        seq.source_steps = [int(v) for v in s]
-
-    def q_array(s):
-        seq.source_steps = array("Q", s)
-
-    times = interleaved({"[int(s) for s in steps]": q_list, "array('Q', steps)": q_array}, steps, loops, repeats)
-    print("  assigning Bundle.source_steps (N = 2), µs: " + ", ".join(f"{k} {med(v):.2f}" for k, v in times.items()))
-    # The plant's /clock message of every step: a new Clock and Time today, against a reused Clock.
-    from builtin_interfaces.msg import Time
-    from rosgraph_msgs.msg import Clock
-
-    reused_clock = Clock()
-
-    def clock_new(t):
-        msg = Clock()
-        seconds = int(t)
-        msg.clock = Time(sec=seconds, nanosec=int(round((t - seconds) * 1e9)) % 1000000000)
-        return msg
-
-    def clock_reused(t):
-        seconds = int(t)
-        reused_clock.clock.sec, reused_clock.clock.nanosec = seconds, int(round((t - seconds) * 1e9)) % 1000000000
-        return reused_clock
-
-    times = interleaved({"new": clock_new, "reused": clock_reused}, 1.234, loops, repeats)
-    result["Clock"] = {"new": med(times["new"]), "reused": med(times["reused"]),
-                       "ratio": median_ratio(times, "reused", "new")}
-    print(f"  the plant's /clock message (Clock + Time, every step), µs: new {result['Clock']['new']:.2f}, "
-          f"reused {result['Clock']['reused']:.2f} (reused/new {result['Clock']['ratio']:.2f})")
     return result
 
 
@@ -680,29 +603,6 @@ def part_receipt(clock, loops: int, repeats: int) -> dict:
         print(f"{name:<20} {field + f'[{len(values)}]':<14} {row['np.array']:>9.2f} {row['np.asarray']:>11.2f} "
               f"{row['np.frombuffer']:>14.2f} {row['frombuffer/array']:>17.2f} | {row['checks.finite']:>13.2f} "
               f"{row['math.isfinite']:>14.2f} {row['math/checks']:>12.2f}")
-    # A whole input check of a State as the player does it today (checks.check_state, check_stamp with
-    # clock.now()), against the same with math.isfinite and no clock read.
-    _, fill, msg = fillers("State", clock)
-    fill(sample_values("State"))
-
-    def today(m):
-        return checks.check_state(m.x, m.applied_controls, N_STATE, N_PLAYERS * M_INPUT, m.time) or checks.check_stamp(
-            m.header.stamp.sec, m.header.stamp.nanosec, clock.now().nanoseconds)
-
-    def lean(m):
-        x, a = m.x, m.applied_controls
-        if len(x) != N_STATE or len(a) not in (0, N_PLAYERS * M_INPUT):
-            return checks.WRONG_SIZE
-        if not (all(map(math.isfinite, x)) and all(map(math.isfinite, a)) and math.isfinite(m.time)):
-            return checks.NON_FINITE
-        return checks.check_stamp(m.header.stamp.sec, m.header.stamp.nanosec, time.time_ns())
-
-    times = interleaved({"today": today, "lean": lean}, msg, loops, repeats)
-    result["state_check"] = {"today": med(times["today"]), "lean": med(times["lean"]),
-                             "ratio": median_ratio(times, "lean", "today")}
-    print(f"  a State's checks as the player makes them (check_state + check_stamp(clock.now())) "
-          f"{med(times['today']):.2f} µs; with math.isfinite and time.time_ns() {med(times['lean']):.2f} µs "
-          f"(lean/today {result['state_check']['ratio']:.2f})")
     return result
 
 

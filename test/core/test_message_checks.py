@@ -90,15 +90,23 @@ def test_the_sequence_lock_believes_only_the_next_publication_of_the_first_write
     from nash_cl_ros.core.message_checks import NOT_THE_SOURCE, SequenceLock
 
     lock = SequenceLock()
-    assert lock.check("state", 5) is None  # the first message locks the stream (a late joiner starts anywhere)
-    assert lock.check("state", 6) is None
-    assert lock.check("state", 1) == NOT_THE_SOURCE  # another writer counts from 1
-    assert lock.check("state", 8) == NOT_THE_SOURCE  # a gap is another writer too
-    assert lock.check("state", 7) is None  # the locked writer goes on
-    assert lock.check(("control", 1), 3) is None and lock.check(("control", 2), 9) is None  # streams apart
-    assert lock.check("state", None) is None  # no number: nothing to tell writers apart by
+
+    def take(stream, sequence):
+        reason = lock.check(stream, sequence)
+        if reason is None:
+            lock.took(stream, sequence)
+        return reason
+
+    assert take("state", 5) is None  # the first message locks the stream (a late joiner starts anywhere)
+    assert take("state", 6) is None
+    assert take("state", 1) == NOT_THE_SOURCE  # another writer counts from 1
+    assert take("state", 8) == NOT_THE_SOURCE  # a gap is another writer too
+    assert lock.check("state", 7) is None  # a foreign message numbered like the next one, refused on content:
+    assert take("state", 7) is None  # it did not move the lock, and the real one is believed
+    assert take(("control", 1), 3) is None and take(("control", 2), 9) is None  # streams apart
+    assert take("state", None) is None  # no number: nothing to tell writers apart by
     lock.unlock("control")  # its sub-streams with it
-    assert lock.check(("control", 1), 1) is None and lock.check(("control", 2), 1) is None
-    assert lock.check("state", 1) == NOT_THE_SOURCE
+    assert take(("control", 1), 1) is None and take(("control", 2), 1) is None
+    assert take("state", 1) == NOT_THE_SOURCE
     lock.unlock()
-    assert lock.check("state", 1) is None
+    assert take("state", 1) is None

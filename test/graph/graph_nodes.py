@@ -30,6 +30,27 @@ def ros_args(config=CONFIG, params=()) -> list[str]:
     return args
 
 
+MIN_DATAGRAM_TRUESIZE = 512  # bytes of socket buffer the kernel charges a datagram at least (sk_buff + shared info)
+
+
+def datagrams_queued_at_most(pid: int) -> int:
+    """How many datagrams the kernel can hold for one UDP socket of process ``pid`` while the
+    process is stopped: its largest receive buffer (ss -m; else net.core.rmem_max) over the
+    smallest charge of a datagram. A stopped node's DDS threads take that many samples when it
+    resumes, beside the reader's history."""
+    import re
+
+    try:
+        text = subprocess.run(["ss", "-uanmp"], capture_output=True, text=True, timeout=10).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        text = ""
+    buffers = [int(rb) for owner, rb in re.findall(r"users:\(\((.*?)\)\)\s*skmem:\(r\d+,rb(\d+)", text)
+               if f"pid={pid}," in owner]
+    if not buffers:
+        buffers = [int(Path("/proc/sys/net/core/rmem_max").read_text())]
+    return max(buffers) // MIN_DATAGRAM_TRUESIZE
+
+
 class NodeProcess:
     """One node as its own process; output kept for the assertion messages."""
 

@@ -133,7 +133,9 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
     """Messages a content check cannot tell from the real ones: a GameStatus "finished" with the
     game's player count and mode, and States and Controls of the right sizes for every step
     ahead of the game (some within the window, there before the real ones). Without the
-    sources' sequence lock the first ends the game early and the others win their steps."""
+    sources' sequence lock the first ends the game early and the others win their steps. An
+    intruder that starts while the real writers have sent fewer than ``ahead`` messages passes
+    their numbers: its message numbered like the next real one must not take that one's place."""
     from nash_cl_msgs.msg import Control, GameStatus, State
     from rclpy.duration import Duration
     from rclpy.node import Node
@@ -174,9 +176,13 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
             intruder.destroy_node()
         probe.close()
     rejected = graph["rejected"]
-    for i in range(1, N + 1):  # every foreign state and the status, before any other check
-        assert rejected[f"player_{i}"] == {"not_the_source": ahead + 1}, rejected
-    assert rejected["plant"] == {"not_the_source": ahead + 1}, rejected  # the controls and the status
+    # Every foreign state and the status refused, nearly all before any other check; one that
+    # happens to carry the next number of the real writer (the intruder has sent as many) fails
+    # the step window instead, and does not take the real one's number.
+    for node in [f"player_{i}" for i in range(1, N + 1)] + ["plant"]:  # the plant: the controls and the status
+        assert sum(rejected[node].values()) == ahead + 1, rejected
+        assert set(rejected[node]) <= {"not_the_source", "step_out_of_window"}, rejected
+        assert rejected[node]["not_the_source"] >= ahead - 1, rejected
     assert rejected["run_game"] == {"status": 1}, rejected  # its watch of the game too
     assert any("/status: " in c and "/intruder (" in c for c in graph["source_conflicts"]), graph["source_conflicts"]
     _equals_the_simulator(graph, duration)  # the whole run, as if nobody had spoken

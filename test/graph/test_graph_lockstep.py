@@ -84,8 +84,15 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
     for i, player in enumerate(graph["players"]):
         assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < tolerance
         assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < tolerance
+    # 0.3 s is no converged result: each player is reported as still learning, with the
+    # simulator's own largest weight rate over the last tenth of the run
+    assert graph["diverged"] is None
+    for i, player in enumerate(graph["players"]):
+        assert player["settled"] is False and not trajectory.settled[i]
+        assert player["settle_rate"] == pytest.approx(trajectory.settle_rate[i], rel=1e-6)
+    assert "NO, still learning" in result.stdout and "had not settled" in result.stderr
     # the same schema as simulate --json
-    for key in ("game", "config", "t_final", "x_final", "steps", "wall_time_s", "basis", "players"):
+    for key in ("game", "config", "t_final", "x_final", "steps", "wall_time_s", "basis", "players", "diverged"):
         assert key in graph
 
 

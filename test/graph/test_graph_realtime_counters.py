@@ -10,7 +10,7 @@ from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, LearningDiagnosti
 
 from nash_cl_ros.graph import topics
 
-from graph_nodes import NAMESPACE, NodeProcess, Probe, ros_args
+from graph_nodes import NAMESPACE, NodeProcess, Probe, datagrams_queued_at_most, ros_args
 
 RATE = 400.0  # Hz
 KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: its depth (topics.realtime_reader_qos) and the writer's one
@@ -69,6 +69,7 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         # latest-value topics keep only the newest few for it, so it sees gaps in the step
         # numbers of state and bundle: all but KEPT a topic are lost.
         before = probe.diagnostics[1][-1]
+        queued = datagrams_queued_at_most(nodes["player_1"].process.pid)
         nodes["player_1"].process.send_signal(signal.SIGSTOP)
         stopped_ns = time.time_ns()
         try:
@@ -103,9 +104,13 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
             return max(steps) - min(steps) + 1 if steps else 0
 
         published_meanwhile = step_span(probe.states) + step_span(bundles)
-        # at least all that was published during the freeze but KEPT a topic (the probe's own
-        # count of it may be short, never long), no more than was published in all
-        assert sum(during) - 2 * KEPT - 2 * 40 <= lost <= published_meanwhile, (lost, during, published_meanwhile)
+        # At least all that was published during the freeze but what the player could still
+        # take: KEPT a topic, and what the kernel queued on its socket while it was stopped
+        # (states and bundles arrive on one; its DDS threads hand those on as it resumes, and
+        # under load the executor takes some before the history drops them; a bound of KEPT and
+        # 40 alone failed one run in a few). No more than was published in all.
+        assert sum(during) - 2 * KEPT - 2 * 40 - queued <= lost <= published_meanwhile, (
+            lost, during, queued, published_meanwhile)
 
         # checkpoint_wait: player 2 restarted, its checkpoint topic remapped onto the silent one.
         # What it starts from is its first ActorWeights, published on its first bundle after

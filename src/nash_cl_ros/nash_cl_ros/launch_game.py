@@ -176,6 +176,7 @@ class Monitor:
         # Status from the coordinator's writer only (its publication sequence): a foreign
         # "finished" must not end the watch of a running game.
         self.status_lock = SequenceLock()
+        self.num_players, self.mode = (None, None) if config is None else (num_players, config.run.mode)
         self.refused_status = 0
         subscribe_with_info(self.node, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
@@ -200,9 +201,11 @@ class Monitor:
         self.state_executor.add_node(self.state_node)
 
     def _on_status(self, msg, info=None):
-        if self.status_lock.check("status", sequence_number(info)):
+        if self.status_lock.check("status", sequence_number(info)) or (
+                self.num_players is not None and (msg.num_players != self.num_players or msg.mode != self.mode)):
             self.refused_status += 1
             return
+        self.status_lock.took("status", sequence_number(info))
         self.received += 1
         self.status = msg
         if msg.state == "diverged" and len(msg.diverged) and self.diverged is None:

@@ -57,6 +57,8 @@ def _recording_weights(source: str, config):
         config = config or rec.config()
     except (BagError, OSError) as exc:
         raise ConfigError("--weights", f"cannot read the recording {source}: {exc}") from None
+    if rec.diverged is not None:
+        raise DivergedError(rec.diverged)  # its last weights are no policy
     game = config.game.build()
     weights = [p["actor_weights"] for p in summary(rec, config, game)["players"]]
     return config, weights

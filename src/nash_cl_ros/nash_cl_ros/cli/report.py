@@ -7,6 +7,7 @@ from pathlib import Path
 from ..recording.load import load_recording
 from ..recording import report
 from ..recording.bag import BagError, find_mcap
+from ..core.divergence import DivergedError
 from ..core.errors import ConfigError
 from ..core.summary import format_table, write_json
 
@@ -35,6 +36,9 @@ def run(args) -> int:
     paths = report.write_plots(rec, out, config, game, ideal)
     summary = report.summary(rec, config, game)
     write_json(summary, out / "summary.json")
+    if rec.diverged is not None:  # the plots show how; the numbers are no result
+        print(f"report: {len(paths)} plots in {out}/", file=sys.stderr)
+        raise DivergedError(rec.diverged)
     print(format_table(summary))
     if config is not None:
         _print_nash_gap(config, game, summary, out)

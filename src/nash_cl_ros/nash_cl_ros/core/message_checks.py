@@ -105,6 +105,7 @@ class SequenceLock:
     subscription). The first message a stream takes locks the stream onto its writer; after
     that only that writer's next number is believed, so a well-formed message of another writer
     (which counts its own numbers) is refused whatever it claims, even when it comes first.
+    A message moves the lock on (``took``) only once every other check has passed.
     For streams that lose nothing (lockstep's reliable, deep-history topics, status): a gap in
     the numbers is another writer. ``unlock`` when the writer left the graph (a restart)."""
 
@@ -112,15 +113,19 @@ class SequenceLock:
         self._next: dict = {}
 
     def check(self, stream, sequence) -> Optional[str]:
-        """None (believed; the lock moves on) or NOT_THE_SOURCE. ``sequence`` None: the
-        middleware gave no number, and nothing tells writers apart."""
+        """None (the writer's next number, or the stream is not locked yet) or NOT_THE_SOURCE.
+        ``sequence`` None: the middleware gave no number, and nothing tells writers apart."""
         if sequence is None:
             return None
         expected = self._next.get(stream)
-        if expected is not None and sequence != expected:
-            return NOT_THE_SOURCE
-        self._next[stream] = sequence + 1
-        return None
+        return NOT_THE_SOURCE if expected is not None and sequence != expected else None
+
+    def took(self, stream, sequence) -> None:
+        """The message numbered ``sequence`` passed every other check too: the lock moves on.
+        Only then, so that a foreign message whose number happens to be the next one (a writer
+        that has sent as many) but whose content does not fit cannot take the real one's place."""
+        if sequence is not None:
+            self._next[stream] = sequence + 1
 
     def unlock(self, stream=None) -> None:
         """Forget the writer of ``stream`` and of its sub-streams ``(stream, ...)`` (every

@@ -108,10 +108,6 @@ class Trajectory:
     settle_rate: np.ndarray | None = None
     settled: np.ndarray | None = None
 
-    @property
-    def t_final(self) -> float:
-        return float(self.time[-1]) if len(self.time) else 0.0
-
 
 class Simulator:
     def __init__(self, config: GameConfig):

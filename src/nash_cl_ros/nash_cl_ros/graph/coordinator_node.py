@@ -109,7 +109,8 @@ class CoordinatorNode(Node):
     def _on_weights(self, msg: ActorWeights, info=None):
         i = msg.player - 1
         reason = checks.check_player(msg.player, self.N)
-        if reason is None and not self.realtime and not self.guard.from_source(topics.ACTOR_WEIGHTS, info, msg.player):
+        locked = reason is None and not self.realtime
+        if locked and not self.guard.from_source(topics.ACTOR_WEIGHTS, info, msg.player):
             return  # lockstep: not the next weights of that player's writer
         reason = reason or checks.check_vector(msg.actor_weights, self.p) or \
             checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
@@ -126,6 +127,8 @@ class CoordinatorNode(Node):
         if reason:
             self.guard.reject(reason, "actor_weights", f"player {msg.player}, step {msg.step}, {len(msg.actor_weights)} values")
             return
+        if locked:
+            self.guard.source_took(topics.ACTOR_WEIGHTS, info, msg.player)
         self.heard_ns[i] = self._now()
         if not self.present[i]:
             self.present[i] = True
@@ -185,6 +188,8 @@ class CoordinatorNode(Node):
         if reason:
             self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
             return
+        if not self.realtime:
+            self.guard.source_took(topics.STATE, info)
         if msg.step >= self.step:
             self.step = msg.step
         if self.started_ns is None:

@@ -324,7 +324,8 @@ class InputGuard:
     def from_source(self, topic: str, info, stream=None) -> bool:
         """Whether a message of ``topic`` (with its message ``info``) continues the publication
         sequence of the writer the stream is locked onto (``stream``, default the topic: one
-        lock per player on a shared topic, say); refused ones are counted (NOT_THE_SOURCE)."""
+        lock per player on a shared topic, say); refused ones are counted (NOT_THE_SOURCE).
+        The node calls ``source_took`` once the message has passed its other checks."""
         from ..core.message_checks import NOT_THE_SOURCE
 
         key = topic if stream is None else (topic, stream)
@@ -332,6 +333,10 @@ class InputGuard:
             return True
         self.reject(NOT_THE_SOURCE, topic, f"publication {sequence_number(info)} is not the next of the locked writer")
         return False
+
+    def source_took(self, topic: str, info, stream=None) -> None:
+        """A message that from_source let through passed every other check: the lock moves on."""
+        self.sequences.took(topic if stream is None else (topic, stream), sequence_number(info))
 
     def watch(self, topic: str, allowed_nodes=None, single: bool = False) -> None:
         """Report every publisher of ``topic`` from a node not in ``allowed_nodes`` (None: any

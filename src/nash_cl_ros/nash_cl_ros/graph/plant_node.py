@@ -146,7 +146,8 @@ class PlantNode(Node):
         # publication sequence of that player's writer.
         i = msg.player - 1
         reason = checks.check_player(msg.player, self.num_players)
-        if reason is None and not self.realtime and not self.guard.from_source(topics.CONTROL, info, msg.player):
+        locked = reason is None and not self.realtime
+        if locked and not self.guard.from_source(topics.CONTROL, info, msg.player):
             return
         if reason is None:
             reason = checks.check_vector(msg.u, self.input_dims[i]) or checks.check_stamp(
@@ -160,6 +161,8 @@ class PlantNode(Node):
         if reason:
             self.guard.reject(reason, "control", f"player {msg.player}, step {msg.step}, {len(msg.u)} values")
             return
+        if locked:
+            self.guard.source_took(topics.CONTROL, info, msg.player)
         if self.realtime:
             if self.control_steps[i] is None or msg.step >= self.control_steps[i]:
                 self.controls[i] = np.array(msg.u)
@@ -206,10 +209,11 @@ class PlantNode(Node):
     def _on_status(self, msg: GameStatus, info=None):
         if not self.guard.from_source(topics.STATUS, info):  # the coordinator's status only
             return
-        if msg.state not in ("finished", "diverged") or self.finisher.done:
-            return
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
+            return
+        self.guard.source_took(topics.STATUS, info)
+        if msg.state not in ("finished", "diverged") or self.finisher.done:
             return
         if msg.state == "diverged":
             self.get_logger().error(f"stopping at step {self.plant.step}: the run diverged"

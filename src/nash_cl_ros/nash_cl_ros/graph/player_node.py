@@ -161,10 +161,11 @@ class PlayerNode(Node):
     def _on_state(self, msg: State, info=None):
         if not self.guard.from_source(topics.STATE, info) or self._state_refused(msg):  # counted even if old
             return
+        if msg.step >= self.agent.step and self._window_refused(msg.step, "state"):
+            return
+        self.guard.source_took(topics.STATE, info)
         self.state_seen = True
         if msg.step >= self.agent.step:
-            if self._window_refused(msg.step, "state"):
-                return
             held = self.states.get(msg.step)
             if held is not None:  # a second State for a step: the first one stays
                 if not (np.array_equal(held[0], np.frombuffer(msg.x, dtype=float)) and held[1] == msg.time):
@@ -176,10 +177,11 @@ class PlayerNode(Node):
     def _on_bundle(self, msg: ActorWeightsBundle, info=None):
         if not self.guard.from_source(topics.BUNDLE, info) or self._bundle_refused(msg):
             return
+        if msg.step >= self.agent.step and self._window_refused(msg.step, "actor_weights_bundle"):
+            return
+        self.guard.source_took(topics.BUNDLE, info)
         self.bundle_seen = True
         if msg.step >= self.agent.step:
-            if self._window_refused(msg.step, "actor_weights_bundle"):
-                return
             if msg.step in self.bundles:
                 if not np.array_equal(self.bundles[msg.step].ravel(), np.frombuffer(msg.actor_weights, dtype=float)):
                     self.guard.reject(checks.DUPLICATE_CONFLICT, "actor_weights_bundle", f"step {msg.step}")
@@ -404,6 +406,7 @@ class PlayerNode(Node):
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
             return
+        self.guard.source_took(topics.STATUS, info)
         self.game_state = msg.state
         if msg.state == "diverged" and not self.finisher.done:
             what = msg.diverged[0] if len(msg.diverged) else None

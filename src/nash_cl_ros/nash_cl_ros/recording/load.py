@@ -63,6 +63,19 @@ class Recording:
                                         players_required=players_required)
 
     @property
+    def diverged(self):
+        """The core.divergence.Divergence that ended the recorded run (the coordinator's last
+        "diverged" status), or None."""
+        from ..core.divergence import Divergence
+
+        for status in reversed(self.status):
+            entries = getattr(status, "diverged", None) or ()  # absent in recordings before the field
+            if status.state == "diverged" and len(entries):
+                d = entries[0]
+                return Divergence(d.time, f"{d.node}: {d.what}", d.value, d.bound)
+        return None
+
+    @property
     def mode(self) -> str:
         for status in self.status:
             if status.mode:

@@ -196,7 +196,8 @@ def summary(rec: Recording, config=None, game=None) -> dict:
     wall = (rec.last_ns - rec.first_ns) / 1e9 if rec.first_ns is not None else 0.0
     extra = {"recording": rec.path, "complete": rec.complete, "mode": rec.mode}
     if config is not None:
-        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra, theta_hat=theta_hat)
+        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra, theta_hat=theta_hat,
+                         diverged=rec.diverged)
     return {
         "game": "(unknown: no params file in the recording)", "config": None, "t_final": float(t_final),
         "x_final": [float(v) for v in x_final], "steps": int(last_step), "wall_time_s": wall,

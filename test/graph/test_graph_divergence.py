@@ -1,0 +1,66 @@
+"""A run that diverges ends as an outcome in the graph: run_game.sh (every node its own process
+over DDS) on test/diverging_game.py's game, lockstep and realtime, gives exit code 1, one
+DIVERGED line, "diverged" in --json, every node stopped with exit code 1 and a log line saying
+why, and a recording of the run up to that point that report and nash-gap refuse to read as a
+result. A learning step the laws cannot take is refused before any node starts. Waits are on
+process exits only."""
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+
+from graph_nodes import ROOT
+
+sys.path.insert(0, str(ROOT / "test"))
+from diverging_game import write_diverging_game  # noqa: E402
+
+ONE_LINE_START = "run_game: DIVERGED: diverged at t = "
+
+
+def _run_game(tmp_path, config, *args, timeout=240):
+    out = tmp_path / "result.json"
+    result = subprocess.run(["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--json", str(out), "--quiet",
+                             "--timeout", "200", *map(str, args)],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=timeout)
+    return result, out
+
+
+@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_domain, tmp_path, mode):
+    # Realtime at 200 Hz (a 5 ms step, within the laws' stable step): the same divergence at t ~ 2 s.
+    run = {"duration": 4.0} if mode == "lockstep" else {"duration": 4.0, "mode": "realtime", "time_step": 0.005}
+    config = write_diverging_game(tmp_path / "diverging.yaml", **run)
+    result, out = _run_game(tmp_path, config, "--out", tmp_path / "run")
+    assert result.returncode == 1, result.stdout + result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("run_game: DIVERGED")]
+    assert len(lines) == 1 and lines[0].startswith(ONE_LINE_START) and "eta_a1" in lines[0], result.stderr
+    assert "Traceback" not in result.stdout + result.stderr
+    assert "DIVERGED at t = " in result.stdout and "(not a result)" in result.stdout  # the heading over what it has
+    diverged = json.loads(out.read_text())["diverged"]
+    assert {"time", "what", "value", "bound"} <= set(diverged) and diverged["value"] > diverged["bound"]
+    assert 1.0 < diverged["time"] < 3.5, diverged  # test/diverging_game.py: t ~ 2.1-2.5 s
+    # Every node stopped with exit code 1 and said why (run_game fails on any other exit code).
+    log_dir = ROOT / re.search(r"logs in (\S+)/$", result.stdout.splitlines()[0]).group(1)  # run_game.sh runs in ROOT
+    logs = {p.name: p.read_text() for p in log_dir.glob("*.log")}
+    assert {"plant.log", "coordinator.log", "player_1.log", "player_2.log"} <= set(logs), list(logs)
+    assert "DIVERGED" in logs["coordinator.log"] and "every node stops" in logs["coordinator.log"]
+    for name in ("plant.log", "player_1.log", "player_2.log"):
+        assert "DIVERGED" in logs[name] or "the run diverged" in logs[name], logs[name][-2000:]
+    # The recording holds the run up to that point; neither report nor nash-gap takes it for a result.
+    for command in (["report", str(tmp_path / "run"), "--out", str(tmp_path / "report")],
+                    ["nash-gap", "--weights", str(tmp_path / "run")]):
+        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *command], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 1 and proc.stdout == "", proc.stdout + proc.stderr
+        assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in proc.stderr, proc.stderr
+    assert (tmp_path / "report" / "state.png").stat().st_size > 0  # the plots show how it went
+
+
+def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the_rate_that_works(ros_domain, tmp_path):
+    result, _ = _run_game(tmp_path, ROOT / "config" / "two_player.yaml", "--mode", "realtime", "--control-rate", 1000,
+                          "--learning-rate", 100, "--no-record", timeout=120)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith(
+        "run_game: error: run.learning_rate: the learning laws' Euler step 10 ms is above the largest stable step")
+    assert "--learning-rate 200" in result.stderr and result.stdout == ""  # refused before any node started

@@ -155,7 +155,7 @@ def _parse_only(argv: list, monkeypatch) -> tuple[int, str]:
     if argv[:3] == ["python", "-m", "nash_cl_ros"]:
         from nash_cl_ros import __main__ as cli
 
-        monkeypatch.setattr(cli, "_run", lambda module, args: 0)
+        monkeypatch.setattr(cli, "_run", lambda *arguments: 0)
         return _run_in_process(cli.main, argv[3:])
     if argv[0] == "scripts/run_game.sh":
         from nash_cl_ros import launch_game

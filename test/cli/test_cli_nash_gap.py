@@ -43,6 +43,8 @@ def test_ideal_weights_table_and_json(tmp_path):
         assert entry["epsilon"] == entry["epsilon_numerical"] and entry["tolerance"] < 1e-4
     rows = _table_rows(result.stdout)
     assert sorted(rows) == [1, 2] and abs(rows[1][0] - 1.5) < 1e-6
+    quiet = _run("nash-gap", "--config", TWO_PLAYER, "--weights", "ideal", "--quiet")
+    assert quiet.returncode == 0 and quiet.stderr == "" and quiet.stdout == result.stdout  # the same table, no progress
 
 
 def test_simulate_nash_gap_and_the_weights_of_its_json(tmp_path):

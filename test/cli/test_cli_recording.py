@@ -11,10 +11,12 @@ PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 @pytest.mark.parametrize("player", [1, 2])
-def test_relearn_reproduces_the_recorded_weights_exactly(recorded_run, player):
+def test_relearn_reproduces_the_recorded_weights_exactly(recorded_run, player, tmp_path):
     bag_dir, _, _ = recorded_run
-    code, out, err = cli("relearn", bag_dir, "--player", player)
+    code, out, err = cli("relearn", bag_dir, "--player", player, "--json", tmp_path / "relearn.json")
     assert code == 0, out + err
+    document = json.loads((tmp_path / "relearn.json").read_text())
+    assert document["exact"] and document["player"] == player and document["steps"] == STEPS
     assert f"{STEPS} learning updates" in out and f"compared with {STEPS} recorded diagnostics" in out
     assert "reproduced exactly" in out
     for key in ("critic", "actor", "gamma"):

@@ -55,6 +55,11 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
         assert proc.returncode == 1 and proc.stdout == "", proc.stdout + proc.stderr
         assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in proc.stderr, proc.stderr
     assert (tmp_path / "report" / "state.png").stat().st_size > 0  # the plots show how it went
+    if mode == "lockstep":  # relearn reproduces it up to the divergence, and says it diverged
+        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "relearn", str(tmp_path / "run"), "--player", "1"],
+                              capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 1 and "reproduced exactly up to the divergence" in proc.stdout, proc.stdout + proc.stderr
+        assert proc.stderr.startswith("relearn: DIVERGED (the recorded run): diverged at t = "), proc.stderr
 
 
 def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the_rate_that_works(ros_domain, tmp_path):

@@ -36,10 +36,15 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tolerance", type=float, default=ShootingSettings().relative_tolerance, metavar="REL",
                         help="refine the shooting grid until eps_i changes by less than REL * J_i (default %(default)g)")
     parser.add_argument("--json", metavar="FILE", help="write the result as JSON")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def progress(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
+
+
+def silent(message: str) -> None:
+    """--quiet: no progress."""
 
 
 def _is_recording(source: str) -> bool:
@@ -78,7 +83,7 @@ def _json_weights(source: str):
     return weights
 
 
-def load_weights(source: str, config_path):
+def load_weights(source: str, config_path, say=progress):
     """(config, game, actor weights (N, p), description) for a --weights value."""
     config = None
     if source not in WEIGHT_SOURCES and _is_recording(source):
@@ -87,7 +92,7 @@ def load_weights(source: str, config_path):
         config = load_params_file(config_path or DEFAULT_CONFIG)
     game = config.game.build()
     if source == "learned":
-        progress(f"simulating {config.run.duration:g} s of {config.game.name} for the learned weights")
+        say(f"simulating {config.run.duration:g} s of {config.game.name} for the learned weights")
         trajectory = Simulator(config).run()
         if trajectory.diverged is not None:
             raise DivergedError(trajectory.diverged)  # no policy to measure
@@ -127,19 +132,20 @@ def box_of(config):
 QUICK = NashGapSettings(shooting=ShootingSettings(relative_tolerance=1e-3, step_times_rate=1.0))
 
 
-def gap_of(config, game, weights, states: str = "run", settings: NashGapSettings = NashGapSettings()):
+def gap_of(config, game, weights, states: str = "run", settings: NashGapSettings = NashGapSettings(), say=progress):
     """The nash gap of the weights from the config's state set, with progress on stderr."""
     points = evaluation_states(states, config.run.initial_state, *box_of(config))
-    return nash_gap(game, weights, points, settings, progress=progress)
+    return nash_gap(game, weights, points, settings, progress=say)
 
 
 def run(args) -> int:
+    say = silent if args.quiet else progress
     check_state_set(args.states)  # before a simulation for the learned weights
     if not args.tolerance > 0:
         raise ConfigError("--tolerance", f"must be positive, got {args.tolerance}")
-    config, game, weights = load_weights(args.weights, args.config)
+    config, game, weights = load_weights(args.weights, args.config, say)
     settings = NashGapSettings(shooting=ShootingSettings(relative_tolerance=args.tolerance))
-    gap = gap_of(config, game, weights, args.states, settings)
+    gap = gap_of(config, game, weights, args.states, settings, say)
     print(format_table(gap))
     if args.json:
         write_json(to_json(gap), args.json)

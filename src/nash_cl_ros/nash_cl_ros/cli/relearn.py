@@ -16,11 +16,14 @@ import numpy as np
 from ..recording.load import Recording, load_recording
 from ..recording.bag import BagError
 from ..core.agents import PlayerAgent
+from ..core.divergence import Divergence, DivergedError
+from ..core.summary import write_json
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("run", help="recording: a bag directory or its .mcap file")
     parser.add_argument("--player", type=int, required=True, metavar="I", help="player number, 1..N")
+    parser.add_argument("--json", metavar="FILE", help="write the comparison as JSON")
 
 
 def difference(got, recorded) -> float:
@@ -81,7 +84,19 @@ def relearn(rec: Recording, player: int) -> dict:
         if k + 1 in weights:
             compared["actor_weights"] += 1
             compare(k + 1, "actor_weights.actor_weights", "actor", result.actor_weights, weights[k + 1])
+    # A recorded run that diverged: the step after the last recorded learning state is where the
+    # player saw it; the same update must leave the same bound.
+    diverged = None
+    if rec.diverged is not None and agent.step in rec.states and agent.step in rec.bundles:
+        k = agent.step
+        agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()), rec.states[k][0])
+        try:
+            agent.update(rec.states[k][1], rec.bundles[k], h)
+        except DivergedError as exc:
+            diverged = exc.divergence
     return {
+        "diverged": None if diverged is None else diverged.as_dict(),
+        "recorded_diverged": None if rec.diverged is None else rec.diverged.as_dict(),
         "player": player, "first_step": start, "last_step": agent.step, "steps": agent.step - start,
         "compared": compared, "max_abs_difference": worst,
         "first_difference": None if first_difference is None else {"step": first_difference[0], "field": first_difference[1]},
@@ -96,6 +111,8 @@ def run(args) -> int:
     if rec.warning:
         print(f"warning: {rec.warning}", file=sys.stderr)
     result = relearn(rec, args.player)
+    if args.json:
+        write_json(result, args.json)
     worst = result["max_abs_difference"]
     print(f"relearn player {result['player']} on {args.run}: {result['steps']} learning updates "
           f"(steps {result['first_step']}..{result['last_step']}, {result['mode']} run), compared with "
@@ -104,6 +121,14 @@ def run(args) -> int:
         print(f"  max |{key:6} - recorded| = {worst[key]:.3e}")
     if result["compared"]["diagnostics"] == 0:
         print("  nothing to compare: the recording has no state/bundle/diagnostics sequence for this player")
+        return 1
+    if result["recorded_diverged"] is not None:  # an outcome, whether reproduced or not
+        recorded = Divergence.from_dict(result["recorded_diverged"])
+        again = result["diverged"]
+        print("  reproduced exactly up to the divergence" if result["exact"] else "  differs before the divergence")
+        print(f"relearn: DIVERGED (the recorded run): {recorded.line()}"
+              + (f"; player {result['player']}'s update there leaves its bound too ({again['what']})" if again else ""),
+              file=sys.stderr)
         return 1
     if result["exact"]:
         print("  reproduced exactly")

@@ -14,7 +14,12 @@ from graph_nodes import NAMESPACE, NodeProcess, Probe, datagrams_queued_at_most,
 
 RATE = 400.0  # Hz
 KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: its depth (topics.realtime_reader_qos) and the writer's one
-REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20"]
+# The test starves the players of bundles, then player 1 of everything for 2 s: the plant holds
+# its last control meanwhile, and the open-loop unstable plant may leave the default state bound
+# (seen under load: |x| = 2.6e3 at t = 3.2 s, and the run rightly ended as diverged). What is
+# counted here does not depend on x, so the bounds are out of the way.
+REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20",
+            "run.state_bound:=1e300", "run.weight_bound:=1e300"]
 INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
 
 

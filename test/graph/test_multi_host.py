@@ -63,8 +63,21 @@ def _final(recording, player: int) -> dict:
     return diagnostics[max(diagnostics)]
 
 
-def _players(hosts, words, tmp_path, env, prefix="player"):
-    return {i: hosts.start("bc"[i - 1], [str(SCRIPTS / "player.sh"), str(i), str(CONFIG), *words],
+def _unbounded(tmp_path):
+    """The default game with its divergence bounds out of the way: a cut or killed player's held
+    control may let the open-loop unstable plant leave them (core.divergence), and what the
+    realtime tests here measure is the graph's behaviour, not the learning."""
+    import yaml
+
+    document = yaml.safe_load(CONFIG.read_text())
+    document["/**"]["ros__parameters"]["run"].update(state_bound=1e300, weight_bound=1e300)
+    path = tmp_path / "two_player_unbounded.yaml"
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def _players(hosts, words, tmp_path, env, prefix="player", config=CONFIG):
+    return {i: hosts.start("bc"[i - 1], [str(SCRIPTS / "player.sh"), str(i), str(config), *words],
                            tmp_path / f"{prefix}_{i}.log", env) for i in (1, 2)}
 
 
@@ -101,10 +114,10 @@ def test_lockstep_across_three_hosts_equals_simulate(hosts, tmp_path):
         np.testing.assert_allclose(final["actor"], reference.final_learner.actor[i - 1], rtol=0, atol=1e-9)
 
 
-def _run_game_on_a(hosts, words, tmp_path, env):
+def _run_game_on_a(hosts, words, tmp_path, env, config=CONFIG):
     """run_game.sh on host A with the plant, coordinator and recorder; returns (process, json path, bag)."""
     summary, bag = tmp_path / "summary.json", tmp_path / "bag"
-    process = hosts.start("a", [str(SCRIPTS / "run_game.sh"), str(CONFIG), *words, "--nodes", "plant,coordinator,recorder",
+    process = hosts.start("a", [str(SCRIPTS / "run_game.sh"), str(config), *words, "--nodes", "plant,coordinator,recorder",
                                 "--out", str(bag), "--json", str(summary), "--timeout", str(RUN_LIMIT)],
                           tmp_path / "run_game.log", env)
     return process, summary, bag
@@ -170,9 +183,9 @@ def _stamp(msg) -> float:
 def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
     duration, rate, cut_s = 4.0, 100.0, 1.0
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]
-    env = _env()
-    run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env)
-    players = _players(hosts, words, tmp_path, env)
+    env, config = _env(), _unbounded(tmp_path)
+    run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env, config)
+    players = _players(hosts, words, tmp_path, env, config=config)
     # Realtime: simulated time runs at rate * h of the wall clock (a step per tick).
     _wait_progress(run_game, lambda line: 1.0 * rate * H <= (_progress_time(line) or 0), "a second of the game")
     hosts.cut("c")
@@ -201,13 +214,13 @@ def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
 def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(hosts, tmp_path):
     duration, rate = 6.0, 100.0
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]
-    env = _env()
-    run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env)
-    players = _players(hosts, words, tmp_path, env)
+    env, config = _env(), _unbounded(tmp_path)
+    run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env, config)
+    players = _players(hosts, words, tmp_path, env, config=config)
     _wait_progress(run_game, lambda line: 1.5 * rate * H <= (_progress_time(line) or 0), "1.5 s of the game")
     os.killpg(players[2].pid, signal.SIGKILL)
     players[2].wait(30)
-    restarted = hosts.start("c", [str(SCRIPTS / "player.sh"), "2", str(CONFIG), *words], tmp_path / "player_2_again.log", env)
+    restarted = hosts.start("c", [str(SCRIPTS / "player.sh"), "2", str(config), *words], tmp_path / "player_2_again.log", env)
     code, _ = wait_exit(run_game, RUN_LIMIT)
     assert code == 0, _log(run_game)
     exits = {"player_1": wait_exit(players[1], 30), "player_2 (restarted)": wait_exit(restarted, 30)}

@@ -23,6 +23,7 @@ setup(
             "player = nash_cl_ros.graph.player_node:main",
             "coordinator = nash_cl_ros.graph.coordinator_node:main",
             "robot_bridge = nash_cl_ros.robot.robot_bridge_node:main",
+            "mujoco_robot = nash_cl_ros.robot.mujoco_robot_node:main",
             "recorder = nash_cl_ros.recording.recorder_node:main",
             "replay = nash_cl_ros.recording.replay_node:main",
         ],

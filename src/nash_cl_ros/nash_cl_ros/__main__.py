@@ -17,6 +17,7 @@ COMMANDS = {
     "relearn": ("nash_cl_ros.cli.relearn", "re-run a player's learner on a recording"),
     "report": ("nash_cl_ros.cli.report", "write PNG plots and the summary of a recording"),
     "nash-gap": ("nash_cl_ros.cli.nash_gap", "each player's gain from deviating alone (eps-Nash) for learned or given policies"),
+    "robot-model": ("nash_cl_ros.cli.robot_model", "a MuJoCo model's linearisation: A and each player's g_i, as params-file YAML"),
 }
 
 

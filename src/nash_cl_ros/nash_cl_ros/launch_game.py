@@ -52,6 +52,9 @@ def process_start_time() -> float:
         return time.time()
 
 
+# Nodes that serve the game rather than play it: they run until the launcher stops them,
+# after the game's own nodes have exited (the recorder last).
+SERVICE_NODES = ("recorder", "mujoco_robot", "robot_bridge")
 FINISH_GRACE_S = 10.0  # wall seconds a node may take to exit by itself after "finished"
 STOP_TIMEOUT_S = 5.0  # after SIGINT, before SIGTERM (and again before SIGKILL)
 
@@ -66,26 +69,42 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (the schema of simulate --json)")
     parser.add_argument("--timeout", type=float, help="give up after this many wall seconds (default: none)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument("--robot", action="store_true",
+                        help="play on the simulated robot (mujoco_robot and robot_bridge, configured by the params file's "
+                             "sections of those names) in place of the plant: scripts/run_robot.sh")
 
 
 def _run_options(args) -> RunOptions:
     return RunOptions(**{name: getattr(args, name) for name in RunOptions.__dataclass_fields__ if name != "ros_args"})
 
 
-def local_nodes(text, num_players: int) -> set:
+def local_nodes(text, num_players: int, robot: bool = False) -> set:
     """--nodes LIST -> the node names to start here; ConfigError on a name the game has not."""
     known = ["plant", "coordinator", "recorder"] + [f"player_{i}" for i in range(1, num_players + 1)]
+    if robot:
+        known = ["mujoco_robot", "robot_bridge"] + known[1:]
     if text is None:
         return set(known)
     chosen = set()
     for name in (part.strip() for part in text.split(",") if part.strip()):
         if name == "players":
-            chosen.update(known[3:])
+            chosen.update(k for k in known if k.startswith("player_"))
         elif name in known:
             chosen.add(name)
         else:
             raise ConfigError("--nodes", f"no node {name!r} in this game; the nodes are {', '.join(known)} (or players)")
     return chosen
+
+
+def robot_nodes(config_path: str, options: RunOptions) -> list:
+    """The simulated robot and the bridge, in place of the plant (``--robot``): the robot in the
+    root namespace like a ros2_control robot, the bridge in the graph's; both configured by the
+    params file (its ``mujoco_robot`` and ``robot_bridge`` sections) and the run options."""
+    robot_options = dataclasses.replace(options, namespace="/")
+    return [
+        ("robot_bridge", executable("robot_bridge") + ["--ros-args", "--params-file", config_path, "--"] + options.to_argv()),
+        ("mujoco_robot", executable("mujoco_robot") + ["--ros-args", "--params-file", config_path, "--"] + robot_options.to_argv()),
+    ]
 
 
 def executable(name: str) -> list[str]:
@@ -323,7 +342,7 @@ def run(args) -> int:
     realtime = run_settings.mode == "realtime"
     namespace = options.namespace = options.resolved_namespace()
     try:
-        here = local_nodes(args.nodes, N)
+        here = local_nodes(args.nodes, N, getattr(args, "robot", False))
     except ConfigError as exc:
         print(f"run_game: error: {exc}", file=sys.stderr)
         return 2
@@ -357,6 +376,8 @@ def run(args) -> int:
     nodes.append(("coordinator", executable("coordinator") + shared))
     plant_options = dataclasses.replace(options, extra_subscribers=options.extra_subscribers + 1)
     nodes.append(("plant", executable("plant") + ["--ros-args", "--params-file", config_path, "--"] + plant_options.to_argv()))
+    if getattr(args, "robot", False):
+        nodes = nodes[:-1] + robot_nodes(config_path, options)
     nodes = [(name, command) for name, command in nodes if name in here]
     discovery = use_discovery(options.hosts)  # the nodes inherit it
 
@@ -413,7 +434,7 @@ def run(args) -> int:
                     failed.append(child)
             if failed:
                 break
-            graph = [c for c in children if c.name != "recorder"]
+            graph = [c for c in children if c.name not in SERVICE_NODES]
             now = time.perf_counter()
             if monitor.finished_wall is None and all(c.poll() == 0 for c in graph):
                 marks["graph_exited"] = time.time()  # a `finished` this launcher did not see
@@ -455,7 +476,7 @@ def run(args) -> int:
         terminal.done()  # a failure or Ctrl-C mid-run: end the line before the messages
         # Graph nodes first (they have finished or are told to), the recorder last.
         codes = {}
-        for child in sorted(children, key=lambda c: c.name == "recorder"):
+        for child in sorted(children, key=lambda c: (c.name in SERVICE_NODES, c.name == "recorder")):
             codes[child.name] = child.stop()
         marks["all_exited"] = time.time()
         if monitor is not None:

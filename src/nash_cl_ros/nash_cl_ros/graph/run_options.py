@@ -36,7 +36,8 @@ NODE_PARAMETERS = {
     "player": ("run", "peer_timeout"),
     "coordinator": ("run", "peer_timeout"),
     "recorder": ("run",),
-    "robot_bridge": (),
+    "robot_bridge": ("run",),
+    "mujoco_robot": ("run",),
 }
 
 

@@ -12,6 +12,11 @@ Field paths are dotted attribute paths, checked against the message type at star
 a path may also be given relative to that other field: ``position.x`` means ``pose.position.x``.
 On a ``geometry_msgs/Quaternion`` field a state path may end in ``roll``, ``pitch`` or ``yaw``
 (e.g. ``orientation.yaw``): the Euler angle (ZYX convention) computed from the quaternion.
+An array field takes an index: ``data[0]`` (``std_msgs/Float64MultiArray``: commands are written
+into ``data``, as a ros2_control ``JointGroupEffortController`` takes them), or, on a message with
+a ``name`` array such as ``sensor_msgs/JointState``, a name: ``position[shoulder]``,
+``velocity[elbow]`` is the entry of ``position`` / ``velocity`` at that joint's place in ``name``,
+looked up in every message (robots order their joints as they like).
 
 Nothing here creates a node or touches DDS; ``ControlMixer`` takes times as plain seconds.
 """
@@ -19,6 +24,7 @@ from __future__ import annotations
 
 import importlib
 import math
+import re
 from dataclasses import dataclass
 from typing import Optional, Sequence
 
@@ -37,6 +43,32 @@ NUMERIC_TYPES = frozenset({
 FLOAT_TYPES = frozenset({"double", "float"})
 EULER_ANGLES = ("roll", "pitch", "yaw")
 RELIABILITIES = ("best_effort", "reliable")
+STATE_TIMES = ("receipt", "header")
+_INDEXED = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\[([^\[\]]+)\]$")
+_FLOAT_SEQUENCES = ("sequence<double>", "sequence<float>")
+
+
+class MissingEntry(ValueError):
+    """A message lacks a named entry (a joint not in its ``name`` array) or an index."""
+
+
+def _compile_indexed(cls, path: str, writable: bool):
+    """("indexed", field, key) for ``field[key]``: key an int index, or a name looked up in ``name``."""
+    match = _INDEXED.match(path)
+    field, key = match.group(1), match.group(2).strip()
+    fields = cls.get_fields_and_field_types()
+    if field not in fields:
+        raise ValueError(f"{message_type_name(cls)} has no field {field!r} (its fields: {', '.join(fields)})")
+    kind = fields[field]
+    if not (kind in _FLOAT_SEQUENCES or re.fullmatch(r"(double|float)\[\d+\]", kind)):
+        raise ValueError(f"{field!r} is a {kind}, not an array of numbers")
+    if re.fullmatch(r"\d+", key):
+        return ("indexed", field, int(key))
+    if writable:
+        raise ValueError(f"command arrays take an index (e.g. {field}[0]), not a name")
+    if fields.get("name") != "sequence<string>":
+        raise ValueError(f"{message_type_name(cls)} has no name array to look {key!r} up in; use an index, e.g. {field}[0]")
+    return ("indexed", field, key)
 
 
 def message_type(name: str, parameter: str):
@@ -134,6 +166,12 @@ class FieldMap:
         inner = _stamped_inner(cls)
         self._compiled = []
         for path in self.paths:
+            if _INDEXED.match(path):
+                try:
+                    self._compiled.append(_compile_indexed(cls, path, writable))
+                except ValueError as error:
+                    raise ConfigError(parameter, f"bad field {path!r} for {message_type_name(cls)}: {error}") from None
+                continue
             try:
                 compiled = _compile(cls, path, writable)
             except ValueError as full_error:
@@ -145,7 +183,12 @@ class FieldMap:
                     raise ConfigError(parameter, f"bad field {path!r} for {message_type_name(cls)} "
                                                  f"(also tried {inner}.{path}): {error}") from None
             self._compiled.append(compiled)
-        full = [".".join(attrs + ((angle,) if angle else ())) for attrs, angle in self._compiled]
+        full = [f"{c[1]}[{c[2]}]" if c[0] == "indexed" else ".".join(c[0] + ((c[1],) if c[1] else ()))
+                for c in self._compiled]
+        self._by_name = any(c[0] == "indexed" and isinstance(c[2], str) for c in self._compiled)
+        self._names: Optional[tuple] = None  # the name array the index cache is for
+        self._index: dict = {}
+        self._length = max((c[2] + 1 for c in self._compiled if c[0] == "indexed" and isinstance(c[2], int)), default=0)
         if writable and len(set(full)) != len(full):
             dup = next(f for f in full if full.count(f) > 1)
             raise ConfigError(parameter, f"field {dup!r} is named twice")
@@ -155,8 +198,23 @@ class FieldMap:
         return len(self._compiled)
 
     def read(self, msg) -> np.ndarray:
+        """The values; MissingEntry if a named entry or an index is not in this message."""
         values = np.empty(len(self._compiled))
-        for j, (attrs, angle) in enumerate(self._compiled):
+        if self._by_name:
+            names = tuple(msg.name)
+            if names != self._names:
+                self._names, self._index = names, {name: k for k, name in enumerate(names)}
+        for j, compiled in enumerate(self._compiled):
+            if compiled[0] == "indexed":
+                _, field, key = compiled
+                array = getattr(msg, field)
+                index = self._index.get(key) if isinstance(key, str) else key
+                if index is None or index >= len(array):
+                    raise MissingEntry(f"{field}[{key}] is not in the message ({len(array)} entries"
+                                       + (f", names {list(self._names)})" if isinstance(key, str) else ")"))
+                values[j] = float(array[index])
+                continue
+            attrs, angle = compiled
             value = msg
             for attr in attrs:
                 value = getattr(value, attr)
@@ -164,7 +222,16 @@ class FieldMap:
         return values
 
     def write(self, msg, values: Sequence[float]) -> None:
-        for (attrs, _), value in zip(self._compiled, values, strict=True):
+        arrays = {}
+        for compiled, value in zip(self._compiled, values, strict=True):
+            if compiled[0] == "indexed":
+                arrays.setdefault(compiled[1], [0.0] * self._length)[compiled[2]] = float(value)
+        for field, array in arrays.items():
+            setattr(msg, field, array)
+        for compiled, value in zip(self._compiled, values, strict=True):
+            if compiled[0] == "indexed":
+                continue
+            attrs = compiled[0]
             target = msg
             for attr in attrs[:-1]:
                 target = getattr(target, attr)
@@ -205,6 +272,8 @@ class BridgeConfig:
     control_timeout: float
     command_limit: float
     game_name: str
+    state_time: str = "receipt"  # State.time from the bridge's clock at receipt, or the header stamp
+    realtime: bool = False  # run.mode: state with the graph's latest-value QoS, commands at their rate
 
     @classmethod
     def from_parameters(cls, values: dict) -> "BridgeConfig":
@@ -257,7 +326,25 @@ class BridgeConfig:
             control_timeout=_number(values, "control_timeout", 0.0, strict=True),
             command_limit=_number(values, "command_limit", 0.0, strict=False),
             game_name=str(values.get("game.name") or ""),
+            state_time=_state_time(values, state_type),
+            realtime=_mode(values) == "realtime",
         )
+
+
+def _state_time(values: dict, state_type) -> str:
+    value = values.get("state_time") or "receipt"
+    if value not in STATE_TIMES:
+        raise ConfigError("state_time", f"must be one of {', '.join(STATE_TIMES)}, got {value!r}")
+    if value == "header" and state_type.get_fields_and_field_types().get("header") != "std_msgs/Header":
+        raise ConfigError("state_time", f"header: {message_type_name(state_type)} has no header")
+    return value
+
+
+def _mode(values: dict) -> str:
+    value = values.get("run.mode") or "lockstep"
+    if value not in ("lockstep", "realtime"):
+        raise ConfigError("run.mode", f"must be lockstep or realtime, got {value!r}")
+    return value
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from nash_cl_msgs.msg import Control, State
 
 from ..graph import topics
-from .bridge import BridgeConfig, ControlMixer, message_type_name
+from .bridge import BridgeConfig, ControlMixer, MissingEntry, message_type_name
 from ..core.errors import ConfigError
 from ..graph.dds import use_discovery
 from ..graph.run_options import parse_node_argv
@@ -54,12 +54,16 @@ PARAMETERS = {
                            "0 = once per complete set of controls (all players at one step)"),
     "control_timeout": (0.5, "s; a player's command components are zeroed when its latest control is older"),
     "command_limit": (0.0, "clip every command component to [-limit, limit]; 0 = no limit"),
+    "state_time": ("receipt", "State.time from: receipt (the bridge's ROS clock when a sample arrives) or header "
+                              "(the sample's header stamp: the robot's own clock, simulated time in lockstep)"),
     "num_players": (Parameter.Type.INTEGER, "number of players N; unset = game.num_players"),
     "input_dims": (Parameter.Type.INTEGER_ARRAY, "m_1..m_N; unset = game.input_dims"),
     "game.num_players": (Parameter.Type.INTEGER, "from the params file's /** section"),
     "game.input_dims": (Parameter.Type.INTEGER_ARRAY, "from the params file's /** section"),
     "game.state_dim": (Parameter.Type.INTEGER, "from the params file's /** section; checks state_fields"),
     "game.name": (Parameter.Type.STRING, "from the params file's /** section; header.frame_id of State"),
+    "run.mode": (Parameter.Type.STRING, "from the params file's /** section: lockstep (a command per complete set of "
+                                        "controls, of the newest state's step) or realtime (latest-value state)"),
 }
 FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit")
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
@@ -85,6 +89,8 @@ class RobotBridge(Node):
         self.states_rejected = 0
         self.commands_published = 0
         self._first_time = None
+        self._first_stamp_ns = None
+        self.lockstep = not config.realtime
         self._last_command_nonzero = False
         reliability = (ReliabilityPolicy.RELIABLE if config.state_reliability == "reliable"
                        else ReliabilityPolicy.BEST_EFFORT)
@@ -97,9 +103,15 @@ class RobotBridge(Node):
             self.command_pub = self.create_publisher(config.command_type, config.command_topic, COMMAND_QOS)
         except NameValidationException as exc:
             raise ConfigError("command_topic", str(exc).splitlines()[0]) from None
-        self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
-        self.create_subscription(Control, topics.CONTROL, self._on_control, CONTROL_QOS)
-        period = (1.0 / config.command_rate if config.command_rate > 0
+        # Realtime: the graph's latest-value QoS, so a cut link hands the players the newest
+        # state, not a backlog. Lockstep: lossless, and the players' controls transient local
+        # like every lockstep stream (the robot waits for each command, so none may be lost
+        # to a late match; only the newest state's step is ever sent, so history is harmless).
+        self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(config.realtime))
+        self.create_subscription(Control, topics.CONTROL, self._on_control,
+                                 CONTROL_QOS if config.realtime else topics.LOCKSTEP_QOS)
+        self.command_rate = config.command_rate if config.realtime else 0.0  # lockstep: once per complete set
+        period = (1.0 / self.command_rate if self.command_rate > 0
                   else min(WATCHDOG_PERIOD, config.control_timeout / 4))
         self.create_timer(period, self._on_timer, clock=self.steady)
         self.get_logger().info(
@@ -108,8 +120,9 @@ class RobotBridge(Node):
             f"Control {self.resolve_topic_name(topics.CONTROL)} (N={config.num_players}, m={list(config.input_dims)}) -> "
             f"{message_type_name(config.command_type)} {self.resolve_topic_name(config.command_topic)} "
             f"{list(config.command_map.full_paths)} "
-            f"{'at %g Hz' % config.command_rate if config.command_rate > 0 else 'per complete set'}, "
-            f"timeout {config.control_timeout:g} s")
+            f"{'at %g Hz' % self.command_rate if self.command_rate > 0 else 'per complete set'}, "
+            f"timeout {config.control_timeout:g} s; {'realtime' if config.realtime else 'lockstep'}, "
+            f"State.time from {config.state_time}")
 
     def _declare_parameters(self) -> dict:
         values = {}
@@ -122,15 +135,27 @@ class RobotBridge(Node):
         return values
 
     def _on_robot_state(self, msg) -> None:
-        x = self.config.state_map.read(msg)
+        try:
+            x = self.config.state_map.read(msg)
+        except MissingEntry as exc:
+            self.states_rejected += 1
+            self.get_logger().warning(f"robot state refused: {exc}", throttle_duration_sec=5.0)
+            return
         if not np.all(np.isfinite(x)):
             self.states_rejected += 1
             self.get_logger().warning(f"robot state is not finite: {x.tolist()}", throttle_duration_sec=5.0)
             return
         now = self.get_clock().now()
-        if self._first_time is None:
-            self._first_time = now
-        out = State(step=self.states_published, time=(now - self._first_time).nanoseconds * 1e-9, x=x.tolist(),
+        if self.config.state_time == "header":
+            stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+            if self._first_stamp_ns is None:
+                self._first_stamp_ns = stamp_ns
+            t = (stamp_ns - self._first_stamp_ns) * 1e-9
+        else:
+            if self._first_time is None:
+                self._first_time = now
+            t = (now - self._first_time).nanoseconds * 1e-9
+        out = State(step=self.states_published, time=t, x=x.tolist(),
                     applied_controls=self._last_command.tolist())  # what the robot was last told: the players' identifiers learn from it
         out.header.stamp = now.to_msg()
         out.header.frame_id = self.config.game_name
@@ -146,17 +171,22 @@ class RobotBridge(Node):
             return
         if not known:
             self.get_logger().info(f"player {msg.player}: first control (step {msg.step})")
-        if self.config.command_rate == 0 and self.mixer.take_complete_step() is not None:
-            self._publish_command(now)
+        if self.command_rate == 0:
+            k = self.mixer.take_complete_step()
+            # Lockstep: only the newest state's step moves the robot (never a replayed one).
+            if k is not None and (not self.lockstep or k == self.states_published - 1):
+                self._publish_command(now)
 
     def _on_timer(self) -> None:
         now = self._steady_s()
-        if self.config.command_rate > 0:
+        if self.command_rate > 0:
             self._publish_command(now)
             return
         status = self.mixer.status(now)
         self._log_transitions(status)
-        if status.newly_stale and self._last_command_nonzero:
+        # Lockstep: a stepped robot waits for its next command and does not move meanwhile,
+        # so no zero command (it would be a step of its own).
+        if status.newly_stale and self._last_command_nonzero and not self.lockstep:
             self._publish_command(now)
 
     def _publish_command(self, now: float) -> None:

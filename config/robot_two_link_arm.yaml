@@ -1,0 +1,109 @@
+# A two-player game on a simulated robot: the MuJoCo two-link arm of
+# config/models/two_link_arm.xml, hanging under gravity, behind the topics of a ros2_control
+# robot (sensor_msgs/JointState on /joint_states, std_msgs/Float64MultiArray efforts on
+# /effort_controller/commands). x = (q_shoulder, q_elbow, dq_shoulder, dq_elbow) about the
+# hanging equilibrium q = 0; player 1 is the shoulder motor, player 2 the elbow motor.
+#
+# The drift is unknown to the players: each identifies f(x) = A x (model: linear,
+# theta = vec A) with its identifier from theta_hat(0) = 0. The g_i (B below) are what a user
+# takes from the robot's description, the columns of M(q*)^-1 at the equilibrium;
+# `python -m nash_cl_ros robot-model config/models/two_link_arm.xml --joints shoulder elbow`
+# prints them (and A) for any model. A is MuJoCo's own linearisation there: only the result
+# table's reference W* (the coupled Riccati solution of the linearised game) uses it.
+#
+# Run everything (robot, bridge, players, coordinator, recorder): scripts/run_robot.sh
+# (docs/robots.md).
+/**:
+  ros__parameters:
+    game:
+      name: two_link_arm
+      model: linear
+      num_players: 2
+      state_dim: 4
+      input_dims: [1, 1]
+      basis_degrees: [2]        # the 10 quadratic monomials of x
+      A: [0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, -24.0429498, 21.392616, -3.0877041, 7.4490937, 30.2903772, -79.3230366, 7.4490937, -23.6209666]
+      player_1:
+        B: [0.0, 0.0, 6.1754082, -14.8981874]    # g_1: shoulder motor, M(q*)^-1 column 1
+        Q: [4.0, 0.0, 0.0, 0.0,  0.0, 1.0, 0.0, 0.0,  0.0, 0.0, 0.4, 0.0,  0.0, 0.0, 0.0, 0.1]
+        R: [1.0, 0.5]           # R_11, R_12
+      player_2:
+        B: [0.0, 0.0, -14.8981874, 47.2419332]   # g_2: elbow motor, M(q*)^-1 column 2
+        Q: [1.0, 0.0, 0.0, 0.0,  0.0, 4.0, 0.0, 0.0,  0.0, 0.0, 0.1, 0.0,  0.0, 0.0, 0.0, 0.4]
+        R: [0.5, 1.0]           # R_21, R_22
+    run:
+      time_step: 0.001          # = the model's timestep: one MuJoCo step per command in lockstep
+      duration: 10.0
+      integrator: euler
+      mode: lockstep
+      initial_state: [0.1, -0.1, 0.0, 0.0]   # also the robot's q(0), dq(0)
+      record_every: 10
+      control_rate: 200.0       # realtime: the robot's rate
+/**/player_1:
+  ros__parameters:
+    learner:
+      eta_c1: 1.0
+      eta_c2: 10.0
+      eta_a1: 200.0
+      eta_a2: 0.1
+      beta: 3.0
+      nu: 0.005
+      gamma_max: 1000000.0
+      gamma_initial: 100.0
+      critic_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      actor_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      extrapolation:
+        kind: random
+        low: [-1.0, -1.0, -5.0, -5.0]
+        high: [1.0, 1.0, 5.0, 5.0]
+        num_points: 100
+        seed: 1
+      identifier:
+        enabled: true
+        theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+/**/player_2:
+  ros__parameters:
+    learner:
+      eta_c1: 1.0
+      eta_c2: 10.0
+      eta_a1: 200.0
+      eta_a2: 0.1
+      beta: 3.0
+      nu: 0.005
+      gamma_max: 1000000.0
+      gamma_initial: 100.0
+      critic_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      actor_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+      extrapolation:
+        kind: random
+        low: [-1.0, -1.0, -5.0, -5.0]
+        high: [1.0, 1.0, 5.0, 5.0]
+        num_points: 100
+        seed: 2
+      identifier:
+        enabled: true
+        theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+# The simulated robot (scripts/mujoco_robot.sh; root namespace, like a ros2_control robot).
+/**/mujoco_robot:
+  ros__parameters:
+    model_file: models/two_link_arm.xml      # relative: the current directory, else beside this file
+    joints: [shoulder, elbow]                # the controller's joints: command order
+    controller: effort_controller            # commands on /effort_controller/commands
+    publish_rate: 200.0                      # Hz, realtime
+    command_timeout: 0.5                     # s, realtime: the held command is zeroed when older
+    noise_std: 0.0
+    noise_seed: 0
+# The bridge: the robot's topics <-> the graph's state/control (docs/robots.md).
+/**/robot_bridge:
+  ros__parameters:
+    state_topic: /joint_states
+    state_type: sensor_msgs/msg/JointState
+    state_fields: ["position[shoulder]", "position[elbow]", "velocity[shoulder]", "velocity[elbow]"]
+    state_reliability: reliable
+    state_time: header                       # the robot's stamps (simulated time in lockstep)
+    command_topic: /effort_controller/commands
+    command_type: std_msgs/msg/Float64MultiArray
+    command_fields: ["data[0]", "data[1]"]   # u_1 -> shoulder, u_2 -> elbow (the controller's joints order)
+    command_rate: 200.0                      # Hz, realtime; lockstep: once per complete set of controls
+    control_timeout: 0.5
+    command_limit: 5.0                       # = the motors' ctrlrange: applied_controls are what the robot applies

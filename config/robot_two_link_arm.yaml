@@ -36,7 +36,7 @@
       duration: 10.0
       integrator: euler
       mode: lockstep
-      initial_state: [0.1, -0.1, 0.0, 0.0]   # also the robot's q(0), dq(0)
+      initial_state: [0.02, -0.02, 0.0, 0.0]   # also the robot's q(0), dq(0)
       record_every: 10
       control_rate: 200.0       # realtime: the robot's rate
 /**/player_1:
@@ -100,6 +100,7 @@
     state_type: sensor_msgs/msg/JointState
     state_fields: ["position[shoulder]", "position[elbow]", "velocity[shoulder]", "velocity[elbow]"]
     state_reliability: reliable
+    stepped_robot: true                      # lockstep: the simulated robot steps once per command
     state_time: header                       # the robot's stamps (simulated time in lockstep)
     command_topic: /effort_controller/commands
     command_type: std_msgs/msg/Float64MultiArray

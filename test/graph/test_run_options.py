@@ -35,7 +35,9 @@ def test_each_node_gets_only_the_parameters_it_declares():
     words = ["--duration", "2", "--record", "--extra-subscribers", "1", "--peer-timeout", "5"]
     assert set(_params(parse_node_argv(["x", *words], "player")[0])) == {"run.duration", "peer_timeout"}
     assert set(_params(parse_node_argv(["x", *words], "recorder")[0])) == {"run.duration"}
-    assert _params(parse_node_argv(["x", *words], "robot_bridge")[0]) == {}
+    # The bridge and the simulated robot read run.mode (and the robot run.initial_state).
+    assert set(_params(parse_node_argv(["x", *words], "robot_bridge")[0])) == {"run.duration"}
+    assert set(_params(parse_node_argv(["x", *words], "mujoco_robot")[0])) == {"run.duration"}
 
 
 def test_bare_ros_arguments_are_kept_in_order_and_win_over_the_params_file():

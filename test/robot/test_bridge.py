@@ -163,3 +163,27 @@ def test_mixer_complete_steps():
     mixer.offer(1, 6, [2.0], 0.0)
     mixer.offer(2, 6, [2.0], 0.0)
     assert mixer.take_complete_step() == 6
+
+
+def test_joint_state_by_name_in_any_order_and_array_commands():
+    from nash_cl_ros.robot.bridge import MissingEntry
+
+    cls = message_type("sensor_msgs/msg/JointState", "state_type")
+    fields = FieldMap(cls, ["position[shoulder]", "position[elbow]", "velocity[shoulder]", "velocity[elbow]"], "state_fields")
+    msg = cls(name=["elbow", "shoulder"], position=[2.0, 1.0], velocity=[-2.0, -1.0])
+    assert fields.read(msg).tolist() == [1.0, 2.0, -1.0, -2.0]
+    msg = cls(name=["wrist", "shoulder", "elbow"], position=[9.0, 1.5, 2.5], velocity=[9.0, -1.5, -2.5])
+    assert fields.read(msg).tolist() == [1.5, 2.5, -1.5, -2.5]  # the order changed between messages
+    with pytest.raises(MissingEntry, match="elbow"):
+        fields.read(cls(name=["shoulder"], position=[1.0], velocity=[1.0]))
+    with pytest.raises(ConfigError, match=r"^state_fields: bad field 'positon\[shoulder\]'"):
+        FieldMap(cls, ["positon[shoulder]"], "state_fields")
+    array = message_type("std_msgs/msg/Float64MultiArray", "command_type")
+    command = FieldMap(array, ["data[1]", "data[0]"], "command_fields", writable=True)
+    out = array()
+    command.write(out, [0.5, -0.25])
+    assert list(out.data) == [-0.25, 0.5]
+    with pytest.raises(ConfigError, match="index"):
+        FieldMap(array, ["data[shoulder]"], "command_fields", writable=True)
+    with pytest.raises(ConfigError, match="named twice"):
+        FieldMap(array, ["data[0]", "data[0]"], "command_fields", writable=True)

@@ -54,6 +54,9 @@ PARAMETERS = {
                            "0 = once per complete set of controls (all players at one step)"),
     "control_timeout": (0.5, "s; a player's command components are zeroed when its latest control is older"),
     "command_limit": (0.0, "clip every command component to [-limit, limit]; 0 = no limit"),
+    "stepped_robot": (False, "the robot is a simulator that steps once per command (mujoco_robot in lockstep): with "
+                             "run.mode lockstep, one command per complete set of controls of the newest state's step, "
+                             "controls transient local, no zero command from the watchdog"),
     "state_time": ("receipt", "State.time from: receipt (the bridge's ROS clock when a sample arrives) or header "
                               "(the sample's header stamp: the robot's own clock, simulated time in lockstep)"),
     "num_players": (Parameter.Type.INTEGER, "number of players N; unset = game.num_players"),
@@ -90,7 +93,7 @@ class RobotBridge(Node):
         self.commands_published = 0
         self._first_time = None
         self._first_stamp_ns = None
-        self.lockstep = not config.realtime
+        self.lockstep = not config.realtime and bool(self.get_parameter("stepped_robot").value)
         self._last_command_nonzero = False
         reliability = (ReliabilityPolicy.RELIABLE if config.state_reliability == "reliable"
                        else ReliabilityPolicy.BEST_EFFORT)
@@ -109,8 +112,8 @@ class RobotBridge(Node):
         # to a late match; only the newest state's step is ever sent, so history is harmless).
         self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(config.realtime))
         self.create_subscription(Control, topics.CONTROL, self._on_control,
-                                 CONTROL_QOS if config.realtime else topics.LOCKSTEP_QOS)
-        self.command_rate = config.command_rate if config.realtime else 0.0  # lockstep: once per complete set
+                                 topics.LOCKSTEP_QOS if self.lockstep else CONTROL_QOS)
+        self.command_rate = 0.0 if self.lockstep else config.command_rate  # a stepped robot: once per complete set
         period = (1.0 / self.command_rate if self.command_rate > 0
                   else min(WATCHDOG_PERIOD, config.control_timeout / 4))
         self.create_timer(period, self._on_timer, clock=self.steady)
@@ -121,7 +124,8 @@ class RobotBridge(Node):
             f"{message_type_name(config.command_type)} {self.resolve_topic_name(config.command_topic)} "
             f"{list(config.command_map.full_paths)} "
             f"{'at %g Hz' % self.command_rate if self.command_rate > 0 else 'per complete set'}, "
-            f"timeout {config.control_timeout:g} s; {'realtime' if config.realtime else 'lockstep'}, "
+            f"timeout {config.control_timeout:g} s; {'realtime' if config.realtime else 'lockstep'}"
+            f"{', a stepped robot' if self.lockstep else ''}, "
             f"State.time from {config.state_time}")
 
     def _declare_parameters(self) -> dict:

@@ -6,7 +6,7 @@ players --Control on `control`--> bridge --<command_type on command_topic>--> ro
 Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock since the first
 sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
 zero while its control is missing or older than control_timeout (steady clock), and the
-command is zeroed when the bridge stops. See docs/robot_bridge.md and ``nash_cl_ros.robot.bridge``.
+command is zeroed when the bridge stops. See docs/robots.md and ``nash_cl_ros.robot.bridge``.
 """
 from __future__ import annotations
 

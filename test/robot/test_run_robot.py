@@ -1,0 +1,44 @@
+"""scripts/run_robot.sh end to end in lockstep (robot, bridge, players, coordinator, recorder as
+processes, the real MuJoCo, real DDS): two runs are bit-identical, relearn reproduces the
+recording and info reads it. A short run (0.1 s of simulated time); the 10 s run's numbers are
+in docs/robots.md, and test_mujoco_game holds them."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(tmp_path, name):
+    out, summary = tmp_path / name, tmp_path / f"{name}.json"
+    proc = subprocess.run([str(ROOT / "scripts" / "run_robot.sh"), "--duration", "0.1", "--out", str(out),
+                           "--json", str(summary), "--quiet", "--timeout", "300"],
+                          capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return out, json.loads(summary.read_text()), proc.stdout
+
+
+def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
+    from nash_cl_ros.recording.load import load_recording
+
+    first, a, table = _run(tmp_path, "a")
+    second, b, _ = _run(tmp_path, "b")
+    assert "two_link_arm" in table and "theta^" in table
+    assert a["steps"] == b["steps"] == 100
+    assert a["x_final"] == b["x_final"]
+    for pa, pb in zip(a["players"], b["players"]):
+        assert pa["critic_weights"] == pb["critic_weights"] and pa["actor_weights"] == pb["actor_weights"]
+        assert pa["theta_hat"] == pb["theta_hat"] and len(pa["theta_hat"]) == 16
+    ra, rb = load_recording(first), load_recording(second)
+    assert sorted(ra.states) == sorted(rb.states) == list(range(101))
+    assert all(np.array_equal(ra.states[k][1], rb.states[k][1]) for k in ra.states)
+    # report and nash-gap take minutes on a policy this far from Nash (numerical best responses);
+    # test_mujoco_game runs the nash gap of a learned policy, docs/robots.md the tools on a 10 s run.
+    for command in (["relearn", "--player", "1", str(first)], ["relearn", "--player", "2", str(first)], ["info", str(first)]):
+        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *command], capture_output=True, text=True, timeout=300)
+        assert proc.returncode == 0, (command, proc.stdout + proc.stderr)
+        if command[0] == "relearn":
+            assert "reproduced exactly" in proc.stdout, proc.stdout

@@ -2,7 +2,7 @@
 # holonomic planar robot: x = (position.x, position.y) of its pose, player 1 drives linear.x
 # and player 2 linear.y. Use with the game file, which gives game.num_players/input_dims:
 #   scripts/robot_bridge.sh config/two_player.yaml --params-file config/robot_bridge.yaml
-# Every key is explained in docs/robot_bridge.md.
+# Every key is explained in docs/robots.md.
 /**/robot_bridge:
   ros__parameters:
     state_topic: robot/odom_pose

@@ -264,3 +264,32 @@ def test_enabled_alone_identifies_generated_lq_games(num_players, state_dim, see
     A = simulator.game.model.A.ravel()
     assert np.linalg.norm(trajectory.theta[-1] - A, axis=1).max() <= 1e-3 * np.linalg.norm(A)
     assert all(status.identified for status in trajectory.final_identifiers)
+
+
+def test_trapezoid_quadrature_for_a_continuous_time_plant():
+    """A plant that evolves in continuous time (sampled exactly, here by the matrix
+    exponential): the rectangle sum is biased by O(h), the trapezoid rule by O(h^2)."""
+    from scipy.linalg import expm
+
+    from nash_cl_ros.core.config import IdentifierSettings
+    from nash_cl_ros.core.identifier import Identifier
+
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    h = 1e-3
+    step = expm(A * h)
+    errors = {}
+    for quadrature in ("rectangle", "trapezoid"):
+        identifier = Identifier(IdentifierSettings(enabled=True, quadrature=quadrature), 4, h, 0)
+        x = np.array([1.0, 0.0])
+        for _ in range(3000):
+            nxt = step @ x
+            identifier.observe(x, np.kron(np.eye(2), x), np.zeros(2), nxt, None, np.kron(np.eye(2), nxt))
+            identifier.advance(h)
+            x = nxt
+        for _ in range(200):
+            identifier.advance(h)
+        errors[quadrature] = np.abs(identifier.theta - A.ravel()).max()
+    assert errors["rectangle"] > 1e-3 and errors["trapezoid"] < 1e-5, errors
+    with pytest.raises(ConfigError, match="quadrature"):
+        Identifier(IdentifierSettings(enabled=True, quadrature="trapezoid"), 4, h, 0).observe(
+            np.ones(2), np.kron(np.eye(2), np.ones(2)), np.zeros(2), np.ones(2))

@@ -32,6 +32,18 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     for pa, pb in zip(a["players"], b["players"]):
         assert pa["critic_weights"] == pb["critic_weights"] and pa["actor_weights"] == pb["actor_weights"]
         assert pa["theta_hat"] == pb["theta_hat"] and len(pa["theta_hat"]) == 16
+    # The graph computes what robot.mujoco_game computes in one process (test_mujoco_game's runs).
+    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.robot.mujoco_game import play_lockstep
+    from nash_cl_ros.robot.mujoco_sim import RobotSettings
+
+    config = load_params_file(str(ROOT / "config" / "robot_two_link_arm.yaml"))
+    inline = play_lockstep(config, RobotSettings.from_values({
+        "model_file": str(ROOT / "config" / "models" / "two_link_arm.xml"), "joints": ["shoulder", "elbow"],
+        "initial_positions": list(config.run.initial_state[:2])}), 100, command_limit=5.0)
+    assert inline.states[-1].tolist() == a["x_final"]
+    for i, pa in enumerate(a["players"]):
+        assert inline.critic[i].tolist() == pa["critic_weights"] and inline.theta_hat[i].tolist() == pa["theta_hat"]
     ra, rb = load_recording(first), load_recording(second)
     assert sorted(ra.states) == sorted(rb.states) == list(range(101))
     assert all(np.array_equal(ra.states[k][1], rb.states[k][1]) for k in ra.states)

@@ -69,7 +69,8 @@ class PlayerAgent:
                 h = self.identifier.time_step
                 duration = None if abs(elapsed - h) <= 1e-9 * h else elapsed  # the plant's own step: exactly h
             if duration is None or duration > 0:
-                self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state, duration)
+                self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state, duration,
+                                        self._drift_regressor(state))
             else:
                 self.identifier.reset_window()
         elif last is not None:

@@ -24,6 +24,7 @@ INTEGRATORS = ("euler", "rk4")
 MODES = ("lockstep", "realtime")
 EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
 PAIR_FORMS = ("integral", "derivative")
+QUADRATURES = ("rectangle", "trapezoid")
 EXCITATION_MODES = ("auto", "on", "off")
 
 
@@ -245,6 +246,7 @@ class IdentifierSettings:
     stack_size: int = 30
     window: int = 50  # steps per pair
     pair_form: str = "integral"
+    quadrature: str = "rectangle"  # integral pairs: sum_l Y(x_l) (Euler plant) or the trapezoid rule (continuous time)
     derivative_window: int = 11  # Savitzky-Golay frame (odd), derivative form
     derivative_order: int = 3
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
@@ -272,6 +274,7 @@ class IdentifierSettings:
             stack_size=_count(params, "stack_size", f"{prefix}.stack_size", cls.stack_size),
             window=_count(params, "window", f"{prefix}.window", cls.window),
             pair_form=form,
+            quadrature=_choice(params, "quadrature", f"{prefix}.quadrature", QUADRATURES, cls.quadrature),
             derivative_window=frame,
             derivative_order=order,
             excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),

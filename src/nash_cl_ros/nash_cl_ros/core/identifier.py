@@ -8,6 +8,12 @@ a window of W steps gives, exactly up to round-off (integral form):
 
     x_{k+W} - x_k - h sum_l sum_j g_j(x_l) u_jl  =  (h sum_l Y(x_l)) theta.
 
+For a plant that evolves in continuous time (a robot, a simulator with its own integrator) the
+rectangle sum is a first-order quadrature of the integral of Y(x(t)) theta over the window, biased
+by about h/2 (Y(x_{k+W}) - Y(x_k)) theta; ``quadrature: trapezoid`` uses
+h sum_l (Y(x_l) + Y(x_{l+1})) / 2 instead (second order; the inputs are held over each step, so
+their sum stays exact).
+
 The derivative form uses a Savitzky-Golay estimate of x' at the centre of a window instead:
 x'_c - sum_j g_j(x_c) u_jc = Y(x_c) theta.
 
@@ -119,12 +125,18 @@ class Identifier:
 
     # -- data ----------------------------------------------------------------------------------
 
-    def observe(self, state, regressor, input_term, next_state, duration: float | None = None) -> bool:
+    def observe(self, state, regressor, input_term, next_state, duration: float | None = None,
+                next_regressor=None) -> bool:
         """One step of data: x_k, Y(x_k) (n, q), sum_j g_j(x_k) u_jk (n,), and x_{k+1}, reached
-        after ``duration`` seconds (default: the time step; a robot's states come when they come).
-        Returns whether the stack changed."""
+        after ``duration`` seconds (default: the time step; a robot's states come when they come);
+        Y(x_{k+1}) for the trapezoid rule. Returns whether the stack changed."""
         if self.settings.pair_form == "derivative":
             return self._observe_derivative(state, regressor, input_term, next_state)
+        if self.settings.quadrature == "trapezoid":
+            if next_regressor is None:
+                raise ConfigError(f"{self.prefix}.quadrature", "trapezoid needs Y(x_k+1) from its caller (the graph's "
+                                                               "players give it; simulate's Euler plant wants rectangle)")
+            regressor = 0.5 * (np.asarray(regressor, dtype=float) + np.asarray(next_regressor, dtype=float))
         # Sums of Y and g u over the window in units of h, times h once at its end.
         if duration is not None and duration != self.time_step:
             weight = duration / self.time_step

@@ -114,6 +114,8 @@ LEARNER_SPECS = [
     Spec("identifier.stack_size", "integer", "History stack size M_theta.", None, 1, INT_MAX),
     Spec("identifier.window", "integer", "Steps per recorded pair.", None, 1, INT_MAX),
     Spec("identifier.pair_form", "string", "integral (default; derivative-free) or derivative (Savitzky-Golay x').", None),
+    Spec("identifier.quadrature", "string", "Integral pairs: rectangle (default; exact for the graph's Euler plant) or "
+                                            "trapezoid (a continuous-time plant: a robot, a simulator).", None),
     Spec("identifier.derivative_window", "integer", "Derivative form: Savitzky-Golay frame length (odd).", None, 1, INT_MAX),
     Spec("identifier.derivative_order", "integer", "Derivative form: Savitzky-Golay polynomial order.", None, 1, INT_MAX),
     Spec("identifier.excitation.mode", "string", "Finite excitation: auto (while the stack is ill-conditioned), on or off.", None),

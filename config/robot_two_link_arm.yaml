@@ -38,7 +38,6 @@
       mode: lockstep
       initial_state: [0.02, -0.02, 0.0, 0.0]   # also the robot's q(0), dq(0)
       record_every: 10
-      control_rate: 200.0       # realtime: the robot's rate
 /**/player_1:
   ros__parameters:
     learner:
@@ -89,7 +88,7 @@
     model_file: models/two_link_arm.xml      # relative: the current directory, else beside this file
     joints: [shoulder, elbow]                # the controller's joints: command order
     controller: effort_controller            # commands on /effort_controller/commands
-    publish_rate: 200.0                      # Hz, realtime
+    # publish_rate: unset = run.control_rate (--control-rate), else 1 / run.time_step: 1000 Hz
     command_timeout: 0.5                     # s, realtime: the held command is zeroed when older
     noise_std: 0.0
     noise_seed: 0
@@ -105,6 +104,6 @@
     command_topic: /effort_controller/commands
     command_type: std_msgs/msg/Float64MultiArray
     command_fields: ["data[0]", "data[1]"]   # u_1 -> shoulder, u_2 -> elbow (the controller's joints order)
-    command_rate: 200.0                      # Hz, realtime; lockstep: once per complete set of controls
+    command_rate: 0.0                        # once per complete set of controls (every player on one state)
     control_timeout: 0.5
     command_limit: 5.0                       # = the motors' ctrlrange: applied_controls are what the robot applies

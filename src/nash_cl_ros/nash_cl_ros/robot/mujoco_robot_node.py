@@ -42,7 +42,7 @@ PARAMETERS = {
     "joints": (Parameter.Type.STRING_ARRAY, "the controller's joints, in command order (each with one actuator)"),
     "controller": ("effort_controller", "controller name: commands on <controller>/commands"),
     "joint_states_topic": ("joint_states", "topic of sensor_msgs/JointState"),
-    "publish_rate": (200.0, "Hz of joint_states in realtime"),
+    "publish_rate": (0.0, "Hz of joint_states in realtime; 0 = run.control_rate, else 1 / run.time_step, else 200"),
     "command_timeout": (0.5, "s; realtime: the held command is zeroed when older"),
     "noise_std": (0.0, "standard deviation of the noise added to published positions and velocities"),
     "noise_seed": (0, "seed of that noise"),
@@ -53,8 +53,10 @@ PARAMETERS = {
     "expected_subscribers": (1, "lockstep: readers of joint_states to wait for before the first sample"),
     "run.mode": (Parameter.Type.STRING, "from the params file's /** section"),
     "run.initial_state": (Parameter.Type.DOUBLE_ARRAY, "from the params file's /** section"),
+    "run.control_rate": (None, "from the params file's /** section (--control-rate)"),
+    "run.time_step": (None, "from the params file's /** section"),
 }
-FLOAT_PARAMETERS = ("publish_rate", "command_timeout", "noise_std")
+FLOAT_PARAMETERS = ("publish_rate", "command_timeout", "noise_std", "run.control_rate", "run.time_step")
 # What ros2_control's broadcaster and controllers use (the system default): reliable, volatile.
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
@@ -86,6 +88,9 @@ class MujocoRobot(Node):
         values = self._declare_parameters()
         values["model_file"] = resolve_model_file(values.get("model_file"), search_dirs)
         values["mode"] = values.get("mode") or values.get("run.mode") or "lockstep"
+        if not values.get("publish_rate"):
+            step = values.get("run.time_step")
+            values["publish_rate"] = values.get("run.control_rate") or (1.0 / step if step else 200.0)
         x0 = values.get("run.initial_state") or []
         joints = values.get("joints") or []
         if len(x0) == 2 * len(joints) and joints:

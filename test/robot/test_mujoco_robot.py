@@ -117,3 +117,76 @@ def test_lockstep_robot_through_the_bridge_equals_mujoco(ros_context, tmp_path):
     # 60 commands and the bridge's zero command on its stop; the bridge clipped (command_limit = ctrlrange).
     assert "after 61 steps; joint states 62; commands 61 (0 clipped, 0 refused)" in robot.log_path.read_text(), \
         robot.log_path.read_text()
+
+
+def test_realtime_timeouts_and_a_killed_robot(ros_context, tmp_path):
+    """Realtime: the bridge publishes state latest-value (REALTIME_QOS); players that fall silent
+    get their command zeroed by the bridge (control_timeout) and the robot zeroes a command it
+    no longer receives (command_timeout: the efforts it reports drop to 0); a robot killed
+    (SIGKILL) leaves the bridge running, and a new robot is served again."""
+    from nash_cl_msgs.msg import Control, State
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from nash_cl_ros.graph import topics
+
+    realtime = ["--mode", "realtime", "--control-rate", "100"]
+    node = Node("players", namespace="/nash_cl", context=ros_context)
+    states, joints = [], []
+    node.create_subscription(State, topics.STATE, states.append, topics.realtime_reader_qos())
+    node.create_subscription(JointState, "/joint_states", joints.append, 10)
+    controls = node.create_publisher(Control, topics.CONTROL, topics.REALTIME_QOS)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+
+    def until(condition, what, processes):
+        end = time.monotonic() + DEADLINE
+        while not condition():
+            for p in processes:
+                assert p.poll() is None, (what, p.log_path.read_text())
+            assert time.monotonic() < end, f"timed out waiting for {what}"
+            executor.spin_once(timeout_sec=0.02)
+
+    robot = _start("mujoco_robot", tmp_path, "--", *realtime)
+    bridge = _start("robot_bridge", tmp_path, "--", *realtime)
+    try:
+        until(lambda: len(states) > 20, "states", (robot, bridge))
+        # The graph's latest-value QoS: a reader that joins late is handed the newest state, not
+        # the history from step 0 (which the lockstep QoS would replay).
+        late = []
+        node.create_subscription(State, topics.STATE, late.append, topics.realtime_reader_qos())
+        until(lambda: late, "a late joiner's first state", (robot, bridge))
+        assert late[0].step > 20, late[0].step
+
+        def send():
+            k = states[-1].step
+            controls.publish(Control(player=1, step=k, u=[0.5]))
+            controls.publish(Control(player=2, step=k, u=[-0.25]))
+
+        def efforts(msg):
+            return dict(zip(msg.name, msg.effort))
+
+        end = time.monotonic() + DEADLINE
+        while not (joints and efforts(joints[-1]) == {"shoulder": 0.5, "elbow": -0.25}):
+            assert time.monotonic() < end, "the robot never applied the players' efforts"
+            send()
+            executor.spin_once(timeout_sec=0.01)
+        silent_from = time.monotonic()
+        until(lambda: efforts(joints[-1]) == {"shoulder": 0.0, "elbow": 0.0}, "zeroed efforts", (robot, bridge))
+        assert time.monotonic() - silent_from >= 0.5 - 0.05  # not before a timeout (the bridge's, 0.5 s)
+        robot.kill()
+        robot.wait(DEADLINE)
+        count = len(states)
+        # The bridge outlives its robot; a new robot is taken up again.
+        robot = _start("mujoco_robot", tmp_path, "--", *realtime)
+        until(lambda: len(states) > count + 10, "states from the new robot", (robot, bridge))
+        assert bridge.poll() is None
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        code = _stop(bridge)
+        _stop(robot)
+    out = bridge.log_path.read_text()
+    assert code == 0 and "Traceback" not in out, out
+    assert "player 1: no control for 0.5 s, its command components are zeroed" in out, out

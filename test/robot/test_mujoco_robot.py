@@ -177,6 +177,9 @@ def test_realtime_timeouts_and_a_killed_robot(ros_context, tmp_path):
         assert time.monotonic() - silent_from >= 0.5 - 0.05  # not before a timeout (the bridge's, 0.5 s)
         robot.kill()
         robot.wait(DEADLINE)
+        # The bridge notices (state_timeout, 0.5 s) and says so; players keep sending meanwhile.
+        until(lambda: "no robot state on /joint_states for 0.5 s" in bridge.log_path.read_text(), "the bridge's warning",
+              (bridge,))
         count = len(states)
         # The bridge outlives its robot; a new robot is taken up again.
         robot = _start("mujoco_robot", tmp_path, "--", *realtime)
@@ -190,3 +193,4 @@ def test_realtime_timeouts_and_a_killed_robot(ros_context, tmp_path):
     out = bridge.log_path.read_text()
     assert code == 0 and "Traceback" not in out, out
     assert "player 1: no control for 0.5 s, its command components are zeroed" in out, out
+    assert "robot state again on /joint_states" in out and "robot silent 1 times" in out, out

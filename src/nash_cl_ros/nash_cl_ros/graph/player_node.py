@@ -351,6 +351,11 @@ class PlayerNode(Node):
         now = now_ns(self.clock)
         if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.bundle_late_ns:
             self.late_steps += 1
+            if now - self.latest_state_ns > self.peer_report * 1e9:  # the state's source went silent
+                self.get_logger().warning(
+                    f"waiting for a new state on {self.resolve_topic_name(topics.STATE)} (none for "
+                    f"{(now - self.latest_state_ns) * 1e-9:.0f} s: the plant or robot_bridge is silent); acting on step "
+                    f"{state_step}", throttle_duration_sec=self.peer_report)
         self._publish_control(state_step, x, t)
         self.ticks += 1
         if self.ticks % self.learn_every:

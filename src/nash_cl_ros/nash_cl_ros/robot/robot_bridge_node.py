@@ -54,6 +54,8 @@ PARAMETERS = {
                            "0 = once per complete set of controls (all players at one step)"),
     "control_timeout": (0.5, "s; a player's command components are zeroed when its latest control is older"),
     "command_limit": (0.0, "clip every command component to [-limit, limit]; 0 = no limit"),
+    "state_timeout": (0.5, "s; realtime: with no robot state for this long the command is zeroed until states "
+                           "come again (a silent robot or a cut link); 0 = never"),
     "stepped_robot": (False, "the robot is a simulator that steps once per command (mujoco_robot in lockstep): with "
                              "run.mode lockstep, one command per complete set of controls of the newest state's step, "
                              "controls transient local, no zero command from the watchdog"),
@@ -68,7 +70,7 @@ PARAMETERS = {
     "run.mode": (Parameter.Type.STRING, "from the params file's /** section: lockstep (a command per complete set of "
                                         "controls, of the newest state's step) or realtime (latest-value state)"),
 }
-FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit")
+FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit", "state_timeout")
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 # Controls: reliable like the players' writers, but volatile: a bridge that (re)joins must not
@@ -94,6 +96,13 @@ class RobotBridge(Node):
         self._first_time = None
         self._first_stamp_ns = None
         self.lockstep = not config.realtime and bool(self.get_parameter("stepped_robot").value)
+        timeout = self.get_parameter("state_timeout").value
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout >= 0:
+            raise ConfigError("state_timeout", f"must be a number >= 0, got {timeout!r}")
+        self.state_timeout = float(timeout) if config.realtime else 0.0  # lockstep: the robot waits for us
+        self._last_state_at = None  # steady s of the newest robot state
+        self.robot_silent = False
+        self.robot_silences = 0
         self._last_command_nonzero = False
         reliability = (ReliabilityPolicy.RELIABLE if config.state_reliability == "reliable"
                        else ReliabilityPolicy.BEST_EFFORT)
@@ -159,6 +168,10 @@ class RobotBridge(Node):
             if self._first_time is None:
                 self._first_time = now
             t = (now - self._first_time).nanoseconds * 1e-9
+        self._last_state_at = self._steady_s()
+        if self.robot_silent:
+            self.robot_silent = False
+            self.get_logger().info(f"robot state again on {self.resolve_topic_name(self.config.state_topic)}")
         out = State(step=self.states_published, time=t, x=x.tolist(),
                     applied_controls=self._last_command.tolist())  # what the robot was last told: the players' identifiers learn from it
         out.header.stamp = now.to_msg()
@@ -183,6 +196,14 @@ class RobotBridge(Node):
 
     def _on_timer(self) -> None:
         now = self._steady_s()
+        if (self.state_timeout > 0 and self._last_state_at is not None and not self.robot_silent
+                and now - self._last_state_at > self.state_timeout):
+            self.robot_silent = True
+            self.robot_silences += 1
+            self.get_logger().warning(
+                f"no robot state on {self.resolve_topic_name(self.config.state_topic)} for {self.state_timeout:g} s: "
+                "the command is zeroed until the robot speaks again")
+            self._publish([0.0] * len(self.config.command_map))
         if self.command_rate > 0:
             self._publish_command(now)
             return
@@ -196,6 +217,8 @@ class RobotBridge(Node):
     def _publish_command(self, now: float) -> None:
         u, status = self.mixer.command(now)
         self._log_transitions(status)
+        if self.robot_silent:
+            u = np.zeros_like(u)
         self._publish(u)
 
     def _publish(self, u) -> None:
@@ -233,7 +256,8 @@ class RobotBridge(Node):
             f"player {i + 1}: {self.mixer.received[i]} controls, {self.mixer.stale_events[i]} stale"
             + (", missing" if i + 1 in self.mixer.missing else "")
             for i in range(self.mixer.num_players))
-        return (f"states {self.states_published} published, {self.states_rejected} rejected; "
+        return (f"states {self.states_published} published, {self.states_rejected} rejected, robot silent "
+                f"{self.robot_silences} times; "
                 f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
 
 

@@ -60,6 +60,13 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        window: 50                # steps per integral pair
+        window_stride: 1          # a pair every step (sliding windows) ...
+        stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
+        excitation:
+          mode: "on"              # both motors probe for the first second (a sum of sinusoids of 0.2 N m):
+          amplitude: 0.2          # it speeds up the critic's learning
+          duration: 1.0
 /**/player_2:
   ros__parameters:
     learner:
@@ -82,6 +89,13 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        window: 50                # steps per integral pair
+        window_stride: 1          # a pair every step (sliding windows) ...
+        stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
+        excitation:
+          mode: "on"              # both motors probe for the first second (a sum of sinusoids of 0.2 N m):
+          amplitude: 0.2          # it speeds up the critic's learning
+          duration: 1.0
 # The simulated robot (scripts/mujoco_robot.sh; root namespace, like a ros2_control robot).
 /**/mujoco_robot:
   ros__parameters:

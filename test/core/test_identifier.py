@@ -293,3 +293,25 @@ def test_trapezoid_quadrature_for_a_continuous_time_plant():
     with pytest.raises(ConfigError, match="quadrature"):
         Identifier(IdentifierSettings(enabled=True, quadrature="trapezoid"), 4, h, 0).observe(
             np.ones(2), np.kron(np.eye(2), np.ones(2)), np.zeros(2), np.ones(2))
+
+
+def test_sliding_windows_and_accumulated_pairs_average_sensor_noise(tmp_path):
+    """The default game with sensor noise sigma = 1e-3 (simulate, 10 s): the default identifier
+    (30 selected pairs of disjoint 50-step windows) leaves theta_hat 3.9e-2 and the critic 8.5e-3
+    off; a pair every step of the last 20 (window_stride 1) with every pair in the least-squares
+    sums (stack: accumulate) uses every sample's noise in many pairs and forgets none: measured
+    3.7e-3 and 1.3e-3."""
+    import json
+
+    from nash_cl_ros.__main__ import main
+
+    doc = yaml.safe_load(open(ROOT / "config" / "two_player_unknown_drift.yaml"))
+    for section in ("/**/player_1", "/**/player_2"):
+        doc[section]["ros__parameters"]["learner"]["identifier"].update(window=20, window_stride=1, stack="accumulate")
+    path = tmp_path / "sliding.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "sliding.json"
+    assert main(["simulate", "--config", str(path), "--measurement-noise", "1e-3", "--json", str(out)]) == 0
+    players = json.loads(out.read_text())["players"]
+    assert max(p["theta_error"] for p in players) <= 1e-2
+    assert max(p["critic_error"] for p in players) <= 3e-3

@@ -4,10 +4,11 @@ holds the graph to it bit for bit): what the players learn about a robot whose d
 are not told, against MuJoCo's own linearisation.
 
 One 10 s run of config/robot_two_link_arm.yaml (x(0) = (0.02, -0.02, 0, 0)); measured on it
-(docs/robots.md): critic 4.1 % / 4.2 % off the coupled-Riccati W* of the linearised game, A
-1.2 % off, J_i of the learned policies on MuJoCo 0.992-1.000 of the Riccati Nash policy's,
-eps_i / J_i on the linearised game 1.8e-4 and 1.6e-5. The bounds below leave room for the
-last bits of a different machine, not for a different result."""
+(docs/robots.md): critic 2.6 % / 5.0 % off the coupled-Riccati W* of the linearised game, A
+0.29 % off, J_i of the learned policies on MuJoCo 0.996-1.000 of the Riccati Nash policy's,
+eps_i / J_i on the linearised game 6.6e-5 and 1.5e-5; with sensor noise sigma = 1e-3 critic
+1.7 % / 2.6 %, A 0.32 %. The bounds leave room for the last bits of another machine, not for
+another result."""
 from pathlib import Path
 
 import numpy as np
@@ -25,10 +26,10 @@ ARM = str(ROOT / "config" / "models" / "two_link_arm.xml")
 JOINTS = ["shoulder", "elbow"]
 
 
-@pytest.fixture(scope="module")
-def learned():
+@pytest.fixture(scope="module", params=[0.0, 1e-3], ids=["exact", "noise 1e-3"])
+def learned(request):
     config = load_params_file(str(CONFIG))
-    robot = RobotSettings.from_values({"model_file": ARM, "joints": JOINTS,
+    robot = RobotSettings.from_values({"model_file": ARM, "joints": JOINTS, "noise_std": request.param, "noise_seed": 1,
                                        "initial_positions": list(config.run.initial_state[:2])})
     run = play_lockstep(config, robot, config.run.num_steps, command_limit=5.0)
     lin = linearise(load_model(ARM), JOINTS)
@@ -51,9 +52,9 @@ def test_critic_and_identified_drift_against_mujocos_linearisation(learned):
     assert config.players[0].identifier.enabled and not any(config.players[0].identifier.theta_initial)
     for i in range(2):
         ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
-        assert np.abs(run.critic[i] - ideal).max() <= 0.06 * np.abs(ideal).max()  # measured 4.1 %, 4.2 %
+        assert np.abs(run.critic[i] - ideal).max() <= 0.07 * np.abs(ideal).max()  # measured <= 5.0 %
         A_hat = run.theta_hat[i].reshape(4, 4)
-        assert np.abs(A_hat - lin.A).max() <= 0.02 * np.abs(lin.A).max()  # measured 1.2 %
+        assert np.abs(A_hat - lin.A).max() <= 0.005 * np.abs(lin.A).max()  # measured 0.29 %, 0.32 %
 
 
 def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
@@ -65,7 +66,7 @@ def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
     for x0 in ([0.02, -0.02, 0.0, 0.0], [0.0, 0.03, 0.1, 0.0]):
         J_learned, _ = rollout_costs(model, JOINTS, lambda x: -K @ x, x0, 8.0, Q, R, (1, 1))
         J_nash, _ = rollout_costs(model, JOINTS, lambda x: -K_nash @ x, x0, 8.0, Q, R, (1, 1))
-        assert np.all(np.abs(J_learned / J_nash - 1) <= 0.02), (x0, J_learned / J_nash)  # measured <= 0.8 %
+        assert np.all(np.abs(J_learned / J_nash - 1) <= 0.01), (x0, J_learned / J_nash)  # measured <= 0.4 %
     # eps-Nash on the linearised game, by an independent route: player i's best response to the
     # others' learned feedback is the CARE of its own problem; J from Lyapunov equations.
     x0 = np.asarray(config.run.initial_state)
@@ -77,4 +78,4 @@ def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
         A_i = lin.A - B[j] @ K[[j]]
         P_br = solve_continuous_are(A_i, B[i], Q[i] + K[[j]].T @ R[i][j] @ K[[j]], R[i][i])
         eps = J - x0 @ P_br @ x0
-        assert -1e-12 <= eps <= 1e-3 * J  # measured 1.8e-4 and 1.6e-5 (nash-gap)
+        assert -1e-12 <= eps <= 5e-4 * J  # measured <= 6.6e-5

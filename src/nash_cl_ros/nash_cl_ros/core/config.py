@@ -25,6 +25,7 @@ MODES = ("lockstep", "realtime")
 EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
 PAIR_FORMS = ("integral", "derivative")
 QUADRATURES = ("rectangle", "trapezoid")
+STACK_MODES = ("select", "accumulate")
 EXCITATION_MODES = ("auto", "on", "off")
 
 
@@ -247,6 +248,8 @@ class IdentifierSettings:
     window: int = 50  # steps per pair
     pair_form: str = "integral"
     quadrature: str = "rectangle"  # integral pairs: sum_l Y(x_l) (Euler plant) or the trapezoid rule (continuous time)
+    window_stride: int = 0  # integral pairs: a new pair every this many steps (sliding windows); 0 = window (disjoint)
+    stack: str = "select"  # select: M pairs kept by lambda_min; accumulate: the sums over every pair (least squares)
     derivative_window: int = 11  # Savitzky-Golay frame (odd), derivative form
     derivative_order: int = 3
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
@@ -275,6 +278,8 @@ class IdentifierSettings:
             window=_count(params, "window", f"{prefix}.window", cls.window),
             pair_form=form,
             quadrature=_choice(params, "quadrature", f"{prefix}.quadrature", QUADRATURES, cls.quadrature),
+            window_stride=_integer(params, "window_stride", f"{prefix}.window_stride", default=0, high=MAX_POINTS),
+            stack=_choice(params, "stack", f"{prefix}.stack", STACK_MODES, cls.stack),
             derivative_window=frame,
             derivative_order=order,
             excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),

@@ -17,7 +17,12 @@ their sum stays exact).
 The derivative form uses a Savitzky-Golay estimate of x' at the centre of a window instead:
 x'_c - sum_j g_j(x_c) u_jc = Y(x_c) theta.
 
-Stack. Up to M pairs (Y_s, y_s); while full, a new pair replaces the stored one whose
+Sliding windows (``window_stride`` s < W): a pair every s steps from the last W steps, so every
+sample ends a window and the noise of single samples averages over many pairs.
+
+Stack. ``stack: accumulate`` keeps the sums S = sum Y'Y, b = sum Y'y over every pair instead (the
+least-squares estimate of all the data: measurement noise averages out, nothing is forgotten).
+``select`` (the default): up to M pairs (Y_s, y_s); while full, a new pair replaces the stored one whose
 replacement raises lambda_min(sum_s Y_s' Y_s) most, and only if it raises it, so the stack
 keeps the most informative data once the state has settled.
 
@@ -96,6 +101,9 @@ class Identifier:
         self._sum_regressor = None
         self._sum_input = None
         self._window_steps = 0
+        self._stride = settings.window_stride if 0 < settings.window_stride < settings.window else 0
+        self._sliding = []  # sliding windows: (x_l, Y_l, (g u)_l) of the last W steps, oldest first
+        self._since_pair = 0
         if settings.pair_form == "derivative":
             from scipy.signal import savgol_coeffs
 
@@ -141,6 +149,8 @@ class Identifier:
         if duration is not None and duration != self.time_step:
             weight = duration / self.time_step
             regressor, input_term = weight * regressor, weight * input_term
+        if self._stride:
+            return self._observe_sliding(state, regressor, input_term, next_state)
         if self._window_steps == 0:
             self._window_start = np.array(state, dtype=float)
             self._sum_regressor = np.array(regressor, dtype=float)
@@ -156,9 +166,26 @@ class Identifier:
         target = np.asarray(next_state, dtype=float) - self._window_start - h * self._sum_input
         return self._offer(h * self._sum_regressor, target)
 
+    def _observe_sliding(self, state, regressor, input_term, next_state) -> bool:
+        W = self.settings.window
+        self._sliding.append((np.array(state, dtype=float), np.array(regressor, dtype=float), np.array(input_term, dtype=float)))
+        if len(self._sliding) > W:
+            self._sliding.pop(0)
+        self._since_pair += 1
+        if len(self._sliding) < W or self._since_pair < self._stride:
+            return False
+        self._since_pair = 0
+        h = self.time_step
+        start = self._sliding[0][0]
+        sum_regressor = np.sum([sample[1] for sample in self._sliding], axis=0)
+        sum_input = np.sum([sample[2] for sample in self._sliding], axis=0)
+        return self._offer(h * sum_regressor, np.asarray(next_state, dtype=float) - start - h * sum_input)
+
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
         self._window_steps = 0
+        self._sliding = []
+        self._since_pair = 0
         if self.settings.pair_form == "derivative":
             self._samples = []
 
@@ -180,6 +207,17 @@ class Identifier:
         """Put a pair into the stack (append, or replace where it raises lambda_min most)."""
         information = regressor.T @ regressor
         information_target = regressor.T @ target
+        if self.settings.stack == "accumulate":
+            candidate = self._information + information
+            if not self._stable_with(candidate, information):
+                self.pairs_refused += 1
+                return False
+            self._information = candidate
+            self._information_target = self._information_target + information_target
+            self._count += 1
+            self._latest = (information, information_target)
+            self._refresh()
+            return True
         M = self._stack_size
         if self._stack_regressors is None:
             n = regressor.shape[0]
@@ -279,7 +317,10 @@ class Identifier:
             return
         well_conditioned = self._full_rank() and self.status_ratio() >= excitation.threshold
         if not self._excitation_decided:
-            if self._count >= self.num_params:  # the first moment the stack could identify theta
+            # The first moment the stack could identify theta: q pairs, or with sliding windows
+            # as many steps of data as q disjoint windows span (consecutive windows overlap).
+            spanned = self._count * self._stride / self.settings.window if self._stride else self._count
+            if spanned >= self.num_params:
                 self._excitation_decided = True
                 self._probing = not well_conditioned
         elif well_conditioned:

@@ -114,6 +114,10 @@ LEARNER_SPECS = [
     Spec("identifier.stack_size", "integer", "History stack size M_theta.", None, 1, INT_MAX),
     Spec("identifier.window", "integer", "Steps per recorded pair.", None, 1, INT_MAX),
     Spec("identifier.pair_form", "string", "integral (default; derivative-free) or derivative (Savitzky-Golay x').", None),
+    Spec("identifier.window_stride", "integer", "Integral pairs: a new pair every this many steps (sliding windows); "
+                                                "0 = window (disjoint windows).", None, 0, INT_MAX),
+    Spec("identifier.stack", "string", "select (default: stack_size pairs kept by lambda_min) or accumulate (the "
+                                       "least-squares sums over every pair).", None),
     Spec("identifier.quadrature", "string", "Integral pairs: rectangle (default; exact for the graph's Euler plant) or "
                                             "trapezoid (a continuous-time plant: a robot, a simulator).", None),
     Spec("identifier.derivative_window", "integer", "Derivative form: Savitzky-Golay frame length (odd).", None, 1, INT_MAX),

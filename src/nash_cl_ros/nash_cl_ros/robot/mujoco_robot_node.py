@@ -111,7 +111,7 @@ class MujocoRobot(Node):
         self.msg = JointState(name=list(settings.joints))
         self.published = 0
         self.started = False
-        self._wall0 = None
+        self._wall0 = None if self.lockstep else time.monotonic()  # realtime: the robot's time 0
         self._waiting_since = time.monotonic()
         self._last_report = self._waiting_since
         if self.lockstep:
@@ -161,13 +161,9 @@ class MujocoRobot(Node):
             self._publish()
 
     def _wall(self) -> float:
-        return time.monotonic() - (self._wall0 if self._wall0 is not None else 0.0)
+        return time.monotonic() - self._wall0
 
     def _on_tick(self) -> None:
-        if self._wall0 is None:
-            self._wall0 = time.monotonic()
-            self._publish()
-            return
         due = int(self._wall() / self.robot.timestep) - self.robot.steps
         if due > 0:
             self.robot.step(due, now=self._wall())

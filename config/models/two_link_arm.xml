@@ -1,8 +1,8 @@
 <!-- A planar two-link arm hanging under gravity, a motor on each joint: the shipped example
      robot of docs/robots.md (config/robot_two_link_arm.yaml plays a two-player game on it).
      Two hinges about y; capsule links of 1 kg and 0.5 m; joint damping 0.5 N m s/rad; motors
-     of gear 1 limited to +-5 N m; MuJoCo's RK4 integrator at 1 ms (its default semi-implicit Euler treats the damping implicitly, which biases
-     a learner's explicit-Euler model of the drift by several per cent in the fast direction).
+     of gear 1 limited to +-5 N m; MuJoCo's RK4 integrator at 1 ms (its default Euler integrates the joint damping implicitly, which the
+     players' model x' = f(x) + g u of a continuous-time plant does not describe).
      q = 0 is the arm hanging straight down, the stable equilibrium the game is played about. -->
 <mujoco model="two_link_arm">
   <compiler angle="radian"/>

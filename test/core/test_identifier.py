@@ -264,3 +264,54 @@ def test_enabled_alone_identifies_generated_lq_games(num_players, state_dim, see
     A = simulator.game.model.A.ravel()
     assert np.linalg.norm(trajectory.theta[-1] - A, axis=1).max() <= 1e-3 * np.linalg.norm(A)
     assert all(status.identified for status in trajectory.final_identifiers)
+
+
+def test_trapezoid_quadrature_for_a_continuous_time_plant():
+    """A plant that evolves in continuous time (sampled exactly, here by the matrix
+    exponential): the rectangle sum is biased by O(h), the trapezoid rule by O(h^2)."""
+    from scipy.linalg import expm
+
+    from nash_cl_ros.core.config import IdentifierSettings
+    from nash_cl_ros.core.identifier import Identifier
+
+    A = np.array([[0.0, 1.0], [-4.0, -0.4]])
+    h = 1e-3
+    step = expm(A * h)
+    errors = {}
+    for quadrature in ("rectangle", "trapezoid"):
+        identifier = Identifier(IdentifierSettings(enabled=True, quadrature=quadrature), 4, h, 0)
+        x = np.array([1.0, 0.0])
+        for _ in range(3000):
+            nxt = step @ x
+            identifier.observe(x, np.kron(np.eye(2), x), np.zeros(2), nxt, None, np.kron(np.eye(2), nxt))
+            identifier.advance(h)
+            x = nxt
+        for _ in range(200):
+            identifier.advance(h)
+        errors[quadrature] = np.abs(identifier.theta - A.ravel()).max()
+    assert errors["rectangle"] > 1e-3 and errors["trapezoid"] < 1e-5, errors
+    with pytest.raises(ConfigError, match="quadrature"):
+        Identifier(IdentifierSettings(enabled=True, quadrature="trapezoid"), 4, h, 0).observe(
+            np.ones(2), np.kron(np.eye(2), np.ones(2)), np.zeros(2), np.ones(2))
+
+
+def test_sliding_windows_and_accumulated_pairs_average_sensor_noise(tmp_path):
+    """The default game with sensor noise sigma = 1e-3 (simulate, 10 s): the default identifier
+    (30 selected pairs of disjoint 50-step windows) leaves theta_hat 3.9e-2 and the critic 8.5e-3
+    off; a pair every step of the last 20 (window_stride 1) with every pair in the least-squares
+    sums (stack: accumulate) uses every sample's noise in many pairs and forgets none: measured
+    3.7e-3 and 1.3e-3."""
+    import json
+
+    from nash_cl_ros.__main__ import main
+
+    doc = yaml.safe_load(open(ROOT / "config" / "two_player_unknown_drift.yaml"))
+    for section in ("/**/player_1", "/**/player_2"):
+        doc[section]["ros__parameters"]["learner"]["identifier"].update(window=20, window_stride=1, stack="accumulate")
+    path = tmp_path / "sliding.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    out = tmp_path / "sliding.json"
+    assert main(["simulate", "--config", str(path), "--measurement-noise", "1e-3", "--json", str(out)]) == 0
+    players = json.loads(out.read_text())["players"]
+    assert max(p["theta_error"] for p in players) <= 1e-2
+    assert max(p["critic_error"] for p in players) <= 3e-3

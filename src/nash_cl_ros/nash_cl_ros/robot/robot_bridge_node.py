@@ -6,7 +6,7 @@ players --Control on `control`--> bridge --<command_type on command_topic>--> ro
 Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock since the first
 sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
 zero while its control is missing or older than control_timeout (steady clock), and the
-command is zeroed when the bridge stops. See docs/robot_bridge.md and ``nash_cl_ros.robot.bridge``.
+command is zeroed when the bridge stops. See docs/robots.md and ``nash_cl_ros.robot.bridge``.
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from nash_cl_msgs.msg import Control, State
 
 from ..graph import topics
-from .bridge import BridgeConfig, ControlMixer, message_type_name
+from .bridge import BridgeConfig, ControlMixer, MissingEntry, message_type_name
 from ..core.errors import ConfigError
 from ..graph.dds import use_discovery
 from ..graph.run_options import parse_node_argv
@@ -54,14 +54,23 @@ PARAMETERS = {
                            "0 = once per complete set of controls (all players at one step)"),
     "control_timeout": (0.5, "s; a player's command components are zeroed when its latest control is older"),
     "command_limit": (0.0, "clip every command component to [-limit, limit]; 0 = no limit"),
+    "state_timeout": (0.5, "s; realtime: with no robot state for this long the command is zeroed until states "
+                           "come again (a silent robot or a cut link); 0 = never"),
+    "stepped_robot": (False, "the robot is a simulator that steps once per command (mujoco_robot in lockstep): with "
+                             "run.mode lockstep, one command per complete set of controls of the newest state's step, "
+                             "controls transient local, no zero command from the watchdog"),
+    "state_time": ("receipt", "State.time from: receipt (the bridge's ROS clock when a sample arrives) or header "
+                              "(the sample's header stamp: the robot's own clock, simulated time in lockstep)"),
     "num_players": (Parameter.Type.INTEGER, "number of players N; unset = game.num_players"),
     "input_dims": (Parameter.Type.INTEGER_ARRAY, "m_1..m_N; unset = game.input_dims"),
     "game.num_players": (Parameter.Type.INTEGER, "from the params file's /** section"),
     "game.input_dims": (Parameter.Type.INTEGER_ARRAY, "from the params file's /** section"),
     "game.state_dim": (Parameter.Type.INTEGER, "from the params file's /** section; checks state_fields"),
     "game.name": (Parameter.Type.STRING, "from the params file's /** section; header.frame_id of State"),
+    "run.mode": (Parameter.Type.STRING, "from the params file's /** section: lockstep (a command per complete set of "
+                                        "controls, of the newest state's step) or realtime (latest-value state)"),
 }
-FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit")
+FLOAT_PARAMETERS = ("command_rate", "control_timeout", "command_limit", "state_timeout")
 COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.VOLATILE)
 # Controls: reliable like the players' writers, but volatile: a bridge that (re)joins must not
@@ -85,6 +94,15 @@ class RobotBridge(Node):
         self.states_rejected = 0
         self.commands_published = 0
         self._first_time = None
+        self._first_stamp_ns = None
+        self.lockstep = not config.realtime and bool(self.get_parameter("stepped_robot").value)
+        timeout = self.get_parameter("state_timeout").value
+        if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout >= 0:
+            raise ConfigError("state_timeout", f"must be a number >= 0, got {timeout!r}")
+        self.state_timeout = float(timeout) if config.realtime else 0.0  # lockstep: the robot waits for us
+        self._last_state_at = None  # steady s of the newest robot state
+        self.robot_silent = False
+        self.robot_silences = 0
         self._last_command_nonzero = False
         reliability = (ReliabilityPolicy.RELIABLE if config.state_reliability == "reliable"
                        else ReliabilityPolicy.BEST_EFFORT)
@@ -97,9 +115,15 @@ class RobotBridge(Node):
             self.command_pub = self.create_publisher(config.command_type, config.command_topic, COMMAND_QOS)
         except NameValidationException as exc:
             raise ConfigError("command_topic", str(exc).splitlines()[0]) from None
-        self.state_pub = self.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
-        self.create_subscription(Control, topics.CONTROL, self._on_control, CONTROL_QOS)
-        period = (1.0 / config.command_rate if config.command_rate > 0
+        # Realtime: the graph's latest-value QoS, so a cut link hands the players the newest
+        # state, not a backlog. Lockstep: lossless, and the players' controls transient local
+        # like every lockstep stream (the robot waits for each command, so none may be lost
+        # to a late match; only the newest state's step is ever sent, so history is harmless).
+        self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(config.realtime))
+        self.create_subscription(Control, topics.CONTROL, self._on_control,
+                                 topics.LOCKSTEP_QOS if self.lockstep else CONTROL_QOS)
+        self.command_rate = 0.0 if self.lockstep else config.command_rate  # a stepped robot: once per complete set
+        period = (1.0 / self.command_rate if self.command_rate > 0
                   else min(WATCHDOG_PERIOD, config.control_timeout / 4))
         self.create_timer(period, self._on_timer, clock=self.steady)
         self.get_logger().info(
@@ -108,8 +132,10 @@ class RobotBridge(Node):
             f"Control {self.resolve_topic_name(topics.CONTROL)} (N={config.num_players}, m={list(config.input_dims)}) -> "
             f"{message_type_name(config.command_type)} {self.resolve_topic_name(config.command_topic)} "
             f"{list(config.command_map.full_paths)} "
-            f"{'at %g Hz' % config.command_rate if config.command_rate > 0 else 'per complete set'}, "
-            f"timeout {config.control_timeout:g} s")
+            f"{'at %g Hz' % self.command_rate if self.command_rate > 0 else 'per complete set'}, "
+            f"timeout {config.control_timeout:g} s; {'realtime' if config.realtime else 'lockstep'}"
+            f"{', a stepped robot' if self.lockstep else ''}, "
+            f"State.time from {config.state_time}")
 
     def _declare_parameters(self) -> dict:
         values = {}
@@ -122,15 +148,31 @@ class RobotBridge(Node):
         return values
 
     def _on_robot_state(self, msg) -> None:
-        x = self.config.state_map.read(msg)
+        try:
+            x = self.config.state_map.read(msg)
+        except MissingEntry as exc:
+            self.states_rejected += 1
+            self.get_logger().warning(f"robot state refused: {exc}", throttle_duration_sec=5.0)
+            return
         if not np.all(np.isfinite(x)):
             self.states_rejected += 1
             self.get_logger().warning(f"robot state is not finite: {x.tolist()}", throttle_duration_sec=5.0)
             return
         now = self.get_clock().now()
-        if self._first_time is None:
-            self._first_time = now
-        out = State(step=self.states_published, time=(now - self._first_time).nanoseconds * 1e-9, x=x.tolist(),
+        if self.config.state_time == "header":
+            stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+            if self._first_stamp_ns is None:
+                self._first_stamp_ns = stamp_ns
+            t = (stamp_ns - self._first_stamp_ns) * 1e-9
+        else:
+            if self._first_time is None:
+                self._first_time = now
+            t = (now - self._first_time).nanoseconds * 1e-9
+        self._last_state_at = self._steady_s()
+        if self.robot_silent:
+            self.robot_silent = False
+            self.get_logger().info(f"robot state again on {self.resolve_topic_name(self.config.state_topic)}")
+        out = State(step=self.states_published, time=t, x=x.tolist(),
                     applied_controls=self._last_command.tolist())  # what the robot was last told: the players' identifiers learn from it
         out.header.stamp = now.to_msg()
         out.header.frame_id = self.config.game_name
@@ -146,22 +188,37 @@ class RobotBridge(Node):
             return
         if not known:
             self.get_logger().info(f"player {msg.player}: first control (step {msg.step})")
-        if self.config.command_rate == 0 and self.mixer.take_complete_step() is not None:
-            self._publish_command(now)
+        if self.command_rate == 0:
+            k = self.mixer.take_complete_step()
+            # Lockstep: only the newest state's step moves the robot (never a replayed one).
+            if k is not None and (not self.lockstep or k == self.states_published - 1):
+                self._publish_command(now)
 
     def _on_timer(self) -> None:
         now = self._steady_s()
-        if self.config.command_rate > 0:
+        if (self.state_timeout > 0 and self._last_state_at is not None and not self.robot_silent
+                and now - self._last_state_at > self.state_timeout):
+            self.robot_silent = True
+            self.robot_silences += 1
+            self.get_logger().warning(
+                f"no robot state on {self.resolve_topic_name(self.config.state_topic)} for {self.state_timeout:g} s: "
+                "the command is zeroed until the robot speaks again")
+            self._publish([0.0] * len(self.config.command_map))
+        if self.command_rate > 0:
             self._publish_command(now)
             return
         status = self.mixer.status(now)
         self._log_transitions(status)
-        if status.newly_stale and self._last_command_nonzero:
+        # Lockstep: a stepped robot waits for its next command and does not move meanwhile,
+        # so no zero command (it would be a step of its own).
+        if status.newly_stale and self._last_command_nonzero and not self.lockstep:
             self._publish_command(now)
 
     def _publish_command(self, now: float) -> None:
         u, status = self.mixer.command(now)
         self._log_transitions(status)
+        if self.robot_silent:
+            u = np.zeros_like(u)
         self._publish(u)
 
     def _publish(self, u) -> None:
@@ -199,7 +256,8 @@ class RobotBridge(Node):
             f"player {i + 1}: {self.mixer.received[i]} controls, {self.mixer.stale_events[i]} stale"
             + (", missing" if i + 1 in self.mixer.missing else "")
             for i in range(self.mixer.num_players))
-        return (f"states {self.states_published} published, {self.states_rejected} rejected; "
+        return (f"states {self.states_published} published, {self.states_rejected} rejected, robot silent "
+                f"{self.robot_silences} times; "
                 f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
 
 

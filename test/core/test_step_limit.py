@@ -13,7 +13,7 @@ def test_the_estimate_lies_between_the_steps_that_learn_and_the_one_that_diverge
     assert 0.005 <= limit < 0.01 / REFUSE_FACTOR * 1.5  # 5.6 ms
     assert Simulator(load_params_file(TWO_PLAYER, {"time_step": 0.005})).run(duration=5.0).diverged is None
     diverging = Simulator(load_params_file(TWO_PLAYER, {"time_step": 0.01, "step_check": "warn"}))
-    assert diverging.warnings and "5.59 ms" in diverging.warnings[0]
+    assert diverging.warnings and "5.61 ms" in diverging.warnings[0]
     assert diverging.run(duration=5.0).diverged is not None
 
 

@@ -69,3 +69,15 @@ def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the
     assert result.stderr.strip().splitlines()[-1].startswith(
         "run_game: error: run.learning_rate: the learning laws' Euler step 10 ms is above the largest stable step")
     assert "--learning-rate 200" in result.stderr and result.stdout == ""  # refused before any node started
+
+
+def test_a_run_that_does_not_finish_says_so_and_prints_no_table(ros_domain, tmp_path):
+    """--timeout ends a 600 s game after 20 s of wall time: one FAILED line, exit 1, no table
+    on stdout, and --json with finished false."""
+    result, out = _run_game(tmp_path, ROOT / "config" / "two_player.yaml", "--duration", 600, "--no-record",
+                            "--timeout", 20, timeout=180)
+    assert result.returncode == 1, result.stdout + result.stderr
+    failed = [line for line in result.stderr.splitlines() if line.startswith("run_game: FAILED: the run did not finish")]
+    assert len(failed) == 1 and "timed out" in failed[0], result.stderr
+    assert "critic" not in result.stdout and "ideal" not in result.stdout, result.stdout
+    assert json.loads(out.read_text())["finished"] is False

@@ -583,6 +583,14 @@ def run(args) -> int:
         if args.json:
             write_json(summary, args.json)
         return 130 if interrupted else 1
+    if failed or interrupted:  # an unfinished run: no table of it; --json says finished false
+        why = "interrupted" if interrupted else ", ".join(
+            "timed out" if child is None else f"{child.name} exited with code {codes.get(child.name)}" for child in failed)
+        print(f"run_game: FAILED: the run did not finish ({why}) at t = {state.time:.6g} s of {run_settings.duration:g} s; "
+              "its last learning states are in --json, not a result", file=sys.stderr)
+        if args.json:
+            write_json({**summary, "finished": False}, args.json)
+        return 130 if interrupted else 1
     print(format_table(summary))
     warning = unsettled_warning(summary)
     if warning:

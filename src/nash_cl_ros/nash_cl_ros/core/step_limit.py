@@ -1,14 +1,18 @@
 """The largest explicit-Euler step the learning laws can take, estimated before a run.
 
 The critic and actor laws (eqs. CriticUpdate, ActorUpdate) are a nonlinear ODE in
-(W_c, W_a); explicit Euler with step h is stable on its linearisation y' = J y only if
+(W_c, W_a); explicit Euler with step h is stable on a linear y' = J y only if
 |1 + h lambda| < 1 for every eigenvalue lambda of J, i.e. h < -2 Re(lambda) / |lambda|^2.
-The normalised critic gain makes J stiff: each point contributes Gamma omega omega' / rho
-with rho = 1 + nu omega' Gamma omega, up to 1/nu, so eta_c / nu sets the fastest rate. J is
-taken by central differences at x(0) and the initial weights, with Gamma at Gamma(0) and at
-its saturation Gamma_bar I (the least-squares gain grows towards it), and the smaller limit
-is kept. It is an estimate at the start of the run (the weights and the state move on):
-a step above it warns, one above ``REFUSE_FACTOR`` times it is refused.
+The normalised critic gain makes the critic's own block stiff: each point contributes
+Gamma omega omega' / rho with rho = 1 + nu omega' Gamma omega, up to 1/nu, so eta_c / nu sets
+its fastest rate; the actor's own block decays at eta_a1 + eta_a2. Both blocks are taken by
+central differences at x(0) and the initial weights, with Gamma at Gamma(0) and at its
+saturation Gamma_bar I (the least-squares gain grows towards it), and the smallest limit is
+kept. The coupling between the two is the learning itself: at a start where omega vanishes
+(theta_hat(0) = 0 and W_a(0) = 0, say) its linearisation is a saddle that says nothing of the
+step, and there the critic's block is zero and sets no limit. It is an estimate at the start
+of the run (the weights and the state move on): a step above it is warned about, one above
+``REFUSE_FACTOR`` times it refused.
 """
 from __future__ import annotations
 
@@ -44,10 +48,11 @@ def learning_step_limit(config, game=None, players=None) -> float:
             if len(initial):
                 theta[row] = initial
     y0 = np.concatenate([start.critic.ravel(), start.actor.ravel()])
+    n = P * p
     limits = []
     for gamma in (start.gamma, np.stack([config.players[i].gains.gamma_max * np.eye(p) for i in players])):
         def rate(y):
-            critic, actor = y[: P * p].reshape(P, p), y[P * p :].reshape(P, p)
+            critic, actor = y[:n].reshape(P, p), y[n:].reshape(P, p)
             everyone = all_actor.copy()
             everyone[players] = actor
             evaluation = learner.evaluate(x0, LearnerState(critic, gamma, actor), everyone, theta=theta)
@@ -59,10 +64,11 @@ def learning_step_limit(config, game=None, players=None) -> float:
             step = np.zeros_like(y0)
             step[k] = delta
             jacobian[:, k] = (rate(y0 + step) - rate(y0 - step)) / (2.0 * delta)
-        eigenvalues = np.linalg.eigvals(jacobian)
-        decaying = eigenvalues[eigenvalues.real < 0]  # growing modes are the ODE's own, not the step's
-        if decaying.size:
-            limits.append(float(np.min(-2.0 * decaying.real / np.abs(decaying) ** 2)))
+        for block in (jacobian[:n, :n], jacobian[n:, n:]):  # the critic's own, the actor's own
+            eigenvalues = np.linalg.eigvals(block)
+            decaying = eigenvalues[eigenvalues.real < 0]  # growing modes are the ODE's own, not the step's
+            if decaying.size:
+                limits.append(float(np.min(-2.0 * decaying.real / np.abs(decaying) ** 2)))
     return min(limits, default=np.inf)
 
 

@@ -20,6 +20,7 @@ LAYERS = {
     "graph": 1,
     "robot": 2,
     "recording": 2,
+    "sweep": 2,
     "bench": 3,
     "launch_game": 3,
     "cli": 4,

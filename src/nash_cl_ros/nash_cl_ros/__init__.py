@@ -6,7 +6,8 @@ Layers, lowest first; a module imports only from its own layer or a lower one
 
 * ``core``: the mathematics, numpy/scipy only, no ROS.
 * ``graph``: the game's ROS nodes (plant, player, coordinator), topics, parameters.
-* ``robot`` and ``recording``: the robot bridge; rosbag2/MCAP recordings, replay, reports.
+* ``robot``, ``recording`` and ``sweep``: the robot bridge; rosbag2/MCAP recordings, replay, reports;
+  sweeps of many learning runs (local processes or a Dask cluster).
 * ``bench`` and ``launch_game`` (a whole game as processes, ``scripts/run_game.sh``).
 * ``cli``: the ``python -m nash_cl_ros`` subcommands; ``__main__`` dispatches to them.
 """

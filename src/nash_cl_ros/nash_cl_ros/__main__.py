@@ -12,11 +12,12 @@ from .core.errors import ConfigError
 # command -> (module that defines add_arguments(parser) and run(args) -> int, help)
 COMMANDS = {
     "simulate": ("nash_cl_ros.cli.simulate", "run the monolithic simulator on a params file"),
-    "bench": ("nash_cl_ros.cli.bench", "benchmarks: core, graph, recorder"),
+    "bench": ("nash_cl_ros.cli.bench", "benchmarks: core, graph, recorder, messages, sweep"),
     "info": ("nash_cl_ros.cli.info", "describe a recorded run (like ros2 bag info)"),
     "replay": ("nash_cl_ros.cli.replay", "republish a recorded run on its original topics"),
     "relearn": ("nash_cl_ros.cli.relearn", "re-run a player's learner on a recording"),
     "report": ("nash_cl_ros.cli.report", "write PNG plots and the summary of a recording"),
+    "sweep": ("nash_cl_ros.cli.sweep", "many learning runs over gains, seeds and initial states, locally or on a Dask cluster"),
     "nash-gap": ("nash_cl_ros.cli.nash_gap", "each player's gain from deviating alone (eps-Nash) for learned or given policies"),
 }
 

@@ -1,4 +1,4 @@
-"""bench core | graph | recorder | messages: benchmarks that print numbers (not tests)."""
+"""bench core | graph | recorder | messages | sweep: benchmarks that print numbers (not tests)."""
 from __future__ import annotations
 
 import importlib
@@ -8,6 +8,7 @@ BENCHMARKS = {
     "graph": "nash_cl_ros.bench.graph",
     "recorder": "nash_cl_ros.bench.recorder",
     "messages": "nash_cl_ros.bench.messages",
+    "sweep": "nash_cl_ros.bench.sweep",
 }
 
 

@@ -1,0 +1,444 @@
+"""Many learning runs of one structure advanced together: the simulator's explicit Euler step
+(``core.simulator.Simulator.run`` with f known and no measurement noise) with a leading runs axis.
+
+Runs of one batch share the game, the time step, the number of steps and each player's number
+of extrapolation points; their gains, initial state, initial weights, probing and the points
+themselves may differ. A step of R runs is a fixed number of numpy calls: where the runs share
+their extrapolation points (a sweep of gains, seeds or initial states) the points' part of
+omega_i, delta_i and the actor's coupling are matrix products over the runs (R x C by C x M p),
+otherwise one stacked product per run. Slot 0, the trajectory point, is evaluated for every run
+at once (``Game.point_terms`` over the R states).
+
+The bounds, their check every ``CHECK_EVERY`` steps, the settling window and the samples of c_x
+and of the critic error (every ``run.record_every`` steps) are those of the simulator, so a run's
+verdict here is the verdict ``simulate`` gives. A run that leaves its bounds is recorded (its
+``Divergence``, the values that left them) and removed from the batch; the others go on.
+
+``run_serial`` gives the same ``RunOutcome`` from ``Simulator.run`` for the runs that are not
+batched here (identifier on, measurement noise, RK4).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import GameConfig
+from .divergence import Divergence, RunBounds
+from .game import Game
+from .learner import _vecdot
+from .simulator import CHECK_EVERY, Simulator, build_learner, initial_learner_state
+from .settling import SETTLE_WINDOW
+
+GAMMA_NOT_FINITE = "the least-squares gain Gamma became non-finite; reduce run.time_step or the gains"
+
+
+@dataclass
+class RunOutcome:
+    """What one run ended with. Arrays per player; ``diverged`` / ``error`` None when it finished."""
+
+    t_final: float
+    steps: int
+    final_state: np.ndarray  # (n,)
+    critic: np.ndarray  # (N, p)
+    actor: np.ndarray  # (N, p)
+    gamma: np.ndarray  # (N, p, p)
+    diverged: Divergence | None = None
+    error: str | None = None  # a step that failed (the simulator raises FloatingPointError there)
+    settle_rate: np.ndarray | None = None  # (N,) largest weight rate over the last tenth
+    settled: np.ndarray | None = None  # (N,) bool
+    bellman_error: np.ndarray | None = None  # (N,) delta_i on the trajectory at the end
+    extrapolation_rms: np.ndarray | None = None  # (N,) rms of delta_i over the points at the end
+    cx: np.ndarray | None = None  # (N,) c_x at the end
+    cx_min: float | None = None  # smallest c_x of any player over the samples
+    critic_below_time: np.ndarray | None = None  # (N,) time from which |W_c - W*| / |W*| <= tolerance
+    theta_hat: list | None = None  # per player theta_hat (None where it knows f)
+    wall_time_s: float = 0.0
+
+    @property
+    def finished(self) -> bool:
+        return self.diverged is None and self.error is None
+
+
+def batch_key(config: GameConfig):
+    """Runs with equal keys can form one batch; None: this run is simulated on its own
+    (identifier, measurement noise or RK4)."""
+    run = config.run
+    if run.integrator != "euler" or run.measurement_noise > 0 or any(s.identifier.enabled for s in config.players):
+        return None
+    points = tuple(len(s.extrapolation.build(config.game.state_dim)) for s in config.players)
+    return (run.time_step, run.num_steps, run.record_every, points)
+
+
+def _relative_errors(critic, ideal, ideal_norm):
+    """|W_ci - W_i*| / |W_i*|, (..., N); NaN where W_i* is unknown."""
+    return np.linalg.norm(critic - ideal, axis=-1) / ideal_norm
+
+
+def _below_since(since, errors, t, tolerance):
+    """Update the time from which each error stayed <= tolerance (NaN while above)."""
+    above = ~(errors <= tolerance)
+    since[above] = np.nan
+    start = ~above & np.isnan(since)
+    since[start] = t
+
+
+class _Ideal:
+    """W* per player with NaN rows where unknown, and their norms."""
+
+    def __init__(self, ideal, N, p):
+        self.weights = np.full((N, p), np.nan)
+        if ideal is not None:
+            for i, w in enumerate(ideal):
+                if w is not None:
+                    self.weights[i] = w
+        self.norm = np.maximum(np.linalg.norm(self.weights, axis=1), 1e-300)
+        self.known = np.isfinite(self.weights).all(axis=1)
+
+
+class BatchedRuns:
+    """R runs (``configs``, equal ``batch_key``) of one game, advanced together by ``run``."""
+
+    def __init__(self, configs, game: Game | None = None):
+        keys = {batch_key(c) for c in configs}
+        if None in keys or len(keys) != 1:
+            raise ValueError("a batch needs runs of one structure on the Euler path (equal batch_key)")
+        self.configs = list(configs)
+        first = self.configs[0]
+        self.game = game = first.game.build() if game is None else game
+        R, N, n, p, m = len(configs), game.num_players, game.state_dim, game.basis_size, game.max_input_dim
+        self.R, self.N, self.n, self.p, self.m = R, N, n, p, m
+        self.h, self.steps, self.every = first.run.time_step, first.run.num_steps, first.run.record_every
+        points = [[s.extrapolation.build(n) for s in c.players] for c in configs]
+        self.shared_points = all(all(np.array_equal(a, b) for a, b in zip(points[0], run)) for run in points[1:])
+        learners = [build_learner(c, game) for c in (configs[:1] if self.shared_points else configs)]
+        for c in configs[1:] if self.shared_points else ():
+            for i, s in enumerate(c.players):
+                s.gains.validate(f"player_{i + 1}.learner")
+        K = learners[0].regressor.shape[1]
+        self.K, self.num_points = K, learners[0].num_points.copy()
+        C, D = 1 + N * p, 1 + p * N * p
+        # The points' tables of the serial learner (slots 1..K-1), as matrices over the runs.
+        if self.shared_points:
+            reg = learners[0].regressor[:, 1:].reshape(-1, C)  # (P Kp p, C)
+            self._reg_t = np.ascontiguousarray(reg.T)
+            self._cost_t = np.ascontiguousarray(learners[0].cost_terms[:, 1:].reshape(-1, D).T)  # (D, P Kp)
+            self._cost_coupling = np.ascontiguousarray(learners[0].cost_terms[:, 1:, 1:])  # (P, Kp, p N p)
+        else:
+            self._reg = np.ascontiguousarray(np.stack([l.regressor[:, 1:].reshape(-1, C) for l in learners]))  # (R, P Kp p, C)
+            self._cost = np.ascontiguousarray(np.stack([l.cost_terms[:, 1:].reshape(-1, D) for l in learners]))  # (R, P Kp, D)
+            self._cost_coupling = np.stack([l.cost_terms[:, 1:, 1:] for l in learners])  # (R, P, Kp, p N p)
+        self._state_costs = np.stack(game.state_costs)  # (N, n, n)
+        self._input_costs = game.input_cost_padded  # (N, N, m, m): R_ij padded
+        gains = [[s.gains for s in c.players] for c in configs]
+
+        def per_run(name):
+            return np.array([[getattr(g, name) for g in run] for run in gains], dtype=float)  # (R, N)
+
+        eta_c1, eta_c2 = per_run("eta_c1"), per_run("eta_c2")
+        self.eta_c1 = eta_c1
+        self.slot_weights = np.zeros((R, N, K - 1))  # the points' slots: eta_c2 / M_i, 0 on padding
+        for i, M in enumerate(self.num_points):
+            if M:
+                self.slot_weights[:, i, :M] = (eta_c2[:, i] / M)[:, None]
+        self.sqrt_eta_c1 = np.sqrt(eta_c1)
+        self.eta_a1 = per_run("eta_a1")[:, :, None]
+        self.eta_a12 = (per_run("eta_a1") + per_run("eta_a2"))[:, :, None]
+        self.beta = per_run("beta")[:, :, None, None]
+        self.nu = per_run("nu")[:, :, None]
+        self.gamma_max = per_run("gamma_max")
+        self.point_mask = np.zeros((N, K - 1), dtype=bool)
+        for i, M in enumerate(self.num_points):
+            self.point_mask[i, :M] = True
+        probes = [[s.probing for s in c.players] for c in configs]
+        self._probes = sorted({pr for run in probes for pr in run}, key=repr)
+        self._probe_index = np.array([[self._probes.index(pr) for pr in run] for run in probes])  # (R, N)
+        self._probed = any(pr.amplitude > 0 for pr in self._probes)
+        self.bounds = [RunBounds.of(c) for c in configs]
+        self.state_bound = np.array([b.state for b in self.bounds])
+        self.weight_bound = np.array([b.weights for b in self.bounds])
+        self.gamma_bound = np.array([b.gamma for b in self.bounds])  # (R, N)
+        self.settle_tolerance = np.array([c.run.settle_tolerance for c in configs])
+        # The state of every run: x (R, n) and the learners' [W_c | Gamma | W_a] (R, N (2p + p^2)).
+        self.x = np.array([c.run.initial_state for c in configs], dtype=float)
+        self.flat = np.stack([initial_learner_state(c).flat for c in configs])
+
+    # ---- views of the learner state -------------------------------------------------------
+    def _views(self, flat):
+        R, N, p = flat.shape[0], self.N, self.p
+        critic = flat[:, : N * p].reshape(R, N, p)
+        gamma = flat[:, N * p : N * p + N * p * p].reshape(R, N, p, p)
+        actor = flat[:, N * p + N * p * p :].reshape(R, N, p)
+        return critic, gamma, actor
+
+    def evaluate(self, t, x, flat, arrays):
+        """Controls, x' and the learners' rates (eqs. CriticUpdate, ActorUpdate) of the active runs.
+
+        Slot 0 (the trajectory point) and the points' slots are kept apart: the points' omega and
+        delta are matrix products over the runs, slot 0 is one small product per run."""
+        game, N, p, K = self.game, self.N, self.p, self.K
+        R = x.shape[0]
+        critic, gamma, actor = self._views(flat)
+        terms = game.point_terms(x)
+        jac = terms.jacobians[:, 0]  # (R, p, n), one basis for all players
+        policy_gain, sigma_g = terms.policy_gain, terms.sigma_g  # (R, N, p, m)
+        # u_j = (sigma_j' h_j)' W_aj (eq. Vu) and s_j = (sigma_j' g_j)' W_aj, (R, N, m)
+        controls = (actor[:, :, None, :] @ policy_gain)[:, :, 0]
+        s = (actor[:, :, None, :] @ sigma_g)[:, :, 0]
+        # Slot 0: omega = sigma' f - 1/2 sum_j sigma' G_j sigma_j'^T W_aj = sigma' f + sum_j (sigma' h_j) s_j,
+        # the same for every player (one basis) (eq. deltaiHat), (R, p)
+        omega0 = (jac @ terms.drift[:, :, None])[..., 0] + np.einsum("rjam,rjm->ra", policy_gain, s)
+        # R_ij u_j, (R, N_i, N_j, m): 1/4 W_aj' sigma_j' G_ij sigma_j'^T W_aj = u_j' R_ij u_j
+        r_u = (self._input_costs[None] @ controls[:, None, :, :, None])[..., 0]
+        cost0 = np.einsum("rn,inl,rl->ri", x, self._state_costs, x) + np.einsum("rjm,rijm->ri", controls, r_u)
+        coupling = np.einsum("rjam,rijm->ria", policy_gain, r_u)  # 1/4 sum_j sigma_j' G_ij sigma_j'^T W_aj
+        critic_term0 = (critic @ omega0[:, :, None])[..., 0]  # omega' W_ci, (R, N)
+        delta0 = critic_term0 + cost0  # eq. deltaiHat on the trajectory
+        gamma_omega0 = gamma @ omega0[:, None, :, None]  # Gamma_i omega, (R, N, p, 1)
+        rho0 = 1.0 + arrays["nu"][:, :, 0] * (omega0[:, None, None, :] @ gamma_omega0)[:, :, 0, 0]
+        gamma_omega0 = gamma_omega0[..., 0]
+        normalised0 = arrays["eta_c1"] / rho0
+        rates = np.empty_like(flat)
+        d_critic, d_gamma, d_actor = self._views(rates)
+        # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
+        np.multiply(-(normalised0 * delta0)[:, :, None], gamma_omega0, out=d_critic)
+        coupling *= (normalised0 * critic_term0)[:, :, None]
+        points = None
+        if K > 1:
+            augmented = arrays["augmented"][:R]
+            augmented[:, 1:] = actor.reshape(R, -1)
+            outer = arrays["outer"][:R]
+            outer[:, 1:] = (actor.transpose(0, 2, 1)[:, :, :, None] * actor[:, None]).reshape(R, -1)  # [a, j, b]
+            if self.shared_points:
+                omega = (augmented @ self._reg_t).reshape(R, N, K - 1, p)
+                cost = (outer @ self._cost_t).reshape(R, N, K - 1)
+            else:
+                omega = (arrays["reg"] @ augmented[:, :, None]).reshape(R, N, K - 1, p)
+                cost = (arrays["cost"] @ outer[:, :, None]).reshape(R, N, K - 1)
+            critic_term = (omega @ critic[:, :, :, None])[..., 0]  # (R, N, Kp)
+            delta = critic_term + cost
+            gamma_omega = omega @ gamma
+            rho = 1.0 + arrays["nu"] * _vecdot(omega, gamma_omega)
+            normalised = arrays["slot_weights"] / rho  # eta_c2 / M_i, 0 on padding
+            d_critic -= ((normalised * delta)[:, :, None, :] @ gamma_omega)[:, :, 0]
+            weights = normalised * critic_term
+            if self.shared_points:
+                table = (weights.transpose(1, 0, 2) @ self._cost_coupling).transpose(1, 0, 2)  # (R, N, p N p)
+            else:
+                table = (weights[:, :, None, :] @ arrays["cost_coupling"])[:, :, 0]
+            coupling += (table.reshape(R, N, p, N * p) @ augmented[:, None, 1:, None])[..., 0]
+            points = (omega, rho, delta)
+        # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
+        trajectory = gamma_omega0 * (arrays["sqrt_eta_c1"] / rho0)[:, :, None]
+        np.subtract(arrays["beta"] * gamma, trajectory[:, :, :, None] * trajectory[:, :, None, :], out=d_gamma)
+        failed = self._freeze_saturated(gamma, d_gamma, arrays)
+        # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
+        #   + 1/4 sum_j [sum_k w_k (omega_k' W_ci / rho_k) sigma_j' G_ij sigma_j'^T] W_aj
+        np.add(arrays["eta_a1"] * critic - arrays["eta_a12"] * actor, coupling, out=d_actor)
+        if self._probed:
+            controls = controls + self._probe_signal(t, arrays["probe_index"])
+        # x' = f(x) + sum_j g_j(x) u_j (eq. Dynamics)
+        xdot = terms.drift + np.einsum("rjnm,rjm->rn", terms.g, controls)
+        return xdot, rates, points, delta0, failed
+
+    def _probe_signal(self, t, index):
+        values = np.array([pr.signal(t, 1)[0] for pr in self._probes])
+        return values[index][:, :, None]
+
+    def _freeze_saturated(self, gamma, d_gamma, arrays):
+        """Zero the rate of every Gamma_i with ||Gamma_i||_2 > Gamma_bar_i (the simulator's
+        1{||Gamma|| <= Gamma_bar}); the Frobenius norm bounds the spectral one, so eigvalsh
+        runs only near the bound. Returns the rows whose Gamma there was non-finite."""
+        R = gamma.shape[0]
+        frob = (gamma.reshape(R, self.N, -1) ** 2).sum(axis=2)
+        near = ~(frob <= arrays["gamma_max_squared"][:R])
+        if not near.any():
+            return None
+        rows, players = np.nonzero(near)
+        near_gamma = gamma[rows, players]
+        finite = np.isfinite(near_gamma).all(axis=(1, 2))
+        failed = np.unique(rows[~finite]) if not finite.all() else None
+        above = np.zeros(len(rows), dtype=bool)
+        if finite.any():
+            above[finite] = np.linalg.eigvalsh(near_gamma[finite])[:, -1] > arrays["gamma_max"][:R][rows[finite], players[finite]]
+        d_gamma[rows[above], players[above]] = 0.0
+        return failed
+
+    def _cx(self, points, R):
+        """c_x = lambda_min(sum_k omega^k omega^k' / rho^k) / M_xi per player (eq. CLRank2), (R, N)."""
+        if points is None:
+            return np.zeros((R, self.N))
+        omega, rho = points[0], points[1]
+        weights = np.where(self.point_mask, 1.0 / np.maximum(rho, 1e-300), 0.0)
+        gram = np.einsum("rika,rik,rikb->riab", omega, weights, omega)
+        eigenvalues = np.linalg.eigvalsh(gram)
+        return np.where(self.num_points > 0, eigenvalues[..., 0] / np.maximum(self.num_points, 1), 0.0)
+
+    def run(self, ideal=None, error_tolerance: float = 0.02) -> list[RunOutcome]:
+        """Advance every run to the end or to where it leaves its bounds. ``ideal``: W_i* per
+        player (None where unknown), for the time from which the relative critic error stays
+        below ``error_tolerance``."""
+        R, N, h, steps, every = self.R, self.N, self.h, self.steps, self.every
+        ideal = _Ideal(ideal, N, self.p)
+        arrays = {
+            "augmented": np.ones((R, 1 + N * self.p)), "outer": np.ones((R, 1 + self.p * N * self.p)),
+            "slot_weights": self.slot_weights, "eta_c1": self.eta_c1, "sqrt_eta_c1": self.sqrt_eta_c1, "beta": self.beta,
+            "eta_a1": self.eta_a1, "eta_a12": self.eta_a12, "nu": self.nu, "gamma_max": self.gamma_max,
+            "gamma_max_squared": self.gamma_max ** 2, "probe_index": self._probe_index,
+            "state_bound": self.state_bound, "weight_bound": self.weight_bound, "gamma_bound": self.gamma_bound,
+            "settle_tolerance": self.settle_tolerance,
+        }
+        if not self.shared_points:
+            arrays.update(reg=self._reg, cost=self._cost, cost_coupling=self._cost_coupling)
+        per_run = [k for k in arrays if k not in ("augmented", "outer")]
+        active = np.arange(R)  # batch positions of the runs still going
+        x, flat = self.x.copy(), self.flat.copy()
+        settle_start = (1.0 - SETTLE_WINDOW) * steps * h
+        max_rate = np.zeros((R, N))
+        seen = False
+        cx_min = np.full(R, np.inf)
+        below = np.full((R, N), np.nan)
+        outcomes: list[RunOutcome | None] = [None] * R
+        started = time.perf_counter()
+
+        def finish(rows, t, k, points=None, delta0=None, diverged=None, error=None):
+            critic, gamma, actor = self._views(flat)
+            for row in rows:
+                r = active[row]
+                outcome = RunOutcome(t_final=t, steps=k, final_state=x[row].copy(), critic=critic[row].copy(),
+                                     actor=actor[row].copy(), gamma=gamma[row].copy(),
+                                     diverged=None if diverged is None else diverged[row], error=error,
+                                     wall_time_s=time.perf_counter() - started)
+                scale = np.maximum(1.0, np.abs(critic[row]).max(axis=-1))
+                outcome.settle_rate = max_rate[row].copy()
+                outcome.settled = (max_rate[row] <= arrays["settle_tolerance"][row] * scale) & seen & outcome.finished
+                if delta0 is not None and outcome.finished:
+                    outcome.bellman_error = delta0[row].copy()
+                    delta = np.zeros((self.N, 0)) if points is None else points[2][row]
+                    squares = np.where(self.point_mask, delta ** 2, 0.0).sum(axis=1)
+                    outcome.extrapolation_rms = np.sqrt(squares / np.maximum(self.num_points, 1))
+                    outcome.cx = self._cx(None if points is None else (points[0][row : row + 1], points[1][row : row + 1]), 1)[0]
+                    outcome.cx_min = float(min(cx_min[row], outcome.cx.min()))
+                    outcome.critic_below_time = below[row].copy()
+                outcomes[r] = outcome
+
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            for k in range(steps + 1):
+                t = k * h
+                if k % CHECK_EVERY == 0 or k == steps:
+                    bad = self._out_of_bounds(x, flat, arrays)
+                    if bad.any():
+                        rows = np.flatnonzero(bad)
+                        critic, gamma, actor = self._views(flat)
+                        verdicts = {row: self.bounds[active[row]].check_state(t, x[row]) or self.bounds[active[row]].check_learning(
+                            t, critic[row], gamma[row], actor[row]) for row in rows}
+                        bad[[row for row in rows if verdicts[row] is None]] = False  # (never: the same comparisons)
+                        finish(np.flatnonzero(bad), t, k, diverged=verdicts)
+                        keep = ~bad
+                        active, x, flat = active[keep], x[keep], flat[keep]
+                        max_rate, cx_min, below = max_rate[keep], cx_min[keep], below[keep]
+                        for key in per_run:
+                            arrays[key] = arrays[key][keep]
+                        if not len(active):
+                            break
+                xdot, rates, points, delta0, failed = self.evaluate(t, x, flat, arrays)
+                if k % every == 0 or k == steps:
+                    critic = self._views(flat)[0]
+                    if ideal.known.any():
+                        _below_since(below, _relative_errors(critic, ideal.weights, ideal.norm), t, error_tolerance)
+                    if k < steps:
+                        np.minimum(cx_min, self._cx(points, len(active)).min(axis=1), out=cx_min)
+                if k == steps:
+                    finish(np.arange(len(active)), t, k, points, delta0)
+                    break
+                if failed is not None:  # the simulator raises here: the run ends with that error
+                    finish(failed, t, k, error=GAMMA_NOT_FINITE)
+                    keep = np.ones(len(active), dtype=bool)
+                    keep[failed] = False
+                    active, x, flat, xdot, rates = active[keep], x[keep], flat[keep], xdot[keep], rates[keep]
+                    max_rate, cx_min, below = max_rate[keep], cx_min[keep], below[keep]
+                    for key in per_run:
+                        arrays[key] = arrays[key][keep]
+                    if not len(active):
+                        break
+                if t >= settle_start - 1e-12:  # core.settling.SettleMeter.observe
+                    seen = True
+                    d_critic, _, d_actor = self._views(rates)
+                    np.maximum(max_rate, np.maximum(np.abs(d_critic).max(axis=-1), np.abs(d_actor).max(axis=-1)), out=max_rate)
+                x = x + h * xdot
+                flat += h * rates
+        return outcomes
+
+    def _out_of_bounds(self, x, flat, arrays):
+        """Runs outside any bound (core.divergence.RunBounds; NaN counts as outside), (R,)."""
+        critic, gamma, actor = self._views(flat)
+        R = x.shape[0]
+        bad = ~(np.abs(x).max(axis=1) <= arrays["state_bound"])
+        weights = np.maximum(np.abs(critic).max(axis=2), np.abs(actor).max(axis=2))
+        bad |= ~(weights <= arrays["weight_bound"][:, None]).all(axis=1)
+        bad |= ~(np.abs(gamma.reshape(R, self.N, -1)).max(axis=2) <= arrays["gamma_bound"]).all(axis=1)
+        return bad
+
+
+def run_batch(configs, ideal=None, error_tolerance: float = 0.02, game: Game | None = None) -> list[RunOutcome]:
+    """Outcomes of ``configs`` in order: the batchable ones advanced together (grouped by
+    ``batch_key``), the others one by one with ``run_serial``."""
+    outcomes = [None] * len(configs)
+    groups: dict = {}
+    for index, config in enumerate(configs):
+        groups.setdefault(batch_key(config), []).append(index)
+    for key, indices in groups.items():
+        if key is None:
+            for index in indices:
+                outcomes[index] = run_serial(configs[index], ideal, error_tolerance, game)
+        else:
+            batch = BatchedRuns([configs[i] for i in indices], game)
+            for index, outcome in zip(indices, batch.run(ideal, error_tolerance)):
+                outcomes[index] = outcome
+    return outcomes
+
+
+def run_serial(config: GameConfig, ideal=None, error_tolerance: float = 0.02, game: Game | None = None) -> RunOutcome:
+    """One run with ``Simulator.run``, summarised as ``BatchedRuns.run`` summarises a run."""
+    simulator = Simulator(config)
+    try:
+        trajectory = simulator.run()
+    except FloatingPointError as exc:
+        return RunOutcome(t_final=math.nan, steps=0, final_state=np.full(config.game.state_dim, np.nan),
+                          critic=np.full((config.game.num_players, config.game.basis_size), np.nan),
+                          actor=np.full((config.game.num_players, config.game.basis_size), np.nan),
+                          gamma=np.full((config.game.num_players,) + (config.game.basis_size,) * 2, np.nan), error=str(exc))
+    return outcome_of(trajectory, config, simulator, ideal, error_tolerance)
+
+
+def outcome_of(trajectory, config, simulator, ideal=None, error_tolerance: float = 0.02) -> RunOutcome:
+    """The ``RunOutcome`` of a simulator ``Trajectory`` (the same quantities from its samples)."""
+    final = trajectory.final_learner
+    outcome = RunOutcome(t_final=trajectory.steps * config.run.time_step, steps=trajectory.steps,
+                         final_state=trajectory.final_state.copy(), critic=final.critic.copy(), actor=final.actor.copy(),
+                         gamma=final.gamma.copy(), diverged=trajectory.diverged, settle_rate=trajectory.settle_rate,
+                         settled=trajectory.settled, wall_time_s=trajectory.wall_time_s)
+    if trajectory.diverged is not None:
+        outcome.t_final = trajectory.diverged.time
+        return outcome
+    N, p = final.critic.shape
+    ideal = _Ideal(ideal, N, p)
+    outcome.bellman_error = trajectory.bellman_error[-1].copy()
+    outcome.cx = trajectory.cx[-1].copy()
+    outcome.cx_min = float(trajectory.cx.min())
+    below = np.full(N, np.nan)
+    if ideal.known.any():
+        for t, critic in zip(trajectory.time, trajectory.critic):
+            _below_since(below, _relative_errors(critic, ideal.weights, ideal.norm), t, error_tolerance)
+    outcome.critic_below_time = below
+    # the extrapolation rms at the end: one more evaluation of the laws at the final state
+    theta = None
+    if trajectory.final_identifiers is not None:
+        theta = np.array([s.theta for s in trajectory.final_identifiers if s is not None], dtype=float)
+    evaluation = simulator.learner.evaluate(trajectory.final_state, final, final.actor, None, theta)
+    outcome.extrapolation_rms = simulator.learner.extrapolation_rms(evaluation)
+    if trajectory.final_identifiers is not None:
+        outcome.theta_hat = [None if s is None else np.asarray(s.theta, float).copy() for s in trajectory.final_identifiers]
+    return outcome

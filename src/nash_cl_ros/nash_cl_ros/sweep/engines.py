@@ -140,6 +140,8 @@ class DaskEngine:
         except ImportError:  # pragma: no cover - a dependency of the project
             raise ConfigError("--scheduler", "needs dask[distributed] (pip install -r requirements.txt)") from None
         self._own = not isinstance(scheduler, Client)
+        if self._own:
+            _reachable(str(scheduler))
         try:
             self.client = Client(scheduler, timeout=timeout) if self._own else scheduler
         except (OSError, TimeoutError) as exc:
@@ -166,6 +168,19 @@ class DaskEngine:
         self._futures = []
         if self._own:
             self.client.close()
+
+
+def _reachable(address: str) -> None:
+    """A refused tcp://HOST:PORT in one line now, not after the client's connect timeout."""
+    if not address.startswith("tcp://"):
+        raise ConfigError("--scheduler", f"expected tcp://HOST:PORT, got {address!r}")
+    host, _, port = address[len("tcp://"):].rpartition(":")
+    if not host or not port.isdigit():
+        raise ConfigError("--scheduler", f"expected tcp://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=10).close()
+    except OSError as exc:
+        raise ConfigError("--scheduler", f"cannot reach the Dask scheduler at {address}: {exc.strerror or exc}") from None
 
 
 def engine_for(scheduler=None, workers: int | None = None):

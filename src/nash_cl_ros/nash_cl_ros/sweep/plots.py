@@ -35,7 +35,7 @@ def plot(rows, keys, metric: str, out: Path) -> list[Path]:
     metric_values = np.array([np.nan if row.get(metric) is None else float(row[metric]) for row in rows])
     failed = np.array([row["outcome"] != "finished" for row in rows])
     numeric = [(key, _numeric(rows, key)) for key in keys if key != "run.initial_state"]
-    numeric = [(key, v) for key, v in numeric if v is not None]
+    numeric = [(key, v) for key, v in numeric if v is not None and len(np.unique(v)) > 1]  # what varies
     positive = np.isfinite(metric_values) & (metric_values > 0)
     for key, values in numeric:
         fig, ax = plt.subplots(figsize=(6.4, 4.2))

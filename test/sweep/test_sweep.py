@@ -1,0 +1,132 @@
+"""python -m nash_cl_ros sweep and the sweep API: the runs a sweep makes, its table, a diverging
+configuration among learning ones, Ctrl-C, and bad input."""
+import csv
+import io
+import os
+import signal
+import subprocess
+import sys
+from contextlib import redirect_stderr
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from diverging_game import write_diverging_game  # noqa: E402
+
+from nash_cl_ros import sweep  # noqa: E402
+from nash_cl_ros.__main__ import main  # noqa: E402
+from nash_cl_ros.core.batched import run_serial  # noqa: E402
+from nash_cl_ros.core.references import ideal_weights  # noqa: E402
+from nash_cl_ros.sweep.spec import SweepSpec, expand, parse_initial_states  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config" / "two_player.yaml"
+
+
+def read_rows(path):
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def test_the_runs_are_the_product_and_each_config_has_its_values():
+    spec = SweepSpec(str(CONFIG), {"learner.eta_a1": [1, 5], "player_2.learner.beta": [0.5, 1.0, 2.0]}, seeds=2,
+                     initial_states=parse_initial_states("random:2", 2))
+    runs = expand(spec)
+    assert len(runs) == 2 * 3 * 2 * 2
+    for r in runs:
+        c = r.config
+        assert [p.gains.eta_a1 for p in c.players] == [r.values["learner.eta_a1"]] * 2
+        assert c.players[1].gains.beta == r.values["player_2.learner.beta"] and c.players[0].gains.beta == 3.0
+        assert np.all(np.abs(c.run.initial_state) <= 2.0)  # drawn in the extrapolation box
+        assert c.run.noise_seed == r.values["seed"]
+    assert len({r.config.run.initial_state for r in runs}) == 2
+
+
+def test_a_diverging_configuration_is_marked_and_the_others_finish(tmp_path):
+    """eta_a1 = 100 diverges at t = 2.2 s; eta_a1 = 1 and 2 learn: one row each, the diverged one
+    with its time and no results, the learned ones equal to their own serial runs."""
+    config = write_diverging_game(tmp_path / "game.yaml", duration=3.0)
+    result = sweep.run(config, set={"learner.eta_a1": [1, 100, 2]}, out=tmp_path / "out", workers=1)
+    rows = read_rows(result.csv_path)
+    assert [r["run"] for r in rows] == ["0", "1", "2"]
+    assert [r["outcome"] for r in rows] == ["finished", "diverged", "finished"]
+    assert float(rows[1]["diverged_at"]) == pytest.approx(2.2) and rows[1]["diverged_what"] == "the state |x|_inf"
+    assert rows[1]["critic_error"] == "" and rows[1]["settled_p1"] == ""
+    runs = expand(SweepSpec(str(config), {"learner.eta_a1": [1, 100, 2]}))
+    game = runs[0].config.game.build()
+    ideal = ideal_weights(runs[0].config.game, game)
+    for row, r in zip(rows, runs):
+        if row["outcome"] == "finished":
+            serial = run_serial(r.config, ideal)
+            error = max(np.linalg.norm(serial.critic[i] - ideal[i]) / np.linalg.norm(ideal[i]) for i in range(2))
+            assert float(row["critic_error"]) == pytest.approx(error, rel=1e-9)
+            assert row["settled_p1"] == str(bool(serial.settled[0]))
+    assert "diverged 1" in result.summary and "run 1 at t = 2.2 s" in result.summary
+    assert len(result.plots) == 1
+    png = result.plots[0].read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10000
+    assert (tmp_path / "out" / "summary.txt").read_text().startswith("sweep of")
+
+
+def test_two_varied_parameters_give_a_heat_map_and_samples_are_drawn_in_their_range(tmp_path):
+    result = sweep.run(CONFIG, set={"run.duration": [0.3]}, sample={"learner.beta": "log:0.5:5", "learner.eta_a1": "lin:5:10"},
+                       samples=4, out=tmp_path, workers=1)
+    rows = result.rows
+    assert len(rows) == 4
+    assert all(0.5 <= r["learner.beta"] <= 5 and 5 <= r["learner.eta_a1"] <= 10 for r in rows)
+    names = sorted(p.name for p in result.plots)
+    assert "critic_error_heatmap.png" in names and len(names) == 3  # run.duration does not vary: no plot
+
+
+def test_ctrl_c_keeps_the_finished_runs(tmp_path):
+    """SIGINT while a sweep runs in one process: exit 130, the CSV holds the finished runs."""
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "nash_cl_ros", "sweep", str(CONFIG), "--set", "learner.eta_a1=" + ",".join(["5"] * 40),
+         "--set", "run.duration=0.5", "--workers", "1", "--batch-size", "1", "--out", str(out), "--quiet"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        csv_path = out / "results.csv"
+        for _ in range(1200):  # until two rows are written (or the process ended)
+            if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3 or process.poll() is not None:
+                break
+            try:
+                process.wait(timeout=0.05)
+            except subprocess.TimeoutExpired:
+                pass
+        process.send_signal(signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 130, stderr
+    rows = read_rows(out / "results.csv")
+    assert 2 <= len(rows) < 40
+    assert [int(r["run"]) for r in rows] == list(range(len(rows)))
+    assert "interrupted" in stderr and f"{len(rows)} of 40 runs done" in stderr
+
+
+@pytest.mark.parametrize("arguments, option", [
+    (["--set", "learner.eta_a1"], "--set"),
+    (["--set", "game.A=1,2"], "--set"),
+    (["--set", "learner.eta_a1=1,,2"], "--set"),
+    (["--set", "learner.eta_a1=-1"], "player_1.learner.eta_a1"),
+    (["--set", "player_3.learner.eta_a1=1"], "player_3.learner.eta_a1"),
+    (["--sample", "learner.beta=log:0:1"], "--sample"),
+    (["--sample", "learner.beta=cube:1:2"], "--sample"),
+    (["--initial-states", "random:0"], "--initial-states"),
+    (["--initial-states", "1,2,3"], "--initial-states"),
+    (["--samples", "0", "--sample", "learner.beta=lin:1:2"], "--samples"),
+    (["--metric", "nash_gap"], "--metric"),
+    (["--workers", "0"], "--workers"),
+    (["--scheduler", "tcp://127.0.0.1:9"], "--scheduler"),
+])
+def test_bad_input_is_one_line_naming_the_option(tmp_path, arguments, option):
+    stderr = io.StringIO()
+    with redirect_stderr(stderr):
+        code = main(["sweep", str(CONFIG), "--out", str(tmp_path), "--quiet", *arguments])
+    lines = stderr.getvalue().strip().splitlines()
+    assert code == 2, stderr.getvalue()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], lines

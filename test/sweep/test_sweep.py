@@ -4,6 +4,7 @@ import csv
 import io
 import os
 import signal
+import time
 import subprocess
 import sys
 from contextlib import redirect_stderr
@@ -130,3 +131,42 @@ def test_bad_input_is_one_line_naming_the_option(tmp_path, arguments, option):
     lines = stderr.getvalue().strip().splitlines()
     assert code == 2, stderr.getvalue()
     assert len(lines) == 1 and lines[0].startswith("error: ") and option in lines[0], lines
+
+
+def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
+    """A pool process killed while the sweep runs: the pool is restarted, the unfinished batches
+    run again, and the table equals the one of a run in this process."""
+    import threading
+
+    import psutil
+
+    config = write_diverging_game(tmp_path / "game.yaml", duration=2.5)
+    gains = {"learner.eta_a1": [1, 100, 2, 3]}
+    reference = read_rows(sweep.run(config, set=gains, out=tmp_path / "ref", workers=1, batch_size=1, plots=False).csv_path)
+    killed = []
+
+    def kill_a_worker():
+        me = psutil.Process()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not killed:
+            for child in me.children():
+                try:
+                    if "spawn_main" in " ".join(child.cmdline()) and child.cpu_times().user > 0.5:  # imported, computing
+                        child.kill()
+                        killed.append(child.pid)
+                        return
+                except psutil.NoSuchProcess:
+                    pass
+            time.sleep(0.02)
+
+    killer = threading.Thread(target=kill_a_worker, daemon=True)
+    killer.start()
+    result = sweep.run(config, set=gains, out=tmp_path / "out", workers=2, batch_size=1, plots=False)
+    killer.join(timeout=120)
+    assert killed, "no worker process was seen computing"
+    rows = read_rows(result.csv_path)
+    assert [r["run"] for r in rows] == [r["run"] for r in reference]
+    for row, ref in zip(rows, reference):
+        assert row["outcome"] == ref["outcome"]
+        for key in ("critic_error", "diverged_at", "bellman_rms"):
+            assert (row[key] == ref[key] == "") or float(row[key]) == pytest.approx(float(ref[key]), rel=1e-12)

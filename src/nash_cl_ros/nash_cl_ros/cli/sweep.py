@@ -26,7 +26,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--error-tolerance", type=float, default=0.02, metavar="REL",
                         help="relative critic error below which a run counts as learned, for critic_below_time (default %(default)g)")
     parser.add_argument("--nash-gap", action="store_true",
-                        help="eps-Nash per player of each finished run (expensive: about a second per run of the default game)")
+                        help="eps-Nash per player of each finished run (expensive: about 4 s of one core per run of the default game, 5x the run itself)")
     parser.add_argument("--scheduler", metavar="tcp://HOST:8786", help="run the batches on this Dask distributed cluster")
     parser.add_argument("--workers", type=int, metavar="W", help="local processes (default: every core; 1: in this process)")
     parser.add_argument("--batch-size", type=int, metavar="B", help="runs per batch (default: about 4 batches per worker, at most 256)")

@@ -45,6 +45,11 @@ def columns(keys, num_players: int, state_dim: int, nash_gap: bool, identified: 
     return cols
 
 
+def _time(t: float) -> float:
+    """A time k h, without the last bits of the product (5.2700000000000005 -> 5.27)."""
+    return float(f"{t:.12g}")
+
+
 def _largest(values):
     finite = [v for v in values if v is not None and not (isinstance(v, float) and math.isnan(v))]
     return max(finite) if finite else None
@@ -61,14 +66,14 @@ def row_of(run, outcome, ideal, theta=None, gap=None) -> dict:
         else:
             row[key] = value
     if outcome.diverged is not None:
-        row.update(outcome="diverged", diverged_at=outcome.diverged.time, diverged_what=outcome.diverged.what,
-                   t_final=outcome.diverged.time, converged=False)
+        row.update(outcome="diverged", diverged_at=_time(outcome.diverged.time), diverged_what=outcome.diverged.what,
+                   t_final=_time(outcome.diverged.time), converged=False)
         return row
     if outcome.error is not None:
         row.update(outcome="error", diverged_what=outcome.error, converged=False)
         return row
     N = outcome.critic.shape[0]
-    row.update(outcome="finished", t_final=outcome.t_final)
+    row.update(outcome="finished", t_final=_time(outcome.t_final))
     critic_errors, actor_errors = [], []
     for i in range(N):
         w = None if ideal is None else ideal[i]
@@ -84,7 +89,7 @@ def row_of(run, outcome, ideal, theta=None, gap=None) -> dict:
         row[f"settled_p{i + 1}"] = bool(outcome.settled[i])
         row[f"critic_error_p{i + 1}"] = critic_errors[i]
         row[f"actor_error_p{i + 1}"] = actor_errors[i]
-        row[f"critic_below_time_p{i + 1}"] = None if w is None or math.isnan(below) else float(below)
+        row[f"critic_below_time_p{i + 1}"] = None if w is None or math.isnan(below) else _time(below)
         row[f"bellman_error_p{i + 1}"] = float(abs(outcome.bellman_error[i]))
         row[f"bellman_rms_p{i + 1}"] = float(outcome.extrapolation_rms[i])
         row[f"cx_p{i + 1}"] = float(outcome.cx[i])

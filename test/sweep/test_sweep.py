@@ -170,3 +170,15 @@ def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
         assert row["outcome"] == ref["outcome"]
         for key in ("critic_error", "diverged_at", "bellman_rms"):
             assert (row[key] == ref[key] == "") or float(row[key]) == pytest.approx(float(ref[key]), rel=1e-12)
+
+
+def test_a_sweep_where_every_run_diverges_says_so_and_exits_1(tmp_path):
+    stderr, stdout = io.StringIO(), io.StringIO()
+    from contextlib import redirect_stdout
+
+    with redirect_stderr(stderr), redirect_stdout(stdout):
+        code = main(["sweep", str(CONFIG), "--set", "learner.eta_a1=3000", "--set", "run.duration=0.05", "--workers", "1",
+                     "--out", str(tmp_path), "--quiet", "--no-plots"])
+    assert code == 1
+    assert stderr.getvalue().strip().splitlines() == [f"sweep: DIVERGED: none of the 1 runs finished (see {tmp_path / 'results.csv'})"]
+    assert read_rows(tmp_path / "results.csv")[0]["outcome"] == "diverged"

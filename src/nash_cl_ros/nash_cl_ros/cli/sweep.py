@@ -57,4 +57,7 @@ def run(args) -> int:
     if result.interrupted:
         print(f"sweep: interrupted: {len(result.rows)} of {result.runs} runs done, kept in {result.csv_path}", file=sys.stderr)
         return 130
+    if not any(row["outcome"] == "finished" for row in result.rows):
+        print(f"sweep: DIVERGED: none of the {result.runs} runs finished (see {result.csv_path})", file=sys.stderr)
+        return 1
     return 0

@@ -32,6 +32,9 @@ from .learner import _vecdot
 from .simulator import CHECK_EVERY, Simulator, build_learner, initial_learner_state
 from .settling import SETTLE_WINDOW
 
+# c_x (an eigenvalue problem per player and run) is sampled every CX_SAMPLES_APART samples of
+# the run (every run.record_every steps) and at the end; the critic error at every sample.
+CX_SAMPLES_APART = 10
 GAMMA_NOT_FINITE = "the least-squares gain Gamma became non-finite; reduce run.time_step or the gains"
 
 
@@ -60,6 +63,16 @@ class RunOutcome:
     @property
     def finished(self) -> bool:
         return self.diverged is None and self.error is None
+
+
+def _rowdot(a, b):
+    """a . b over the last (short) axis: one product per column, contiguous passes."""
+    if a.shape[-1] > 8:
+        return _vecdot(a, b)
+    total = a[..., 0] * b[..., 0]
+    for column in range(1, a.shape[-1]):
+        total += a[..., column] * b[..., column]
+    return total
 
 
 def batch_key(config: GameConfig):
@@ -220,7 +233,7 @@ class BatchedRuns:
             critic_term = (omega @ critic[:, :, :, None])[..., 0]  # (R, N, Kp)
             delta = critic_term + cost
             gamma_omega = omega @ gamma
-            rho = 1.0 + arrays["nu"] * _vecdot(omega, gamma_omega)
+            rho = 1.0 + arrays["nu"] * _rowdot(omega, gamma_omega)
             normalised = arrays["slot_weights"] / rho  # eta_c2 / M_i, 0 on padding
             d_critic -= ((normalised * delta)[:, :, None, :] @ gamma_omega)[:, :, 0]
             weights = normalised * critic_term
@@ -249,21 +262,28 @@ class BatchedRuns:
 
     def _freeze_saturated(self, gamma, d_gamma, arrays):
         """Zero the rate of every Gamma_i with ||Gamma_i||_2 > Gamma_bar_i (the simulator's
-        1{||Gamma|| <= Gamma_bar}); the Frobenius norm bounds the spectral one, so eigvalsh
-        runs only near the bound. Returns the rows whose Gamma there was non-finite."""
+        1{||Gamma|| <= Gamma_bar}). The Frobenius and the infinity norm bound the spectral one,
+        so eigvalsh runs only near the bound; a frozen Gamma does not change, so it stays frozen
+        (``arrays["frozen"]``) without another look. Returns the rows whose Gamma there was
+        non-finite (the simulator raises there)."""
         R = gamma.shape[0]
+        frozen = arrays["frozen"]
         frob = (gamma.reshape(R, self.N, -1) ** 2).sum(axis=2)
-        near = ~(frob <= arrays["gamma_max_squared"][:R])
-        if not near.any():
-            return None
-        rows, players = np.nonzero(near)
-        near_gamma = gamma[rows, players]
-        finite = np.isfinite(near_gamma).all(axis=(1, 2))
-        failed = np.unique(rows[~finite]) if not finite.all() else None
-        above = np.zeros(len(rows), dtype=bool)
-        if finite.any():
-            above[finite] = np.linalg.eigvalsh(near_gamma[finite])[:, -1] > arrays["gamma_max"][:R][rows[finite], players[finite]]
-        d_gamma[rows[above], players[above]] = 0.0
+        near = ~(frob <= arrays["gamma_max_squared"]) & ~frozen
+        if near.any():  # ||Gamma||_2 <= ||Gamma||_inf too (symmetric): below where that is
+            near &= ~(np.abs(gamma).sum(axis=-1).max(axis=-1) <= arrays["gamma_max"])
+        failed = None
+        if near.any():
+            rows, players = np.nonzero(near)
+            near_gamma = gamma[rows, players]
+            finite = np.isfinite(near_gamma).all(axis=(1, 2))
+            failed = np.unique(rows[~finite]) if not finite.all() else None
+            above = np.zeros(len(rows), dtype=bool)
+            if finite.any():
+                above[finite] = np.linalg.eigvalsh(near_gamma[finite])[:, -1] > arrays["gamma_max"][rows[finite], players[finite]]
+            frozen[rows[above], players[above]] = True
+        if frozen.any():
+            d_gamma[frozen] = 0.0
         return failed
 
     def _cx(self, points, R):
@@ -272,7 +292,7 @@ class BatchedRuns:
             return np.zeros((R, self.N))
         omega, rho = points[0], points[1]
         weights = np.where(self.point_mask, 1.0 / np.maximum(rho, 1e-300), 0.0)
-        gram = np.einsum("rika,rik,rikb->riab", omega, weights, omega)
+        gram = (omega * weights[..., None]).swapaxes(-1, -2) @ omega
         eigenvalues = np.linalg.eigvalsh(gram)
         return np.where(self.num_points > 0, eigenvalues[..., 0] / np.maximum(self.num_points, 1), 0.0)
 
@@ -288,7 +308,7 @@ class BatchedRuns:
             "eta_a1": self.eta_a1, "eta_a12": self.eta_a12, "nu": self.nu, "gamma_max": self.gamma_max,
             "gamma_max_squared": self.gamma_max ** 2, "probe_index": self._probe_index,
             "state_bound": self.state_bound, "weight_bound": self.weight_bound, "gamma_bound": self.gamma_bound,
-            "settle_tolerance": self.settle_tolerance,
+            "settle_tolerance": self.settle_tolerance, "frozen": np.zeros((R, N), dtype=bool),
         }
         if not self.shared_points:
             arrays.update(reg=self._reg, cost=self._cost, cost_coupling=self._cost_coupling)
@@ -348,7 +368,7 @@ class BatchedRuns:
                     critic = self._views(flat)[0]
                     if ideal.known.any():
                         _below_since(below, _relative_errors(critic, ideal.weights, ideal.norm), t, error_tolerance)
-                    if k < steps:
+                    if k < steps and k % (CX_SAMPLES_APART * every) == 0:
                         np.minimum(cx_min, self._cx(points, len(active)).min(axis=1), out=cx_min)
                 if k == steps:
                     finish(np.arange(len(active)), t, k, points, delta0)
@@ -427,7 +447,7 @@ def outcome_of(trajectory, config, simulator, ideal=None, error_tolerance: float
     ideal = _Ideal(ideal, N, p)
     outcome.bellman_error = trajectory.bellman_error[-1].copy()
     outcome.cx = trajectory.cx[-1].copy()
-    outcome.cx_min = float(trajectory.cx.min())
+    outcome.cx_min = float(min(trajectory.cx[::CX_SAMPLES_APART].min(), trajectory.cx[-1].min()))
     below = np.full(N, np.nan)
     if ideal.known.any():
         for t, critic in zip(trajectory.time, trajectory.critic):

@@ -109,7 +109,7 @@ def test_runs_are_grouped_by_structure_and_the_rest_run_serially():
     unknown = load_params_file(CONFIG / "two_player_unknown_drift.yaml", {"duration": 0.2})
     assert batch_key(unknown) is None and batch_key(_run(base, integrator="rk4")) is None
     assert batch_key(base) != batch_key(_run(base, duration=0.3))
-    configs = [base, unknown, _run(base, duration=0.3), _gains(base, eta_a1=3.0)]
+    configs = [base, unknown, _run(base, duration=0.3), _gains(base, eta_a1=3.0), base.without_extrapolation()]
     outcomes = run_batch(configs)
     for config, outcome in zip(configs, outcomes):
         _assert_same(outcome, run_serial(config))

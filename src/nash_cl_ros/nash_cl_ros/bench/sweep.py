@@ -32,13 +32,18 @@ def _configs(count: int, duration: float):
     return [run.config for run in expand(spec)]
 
 
-def _serial(duration: float, repeats: int) -> float:
-    """Best wall seconds per step of Simulator.run on the default game."""
+def _serial(duration: float, repeats: int) -> tuple[float, float]:
+    """Best wall and CPU seconds per step of Simulator.run on the default game."""
     from ..core.simulator import Simulator
 
     config = _configs(1, duration)[0]
     simulator = Simulator(config)
-    return min(simulator.run().wall_time_s / config.run.num_steps for _ in range(repeats))
+    wall = cpu = math.inf
+    for _ in range(repeats):
+        started = time.process_time()
+        wall = min(wall, simulator.run().wall_time_s / config.run.num_steps)
+        cpu = min(cpu, (time.process_time() - started) / config.run.num_steps)
+    return wall, cpu
 
 
 def _batched(count: int, duration: float, repeats: int) -> float:
@@ -106,22 +111,32 @@ def _flops_per_run_step() -> int:
     return 2 * (points + slot)
 
 
-def _sweep(count: int, duration: float, workers: int) -> float:
-    """Wall seconds of a whole sweep of ``count`` runs (sweep.run, local engine)."""
+def _cpu_seconds() -> float:
+    import resource
+
+    return sum(resource.getrusage(who).ru_utime + resource.getrusage(who).ru_stime
+               for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+
+
+def _sweep(count: int, duration: float, workers: int) -> tuple[float, float]:
+    """Wall and CPU seconds (this process and its workers) of a whole sweep of ``count`` runs
+    (sweep.run, local engine)."""
     import tempfile
 
     from .. import sweep
 
     values = [float(v) for v in np.linspace(5.0, 10.0, count)]
     with tempfile.TemporaryDirectory() as out:
+        cpu = _cpu_seconds()
         started = time.perf_counter()
         result = sweep.run(str(DEFAULT_CONFIG), set={"learner.eta_a1": values, "run.duration": [duration]}, out=out,
                            workers=workers, plots=False, progress=open(os.devnull, "w"))
         wall = time.perf_counter() - started
+        cpu = _cpu_seconds() - cpu  # the pool's workers are reaped by the end of sweep.run
     finished = sum(r["outcome"] == "finished" for r in result.rows)
     if finished != count:
         raise RuntimeError(f"bench sweep: {count - finished} of the {count} runs did not finish")
-    return wall
+    return wall, cpu
 
 
 def _child():
@@ -142,9 +157,10 @@ def run(args) -> int:
     counts = (1, 10, 100) if quick else (1, 10, 100, 1000)
     print(f"# bench sweep ({'quick' if quick else 'full'}): default game ({DEFAULT_CONFIG.name}), "
           f"every measurement in a fresh process with one BLAS thread")
-    serial = _in_child(_serial, 2.0 if quick else 10.0, 2)
+    print(f"load average at the start: {os.getloadavg()[0]:.1f} ({cores} cores)")
+    serial, serial_cpu = _in_child(_serial, 2.0 if quick else 10.0, 2)
     print(f"serial simulate (Simulator.run, {2.0 if quick else 10.0:g} s game, best of 2): {1 / serial:9.0f} steps/s  "
-          f"({serial * 1e6:.1f} us/step)")
+          f"({serial * 1e6:.1f} us/step wall, {serial_cpu * 1e6:.1f} us/step CPU)")
     print(f"batched core, one process, {duration:g} s of the game per run (best of 2):")
     print(f"{'runs':>6} | {'run-steps/s':>12} | {'us/run-step':>11} | x serial")
     per_step = {}
@@ -163,11 +179,13 @@ def run(args) -> int:
           f"{peak / 1e9:.2f} GFLOP/s on one core (384 x 384 matmul), so a run-step needs at least "
           f"{floor * 1e6:.2f} us; the best batched run-step took {best * 1e6:.2f} us, {best / floor:.1f}x that floor")
     count, game_s = (100, 2.0) if quick else (1000, 10.0)
-    wall = _sweep(count, game_s, cores)
+    wall, cpu = _sweep(count, game_s, cores)
     steps = count * round(game_s / 0.001)
     serial_wall = steps * serial
     target = " (target: under 60 s)" if not quick else ""
     print(f"whole sweep: {count} runs of the {game_s:g} s default game on {cores} processes: {wall:.1f} s wall{target}, "
           f"{steps / wall:.0f} run-steps/s; serial simulate would take {serial_wall:.0f} s: {serial_wall / wall:.1f}x "
           f"(target >= 16x)")
+    print(f"  CPU: {cpu:.1f} s in all ({cpu / wall:.2f} cores busy on average; the rest went to the machine's other "
+          f"work, load average now {os.getloadavg()[0]:.1f}); per CPU second {steps * serial_cpu / cpu:.1f}x serial simulate")
     return 0

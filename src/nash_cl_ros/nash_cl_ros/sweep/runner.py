@@ -128,6 +128,8 @@ def run(config, set=None, sample=None, samples: int = 10, sample_seed: int = 0, 
     started = time.perf_counter()
     if not (isinstance(error_tolerance, (int, float)) and error_tolerance > 0):
         raise ConfigError("--error-tolerance", f"must be positive, got {error_tolerance!r}")
+    if scheduler is not None and workers is not None:
+        raise ConfigError("--workers", "is for the local processes; with --scheduler the cluster's workers run the batches")
     if batch_size is not None and batch_size < 1:
         raise ConfigError("--batch-size", f"must be a positive integer, got {batch_size}")
     if metric is not None and metric not in METRICS:

@@ -134,8 +134,9 @@ def test_bad_input_is_one_line_naming_the_option(tmp_path, arguments, option):
 
 
 def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
-    """A pool process killed while the sweep runs: the pool is restarted, the unfinished batches
-    run again, and the table equals the one of a run in this process."""
+    """A pool process killed as soon as it is started (the batches are submitted): the broken
+    pool is restarted, the unfinished batches run again, and the table equals the one of a run
+    in this process."""
     import threading
 
     import psutil
@@ -151,7 +152,7 @@ def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
         while time.monotonic() < deadline and not killed:
             for child in me.children():
                 try:
-                    if "spawn_main" in " ".join(child.cmdline()) and child.cpu_times().user > 0.5:  # imported, computing
+                    if "spawn_main" in " ".join(child.cmdline()):  # a pool worker: the sweep has submitted its batches
                         child.kill()
                         killed.append(child.pid)
                         return
@@ -163,7 +164,8 @@ def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
     killer.start()
     result = sweep.run(config, set=gains, out=tmp_path / "out", workers=2, batch_size=1, plots=False)
     killer.join(timeout=120)
-    assert killed, "no worker process was seen computing"
+    assert killed, "no worker process was seen"
+    assert result.restarts >= 1  # the pool broke and was started again
     rows = read_rows(result.csv_path)
     assert [r["run"] for r in rows] == [r["run"] for r in reference]
     for row, ref in zip(rows, reference):

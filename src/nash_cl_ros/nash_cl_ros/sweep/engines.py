@@ -89,6 +89,7 @@ class LocalEngine:
     def __init__(self, workers: int | None = None):
         self.workers = workers or os.cpu_count() or 1
         self.name = f"local, {self.workers} processes"
+        self.restarts = 0  # pools restarted after a worker process died
         self._pool = None
 
     def _start(self):
@@ -114,6 +115,7 @@ class LocalEngine:
                         yield result
             except BrokenProcessPool:
                 retries += 1
+                self.restarts += 1
                 self.close(cancel=True)
                 if retries > LOCAL_RETRIES:
                     raise RuntimeError(f"the local worker processes died {retries} times; {len(pending)} batches not run") from None

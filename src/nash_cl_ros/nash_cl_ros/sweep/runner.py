@@ -38,6 +38,7 @@ class SweepResult:
     runs: int = 0  # runs the sweep has (rows may be fewer if interrupted)
     interrupted: bool = False
     engine: str = ""
+    restarts: int = 0  # local pools restarted because a worker process died (their batches ran again)
 
     @property
     def diverged(self) -> list:
@@ -200,7 +201,7 @@ def run(config, set=None, sample=None, samples: int = 10, sample_seed: int = 0, 
     os.replace(csv_path.with_suffix(".tmp"), csv_path)  # in run order, once every row is in
     wall = time.perf_counter() - started
     result = SweepResult(rows, header, csv_path, "", wall_time_s=wall, runs=len(runs), interrupted=interrupted,
-                         engine=engine.name)
+                         engine=engine.name, restarts=getattr(engine, "restarts", 0))
     result.summary = summarize(result, keys, metric, str(config), top)
     (out / "summary.txt").write_text(result.summary + "\n")
     if plots and rows:

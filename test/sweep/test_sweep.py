@@ -49,7 +49,10 @@ def test_a_diverging_configuration_is_marked_and_the_others_finish(tmp_path):
     """eta_a1 = 100 diverges at t = 2.2 s; eta_a1 = 1 and 2 learn: one row each, the diverged one
     with its time and no results, the learned ones equal to their own serial runs."""
     config = write_diverging_game(tmp_path / "game.yaml", duration=3.0)
-    result = sweep.run(config, set={"learner.eta_a1": [1, 100, 2]}, out=tmp_path / "out", workers=1)
+    progress = io.StringIO()
+    result = sweep.run(config, set={"learner.eta_a1": [1, 100, 2]}, out=tmp_path / "out", workers=1, progress=progress)
+    last = progress.getvalue().split("\r")[-1]  # the progress line as it was left
+    assert "sweep: 3/3 runs" in last and "ETA 0 s" in last and "diverged 1" in last, last
     rows = read_rows(result.csv_path)
     assert [r["run"] for r in rows] == ["0", "1", "2"]
     assert [r["outcome"] for r in rows] == ["finished", "diverged", "finished"]

@@ -395,7 +395,8 @@ class BatchedRuns:
         """Runs outside any bound (core.divergence.RunBounds; NaN counts as outside), (R,)."""
         critic, gamma, actor = self._views(flat)
         R = x.shape[0]
-        bad = ~(np.abs(x).max(axis=1) <= arrays["state_bound"])
+        largest = np.abs(x).max(axis=1)
+        bad = ~((largest <= arrays["state_bound"]) & np.isfinite(largest))
         weights = np.maximum(np.abs(critic).max(axis=2), np.abs(actor).max(axis=2))
         bad |= ~(weights <= arrays["weight_bound"][:, None]).all(axis=1)
         bad |= ~(np.abs(gamma.reshape(R, self.N, -1)).max(axis=2) <= arrays["gamma_bound"]).all(axis=1)

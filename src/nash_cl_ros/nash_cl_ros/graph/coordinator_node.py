@@ -25,7 +25,8 @@ from rclpy.node import Node
 
 from . import topics
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
+    subscribe_with_info
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
 
 
@@ -76,12 +77,12 @@ class CoordinatorNode(Node):
             self.create_publisher(LearningDiagnostics, topics.checkpoint_topic(i + 1), topics.CHECKPOINT_QOS)
             for i in range(self.N)
         ]
-        self.create_subscription(ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights,
-                                 topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
+        subscribe_with_info(self, ActorWeights, topics.ACTOR_WEIGHTS, self._on_weights,
+                            topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
         self.takes_state = topics.coordinator_takes_state(self.realtime, self.N)
         if self.takes_state:
-            self.create_subscription(State, topics.STATE, self._on_state,
-                                     topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
+            subscribe_with_info(self, State, topics.STATE, self._on_state,
+                                topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
         self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
         self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
         self.bundle_msg.header.frame_id = self.frame_id
@@ -105,9 +106,13 @@ class CoordinatorNode(Node):
     def _now(self) -> int:
         return now_ns(self.clock)
 
-    def _on_weights(self, msg: ActorWeights):
+    def _on_weights(self, msg: ActorWeights, info=None):
         i = msg.player - 1
-        reason = checks.check_player(msg.player, self.N) or checks.check_vector(msg.actor_weights, self.p) or \
+        reason = checks.check_player(msg.player, self.N)
+        locked = reason is None and not self.realtime
+        if locked and not self.guard.from_source(topics.ACTOR_WEIGHTS, info, msg.player):
+            return  # lockstep: not the next weights of that player's writer
+        reason = reason or checks.check_vector(msg.actor_weights, self.p) or \
             checks.check_stamp(msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.present[i]:
             if self.realtime:
@@ -122,6 +127,8 @@ class CoordinatorNode(Node):
         if reason:
             self.guard.reject(reason, "actor_weights", f"player {msg.player}, step {msg.step}, {len(msg.actor_weights)} values")
             return
+        if locked:
+            self.guard.source_took(topics.ACTOR_WEIGHTS, info, msg.player)
         self.heard_ns[i] = self._now()
         if not self.present[i]:
             self.present[i] = True
@@ -161,14 +168,16 @@ class CoordinatorNode(Node):
 
     def _on_tick(self):
         # realtime: the latest weights of everyone, whatever their age.
-        if not any(self.present) or self.state == "finished":
+        if not any(self.present) or self.state in ("finished", "diverged"):
             return
         self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
         self.next_bundle += 1
         if self.started_ns is not None and self._now() - self.started_ns >= self.duration_ns:
             self._finish()
 
-    def _on_state(self, msg: State):
+    def _on_state(self, msg: State, info=None):
+        if not self.realtime and not self.guard.from_source(topics.STATE, info):
+            return
         reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
             msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
         if reason is None and self.realtime and checks.check_realtime_step(
@@ -179,6 +188,8 @@ class CoordinatorNode(Node):
         if reason:
             self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
             return
+        if not self.realtime:
+            self.guard.source_took(topics.STATE, info)
         if msg.step >= self.step:
             self.step = msg.step
         if self.started_ns is None:
@@ -204,7 +215,7 @@ class CoordinatorNode(Node):
         return "players " + ", ".join(str(i + 1) for i in range(self.N) if not self.present[i]) + " (no actor weights yet)"
 
     def _finish(self):
-        if self.state == "finished":
+        if self.state in ("finished", "diverged"):
             return
         # Realtime: the result is every present player's final learning state, which each
         # sends on "finished"; a player silent at the end (stale) is not waited for.
@@ -222,6 +233,21 @@ class CoordinatorNode(Node):
             self._check_final()
         else:
             self._close()
+
+    def _diverge(self, divergence):
+        """A player's run left its bounds: say "diverged" on status (with what and where), so that
+        every node stops, and exit with DIVERGED_EXIT; the checkpoints keep each player's last state."""
+        if self.state in ("finished", "diverged"):
+            return
+        self.state = "diverged"
+        self.diverged = divergence
+        self.get_logger().error(f"DIVERGED: {divergence.node} at t = {divergence.time:.6g} s: {divergence.what} reached "
+                                f"{divergence.value:.3g}, beyond its bound {divergence.bound:.3g}; every node stops")
+        self._publish_checkpoints()
+        self._publish_status()
+        self.finisher.finish(DIVERGED_EXIT, [self.status_pub, *self.checkpoint_pubs])
+
+    diverged = None  # the nash_cl_msgs/Divergence that ended the run
 
     def _check_final(self):
         if self.final_deadline_ns is None or self.finisher.done:
@@ -259,6 +285,9 @@ class CoordinatorNode(Node):
                 self.checkpoints[i] = msg
                 self.checkpoint_dirty.add(i)
             self.heard_ns[i] = self._now()
+            if len(msg.diverged):
+                self._diverge(msg.diverged[0])
+                return
             if msg.final and i in self.awaiting_final:
                 self.awaiting_final.discard(i)
                 self._check_final()
@@ -299,11 +328,13 @@ class CoordinatorNode(Node):
         msg.time = float(self.step * self.h)
         msg.missing_players = [i + 1 for i in range(self.N) if not self.present[i]]
         msg.stale_players = self._stale()
+        if self.diverged is not None:
+            msg.diverged = [self.diverged]
         self.guard.fill(msg)
         self.status_pub.publish(msg)
 
     def _on_status_timer(self):
-        if self.state != "finished":
+        if self.state not in ("finished", "diverged"):
             self._publish_status()
 
     def run(self) -> int:

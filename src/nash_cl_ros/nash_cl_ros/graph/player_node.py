@@ -28,10 +28,13 @@ from rclpy.node import Node
 
 from . import topics
 from ..core.agents import PlayerAgent
+from ..core.divergence import DivergedError
+from ..core.step_limit import check_graph_learning_step
 from ..core.errors import ConfigError
 from ..core.identifier import identifier_warnings
 from ..core import message_checks as checks
-from .node_util import PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, fill_diagnostics, stamp
+from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, divergence_msg, doubles, now_ns, \
+    fill_diagnostics, stamp, subscribe_with_info
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
     warn_unused_overrides
 
@@ -51,6 +54,9 @@ class PlayerNode(Node):
         self.peer_timeout, self.peer_report = declare_peer_wait(self)
         game = self.config.game
         self.agent = PlayerAgent(self.config, index - 1)
+        step_warning = check_graph_learning_step(self.config, self.agent.game, [index - 1])  # ConfigError: refused
+        if step_warning:
+            self.get_logger().warning(step_warning)
         self.num_players, self.basis_size = game.num_players, game.basis_size
         self.frame_id = game.name
         run = self.config.run
@@ -74,7 +80,7 @@ class PlayerNode(Node):
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.hot_qos(self.realtime))
         self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.hot_qos(self.realtime))
         self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_QOS)
-        self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         # Reusable messages: the hot path fills fields instead of building objects.
         self.control_msg = Control(player=index)
         self.control_msg.header.frame_id = self.frame_id
@@ -103,11 +109,13 @@ class PlayerNode(Node):
             self._join_timer = self.create_timer(0.05, self._try_join)
             self.create_timer(1.0 / run.rate, self._on_tick)
         else:
-            self.create_subscription(State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
-            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
+            # Lockstep loses nothing: each stream is its writer's unbroken sequence (InputGuard.from_source).
+            subscribe_with_info(self, State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
+            subscribe_with_info(self, ActorWeightsBundle, topics.BUNDLE, self._on_bundle, topics.LOCKSTEP_QOS)
             self._publish_weights()  # step 0: the initial actor weights, latched for the coordinator
         self.guard.watch(topics.STATE, topics.STATE_SOURCES, single=True)
-        self.guard.watch(topics.BUNDLE, {"coordinator"})
+        self.guard.watch(topics.BUNDLE, {"coordinator"}, single=True)
+        self.guard.watch(topics.STATUS, {"coordinator"}, single=True)
         self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
                                   self.peer_report, self.peer_report)
         warn_unused_overrides(self)
@@ -150,13 +158,14 @@ class PlayerNode(Node):
             return True
         return False
 
-    def _on_state(self, msg: State):
-        if self._state_refused(msg):  # whatever its step: a wrong State is counted even if old
+    def _on_state(self, msg: State, info=None):
+        if not self.guard.from_source(topics.STATE, info) or self._state_refused(msg):  # counted even if old
             return
+        if msg.step >= self.agent.step and self._window_refused(msg.step, "state"):
+            return
+        self.guard.source_took(topics.STATE, info)
         self.state_seen = True
         if msg.step >= self.agent.step:
-            if self._window_refused(msg.step, "state"):
-                return
             held = self.states.get(msg.step)
             if held is not None:  # a second State for a step: the first one stays
                 if not (np.array_equal(held[0], np.frombuffer(msg.x, dtype=float)) and held[1] == msg.time):
@@ -165,13 +174,14 @@ class PlayerNode(Node):
             self.states[msg.step] = (np.frombuffer(msg.x, dtype=float), msg.time, np.frombuffer(msg.applied_controls, dtype=float))
             self._advance()
 
-    def _on_bundle(self, msg: ActorWeightsBundle):
-        if self._bundle_refused(msg):
+    def _on_bundle(self, msg: ActorWeightsBundle, info=None):
+        if not self.guard.from_source(topics.BUNDLE, info) or self._bundle_refused(msg):
             return
+        if msg.step >= self.agent.step and self._window_refused(msg.step, "actor_weights_bundle"):
+            return
+        self.guard.source_took(topics.BUNDLE, info)
         self.bundle_seen = True
         if msg.step >= self.agent.step:
-            if self._window_refused(msg.step, "actor_weights_bundle"):
-                return
             if msg.step in self.bundles:
                 if not np.array_equal(self.bundles[msg.step].ravel(), np.frombuffer(msg.actor_weights, dtype=float)):
                     self.guard.reject(checks.DUPLICATE_CONFLICT, "actor_weights_bundle", f"step {msg.step}")
@@ -184,7 +194,7 @@ class PlayerNode(Node):
         # x_k is here: the plant steps while the weights make their round through the
         # coordinator. The update of step k needs x_k and Bundle k; its weights go out
         # before the next control, as they are what the next step waits for.
-        while self.agent.step < self.num_steps:
+        while self.agent.step < self.num_steps and not self.finisher.done:
             k = self.agent.step
             state = self.states.get(k)
             if state is None:
@@ -215,7 +225,11 @@ class PlayerNode(Node):
     def _update(self, k: int, x, bundle):
         step = k + 1
         publish = step % self.record_every == 0 or step >= self.num_steps
-        diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        try:
+            diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+        except DivergedError as exc:
+            self._diverged(exc.divergence)
+            return
         self._publish_weights()
         if publish:
             self._publish_diagnostics(diag, final=step >= self.num_steps)
@@ -342,8 +356,9 @@ class PlayerNode(Node):
     def _on_tick(self):
         # Created with the node, not in a callback (entities made inside a callback change the
         # executor's wait set under it); idle until joined.
-        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None:
-            return  # nothing to act on yet (not a step)
+        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None \
+                or self.finisher.done:
+            return  # nothing to act on yet (not a step), or the run is over
         state_step, x, t = self.latest_state
         bundle_step, bundle = self.latest_bundle
         # Late: an input older than 1.5 control periods (the plant and the coordinator each
@@ -356,17 +371,50 @@ class PlayerNode(Node):
         if self.ticks % self.learn_every:
             return  # control only: the next update integrates over this tick too
         publish = (self.agent.step + 1) % self.record_every == 0
-        diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish)
+        try:
+            diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish, time=t)
+        except DivergedError as exc:
+            self._diverged(exc.divergence)
+            return
         self._publish_weights()
         if publish:
             self._publish_diagnostics(diag)
 
     # -- both -----------------------------------------------------------------------------
-    def _on_status(self, msg: GameStatus):
+    def _diverged(self, divergence):
+        """This player's run left its bounds: its last diagnostics say so (the coordinator then
+        says "diverged" on status and every node stops), and it exits with DIVERGED_EXIT."""
+        if self.finisher.done:
+            return
+        self.get_logger().error(f"DIVERGED: {divergence.line()}")
+        msg = LearningDiagnostics(player=self.index, step=self.agent.step, final=True)
+        stamp(msg.header, self.clock)
+        msg.header.frame_id = self.frame_id
+        learning = self.agent.learning
+        msg.critic_weights, msg.actor_weights = doubles(learning.critic[0]), doubles(learning.actor[0])
+        msg.gamma = doubles(learning.gamma[0])
+        msg.bellman_error = msg.bellman_error_extrapolation_rms = float("nan")  # not evaluated beyond the bounds
+        msg.late_steps, msg.lost_messages = self.late_steps, self.lost_messages
+        msg.diverged = [divergence_msg(divergence, self.get_name())]
+        self.guard.fill(msg)
+        self.diag_pub.publish(msg)
+        self.finisher.finish(DIVERGED_EXIT, [self.diag_pub])
+
+    def _on_status(self, msg: GameStatus, info=None):
+        if not self.guard.from_source(topics.STATUS, info):  # the coordinator's status only
+            return
         if msg.num_players != self.num_players or msg.mode != self.config.run.mode:
             self.guard.reject(checks.WRONG_SIZE, "status", f"{msg.num_players} players, mode {msg.mode!r}")
             return
+        self.guard.source_took(topics.STATUS, info)
         self.game_state = msg.state
+        if msg.state == "diverged" and not self.finisher.done:
+            what = msg.diverged[0] if len(msg.diverged) else None
+            self.get_logger().error("stopping: the run diverged" + (
+                f" ({what.node} at t = {what.time:.6g} s: {what.what} reached {what.value:.3g}, beyond {what.bound:.3g})"
+                if what is not None else ""))
+            self.finisher.finish(DIVERGED_EXIT, [self.control_pub, self.weights_pub, self.diag_pub])
+            return
         if msg.state == "finished":
             if self.realtime and not self.finisher.done and self.joined and self.latest_state is not None \
                     and self.latest_bundle is not None:

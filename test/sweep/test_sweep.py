@@ -177,13 +177,24 @@ def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
             assert (row[key] == ref[key] == "") or float(row[key]) == pytest.approx(float(ref[key]), rel=1e-12)
 
 
-def test_a_sweep_where_every_run_diverges_says_so_and_exits_1(tmp_path):
-    stderr, stdout = io.StringIO(), io.StringIO()
+def test_a_sweep_where_no_run_finishes_says_so_and_exits_1(tmp_path):
+    """eta_a1 = 100 diverges; eta_a1 = 3000 is refused before it starts, as simulate refuses it
+    (core.step_limit): one row each, one line, exit 1."""
     from contextlib import redirect_stdout
 
+    config = write_diverging_game(tmp_path / "game.yaml", duration=2.5)
+    stderr, stdout = io.StringIO(), io.StringIO()
     with redirect_stderr(stderr), redirect_stdout(stdout):
-        code = main(["sweep", str(CONFIG), "--set", "learner.eta_a1=3000", "--set", "run.duration=0.05", "--workers", "1",
-                     "--out", str(tmp_path), "--quiet", "--no-plots"])
+        code = main(["sweep", str(config), "--set", "learner.eta_a1=100,3000", "--workers", "1",
+                     "--out", str(tmp_path / "out"), "--quiet", "--no-plots"])
     assert code == 1
-    assert stderr.getvalue().strip().splitlines() == [f"sweep: DIVERGED: none of the 1 runs finished (see {tmp_path / 'results.csv'})"]
-    assert read_rows(tmp_path / "results.csv")[0]["outcome"] == "diverged"
+    assert stderr.getvalue().strip().splitlines() == [
+        f"sweep: DIVERGED: none of the 2 runs finished (1 diverged, 1 refused, 0 failed; see {tmp_path / 'out' / 'results.csv'})"]
+    rows = read_rows(tmp_path / "out" / "results.csv")
+    assert [r["outcome"] for r in rows] == ["diverged", "refused"]
+    assert rows[1]["note"].startswith("run.time_step: the learning laws' Euler step") and rows[1]["critic_error"] == ""
+    with pytest.raises(Exception) as refused:  # simulate refuses the same config in the same words
+        from nash_cl_ros.core.simulator import Simulator
+
+        Simulator(expand(SweepSpec(str(config), {"learner.eta_a1": [3000]}))[0].config)
+    assert str(refused.value) == rows[1]["note"]

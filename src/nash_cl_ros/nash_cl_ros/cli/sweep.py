@@ -58,6 +58,8 @@ def run(args) -> int:
         print(f"sweep: interrupted: {len(result.rows)} of {result.runs} runs done, kept in {result.csv_path}", file=sys.stderr)
         return 130
     if not any(row["outcome"] == "finished" for row in result.rows):
-        print(f"sweep: DIVERGED: none of the {result.runs} runs finished (see {result.csv_path})", file=sys.stderr)
+        counts = {o: sum(row["outcome"] == o for row in result.rows) for o in ("diverged", "refused", "error")}
+        print(f"sweep: DIVERGED: none of the {result.runs} runs finished ({counts['diverged']} diverged, "
+              f"{counts['refused']} refused, {counts['error']} failed; see {result.csv_path})", file=sys.stderr)
         return 1
     return 0

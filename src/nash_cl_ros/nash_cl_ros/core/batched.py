@@ -19,7 +19,6 @@ batched here (identifier on, measurement noise, RK4).
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -27,10 +26,12 @@ import numpy as np
 
 from .config import GameConfig
 from .divergence import Divergence, RunBounds
+from .errors import ConfigError
 from .game import Game
 from .learner import _vecdot
 from .simulator import CHECK_EVERY, Simulator, build_learner, initial_learner_state
 from .settling import SETTLE_WINDOW
+from .step_limit import check_learning_step, smaller_time_step
 
 # c_x (an eigenvalue problem per player and run) is sampled every CX_SAMPLES_APART samples of
 # the run (every run.record_every steps) and at the end; the critic error at every sample.
@@ -50,6 +51,8 @@ class RunOutcome:
     gamma: np.ndarray  # (N, p, p)
     diverged: Divergence | None = None
     error: str | None = None  # a step that failed (the simulator raises FloatingPointError there)
+    refused: str | None = None  # the run not started: the simulator refuses its config (core.step_limit)
+    warning: str | None = None  # what the simulator warns of before the run (core.step_limit)
     settle_rate: np.ndarray | None = None  # (N,) largest weight rate over the last tenth
     settled: np.ndarray | None = None  # (N,) bool
     bellman_error: np.ndarray | None = None  # (N,) delta_i on the trajectory at the end
@@ -62,7 +65,7 @@ class RunOutcome:
 
     @property
     def finished(self) -> bool:
-        return self.diverged is None and self.error is None
+        return self.diverged is None and self.error is None and self.refused is None
 
 
 def _rowdot(a, b):
@@ -407,9 +410,17 @@ def run_batch(configs, ideal=None, error_tolerance: float = 0.02, game: Game | N
     """Outcomes of ``configs`` in order: the batchable ones advanced together (grouped by
     ``batch_key``), the others one by one with ``run_serial``."""
     outcomes = [None] * len(configs)
+    warnings = [None] * len(configs)
     groups: dict = {}
     for index, config in enumerate(configs):
-        groups.setdefault(batch_key(config), []).append(index)
+        key = batch_key(config)
+        if key is not None:  # what Simulator(config) checks before it runs (the serial runs check there)
+            try:
+                warnings[index] = check_learning_step(config, config.run.time_step, "run.time_step", smaller_time_step, game)
+            except ConfigError as exc:
+                outcomes[index] = _not_run(config, refused=str(exc))
+                continue
+        groups.setdefault(key, []).append(index)
     for key, indices in groups.items():
         if key is None:
             for index in indices:
@@ -417,21 +428,30 @@ def run_batch(configs, ideal=None, error_tolerance: float = 0.02, game: Game | N
         else:
             batch = BatchedRuns([configs[i] for i in indices], game)
             for index, outcome in zip(indices, batch.run(ideal, error_tolerance)):
+                outcome.warning = warnings[index]
                 outcomes[index] = outcome
     return outcomes
 
 
+def _not_run(config, **why) -> RunOutcome:
+    N, p, n = config.game.num_players, config.game.basis_size, config.game.state_dim
+    return RunOutcome(t_final=0.0, steps=0, final_state=np.full(n, np.nan), critic=np.full((N, p), np.nan),
+                      actor=np.full((N, p), np.nan), gamma=np.full((N, p, p), np.nan), **why)
+
+
 def run_serial(config: GameConfig, ideal=None, error_tolerance: float = 0.02, game: Game | None = None) -> RunOutcome:
     """One run with ``Simulator.run``, summarised as ``BatchedRuns.run`` summarises a run."""
-    simulator = Simulator(config)
+    try:
+        simulator = Simulator(config)
+    except ConfigError as exc:  # refused before the run (core.step_limit)
+        return _not_run(config, refused=str(exc))
     try:
         trajectory = simulator.run()
     except FloatingPointError as exc:
-        return RunOutcome(t_final=math.nan, steps=0, final_state=np.full(config.game.state_dim, np.nan),
-                          critic=np.full((config.game.num_players, config.game.basis_size), np.nan),
-                          actor=np.full((config.game.num_players, config.game.basis_size), np.nan),
-                          gamma=np.full((config.game.num_players,) + (config.game.basis_size,) * 2, np.nan), error=str(exc))
-    return outcome_of(trajectory, config, simulator, ideal, error_tolerance)
+        return _not_run(config, error=str(exc))
+    outcome = outcome_of(trajectory, config, simulator, ideal, error_tolerance)
+    outcome.warning = "; ".join(simulator.warnings) or None
+    return outcome
 
 
 def outcome_of(trajectory, config, simulator, ideal=None, error_tolerance: float = 0.02) -> RunOutcome:

@@ -104,8 +104,8 @@ class LocalEngine:
         retries = 0
         while pending:
             self._start()
-            futures = {self._pool.submit(execute, batch): number for number, batch in pending.items()}
-            try:
+            try:  # a worker may die while the batches are still being submitted, too
+                futures = {self._pool.submit(execute, batch): number for number, batch in pending.items()}
                 while futures:
                     done, _ = wait(futures, return_when=FIRST_COMPLETED)
                     for future in done:

@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 
-OUTCOMES = ("finished", "diverged", "error")
+OUTCOMES = ("finished", "diverged", "error", "refused")
 METRICS = {
     "critic_error": "largest relative critic error |W_ci - W_i*| / |W_i*| at the end",
     "actor_error": "largest relative actor error |W_ai - W_i*| / |W_i*| at the end",
@@ -29,7 +29,7 @@ def columns(keys, num_players: int, state_dim: int, nash_gap: bool, identified: 
             cols += [f"x0_{k + 1}" for k in range(state_dim)]
         else:
             cols.append(key)
-    cols += ["outcome", "diverged_at", "diverged_what", "t_final", "converged", "critic_error", "actor_error",
+    cols += ["outcome", "diverged_at", "diverged_what", "note", "t_final", "converged", "critic_error", "actor_error",
              "critic_below_time", "bellman_error", "bellman_rms", "cx_min"]
     if identified:
         cols.append("theta_error")
@@ -67,13 +67,16 @@ def row_of(run, outcome, ideal, theta=None, gap=None) -> dict:
             row[key] = value
     if outcome.diverged is not None:
         row.update(outcome="diverged", diverged_at=_time(outcome.diverged.time), diverged_what=outcome.diverged.what,
-                   t_final=_time(outcome.diverged.time), converged=False)
+                   t_final=_time(outcome.diverged.time), converged=False, note=outcome.warning)
+        return row
+    if outcome.refused is not None:
+        row.update(outcome="refused", note=outcome.refused, converged=False)
         return row
     if outcome.error is not None:
-        row.update(outcome="error", diverged_what=outcome.error, converged=False)
+        row.update(outcome="error", note=outcome.error, converged=False)
         return row
     N = outcome.critic.shape[0]
-    row.update(outcome="finished", t_final=_time(outcome.t_final))
+    row.update(outcome="finished", t_final=_time(outcome.t_final), note=outcome.warning)
     critic_errors, actor_errors = [], []
     for i in range(N):
         w = None if ideal is None else ideal[i]

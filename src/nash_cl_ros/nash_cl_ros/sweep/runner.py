@@ -237,11 +237,12 @@ def summarize(result: SweepResult, keys, metric: str, config: str, top: int = 5)
     finished = [r for r in rows if r["outcome"] == "finished"]
     diverged = [r for r in rows if r["outcome"] == "diverged"]
     failed = [r for r in rows if r["outcome"] == "error"]
+    refused = [r for r in rows if r["outcome"] == "refused"]
     converged = [r for r in finished if r["converged"]]
     lines = [f"sweep of {config}: {len(rows)} of {result.runs} runs in {result.wall_time_s:.1f} s ({result.engine})"
              + ("  INTERRUPTED: the rows of the finished batches are kept" if result.interrupted else ""),
              f"  finished {len(finished)} (converged, every player settled: {len(converged)}), diverged {len(diverged)}, "
-             f"failed {len(failed)}"]
+             f"failed {len(failed)}, refused {len(refused)}"]
     ranked = sorted((r for r in finished if r.get(metric) is not None), key=lambda r: r[metric])
     if ranked:
         lines.append(f"best {min(top, len(ranked))} by {metric} ({METRICS[metric]}):")
@@ -253,5 +254,8 @@ def summarize(result: SweepResult, keys, metric: str, config: str, top: int = 5)
         more = f" and {len(diverged) - 3} more" if len(diverged) > 3 else ""
         lines.append(f"diverged: {shown}{more}")
     if failed:
-        lines.append(f"failed: run {failed[0]['run']}: {failed[0]['diverged_what']}" + (f" and {len(failed) - 1} more" if len(failed) > 1 else ""))
+        lines.append(f"failed: run {failed[0]['run']}: {failed[0]['note']}" + (f" and {len(failed) - 1} more" if len(failed) > 1 else ""))
+    if refused:
+        lines.append(f"refused: run {refused[0]['run']} ({_parameters(refused[0], keys)}): {refused[0]['note']}"
+                     + (f" and {len(refused) - 1} more" if len(refused) > 1 else ""))
     return "\n".join(lines)

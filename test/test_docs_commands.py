@@ -39,7 +39,7 @@ OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 AS_PROCESS = ("replay", "bench")
 SUBPROCESS_TIMEOUT_S = 300
 # Pages whose blocks are reported as skipped, with the reason.
-PAGES_NOT_RUN = {"docs/robot_bridge.md": "starts a bridge that runs until it is stopped, beside a robot"}
+PAGES_NOT_RUN: dict = {}  # page -> why none of its blocks runs (a marker per block is better)
 
 
 @dataclass(frozen=True)

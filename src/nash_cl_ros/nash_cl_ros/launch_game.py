@@ -25,18 +25,19 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .core.config import load_params_file
+from .core.divergence import Divergence
 from .core.errors import ConfigError
+from .core.message_checks import SequenceLock
 from .core.progress import ProgressLine, progress_text
 from .core.step_limit import check_graph_learning_step
-from .core.divergence import Divergence
 from .core.summary import format_table, summarize, unsettled_warning, write_json
 from .graph.dds import use_discovery, use_graph_profiles
-from .core.message_checks import SequenceLock
 from .graph.node_util import DIVERGED_EXIT, sequence_number, subscribe_with_info
 from .graph.run_options import RunOptions, add_run_options
 
@@ -345,31 +346,50 @@ def progress_line(monitor: Monitor, ideal, duration: float) -> str:
     return "  ".join(parts)
 
 
-def run(args) -> int:
-    command_wall = process_start_time()
-    marks = {"imported": time.time()}  # wall times of the run's phases (NASH_CL_TIMELINE=1 prints them)
+@dataclass
+class Plan:
+    """What to start: the run's settings and one command per node started here."""
+
+    args: argparse.Namespace
+    config: object  # core.config.GameConfig
+    game: object  # core.game.Game
+    options: RunOptions
+    namespace: str
+    record: bool
+    out_dir: str
+    log_dir: Path
+    nodes: list  # (name, command) in start order: consumers first, the plant (or robot) last
+    discovery: str
+
+
+@dataclass
+class Watched:
+    """What the watch saw: the monitor's last view, the nodes that failed or lingered, exit codes."""
+
+    monitor: Monitor
+    failed: list  # Child, or None for a timeout
+    lingering: list  # names of nodes stopped after the run had finished
+    interrupted: list  # signals received
+    codes: dict  # node name -> exit code
+
+
+def make_plan(args) -> Plan | int:
+    """The run's settings, checked before any process starts, and every node's command; an exit
+    code (2) with one line on a bad input."""
     options = _run_options(args)
     options.record = args.record is not False  # the launcher records unless --no-record
-    overrides = options.run_overrides()
     config_path = os.path.abspath(args.config)
     try:
-        config = load_params_file(config_path, overrides)  # fail fast, before any process
+        config = load_params_file(config_path, options.run_overrides())  # fail fast, before any process
         game = config.game.build()
         step_warning = check_graph_learning_step(config, game)  # a learning step the laws cannot take
+        here = local_nodes(args.nodes, config.game.num_players, getattr(args, "robot", False))
     except ConfigError as exc:
         print(f"run_game: error: {exc}", file=sys.stderr)
         return 2
     if step_warning:
         print(f"run_game: warning: {step_warning}", file=sys.stderr)
-    N, run_settings = config.game.num_players, config.run
-    realtime = run_settings.mode == "realtime"
     namespace = options.namespace = options.resolved_namespace()
-    try:
-        here = local_nodes(args.nodes, N, getattr(args, "robot", False))
-    except ConfigError as exc:
-        print(f"run_game: error: {exc}", file=sys.stderr)
-        return 2
-
     record = options.record and "recorder" in here
     if record and importlib.util.find_spec("nash_cl_ros.recording.recorder_node") is None:
         print("run_game: warning: no recorder (nash_cl_ros.recording.recorder_node) installed; not recording", file=sys.stderr)
@@ -389,11 +409,11 @@ def run(args) -> int:
     if not record:
         options.record = options.record and "recorder" not in here  # a recorder elsewhere still counts
     shared = ["--ros-args", "--params-file", config_path, "--"] + options.to_argv()
-    nodes = []  # (name, command) in start order: consumers first, the plant last
+    nodes = []
     if record:
         Path(out_dir).parent.mkdir(parents=True, exist_ok=True)
         nodes.append(("recorder", executable("recorder") + shared + ["--out", out_dir]))
-    for i in range(1, N + 1):
+    for i in range(1, config.game.num_players + 1):
         nodes.append((f"player_{i}", executable("player") + shared
                        + ["--ros-args", "-r", f"__node:=player_{i}", "-p", f"player_index:={i}", "--"]))
     nodes.append(("coordinator", executable("coordinator") + shared))
@@ -403,7 +423,14 @@ def run(args) -> int:
         nodes = nodes[:-1] + robot_nodes(config_path, options)
     nodes = [(name, command) for name, command in nodes if name in here]
     discovery = use_discovery(options.hosts)  # the nodes inherit it
+    return Plan(args, config, game, options, namespace, record, out_dir, log_dir, nodes, discovery)
 
+
+def start_and_watch(plan: Plan, marks: dict) -> Watched:
+    """Start every node, watch the run until the graph's nodes have exited (or one failed, a
+    signal or the timeout came), then stop them all, the recorder last."""
+    args, config, game, run_settings = plan.args, plan.config, plan.game, plan.config.run
+    N = config.game.num_players
     interrupted = []
 
     def on_signal(signum, frame):
@@ -412,11 +439,11 @@ def run(args) -> int:
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     children: list[Child] = []
     failed = []
-    lingering = []  # nodes stopped after the run had finished
+    lingering = []
     started = time.perf_counter()
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
-          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {namespace}, {discovery}; "
-          f"{'nodes here: ' + ', '.join(name for name, _ in nodes) + '; ' if args.nodes else ''}logs in {log_dir}/",
+          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {plan.namespace}, {plan.discovery}; "
+          f"{'nodes here: ' + ', '.join(name for name, _ in plan.nodes) + '; ' if args.nodes else ''}logs in {plan.log_dir}/",
           flush=True)
     # Every node at once, the plant too: each takes about a second to import and join the
     # graph, and they do it in parallel. Nothing waits on a fixed delay: the plant holds State 0
@@ -433,11 +460,11 @@ def run(args) -> int:
     terminal = ProgressLine(period=0.2, enabled=False if args.quiet else None)
     try:
         use_graph_profiles()  # the nodes inherit it, and this launcher's participant uses it
-        for name, command in nodes:
-            children.append(Child(name, command, log_dir))
+        for name, command in plan.nodes:
+            children.append(Child(name, command, plan.log_dir))
         marks["spawned"] = time.time()
         rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
-        monitor = Monitor(context, namespace, N, realtime, config)
+        monitor = Monitor(context, plan.namespace, N, run_settings.mode == "realtime", config)
         marks["monitor"] = time.time()
         from .core.references import ideal_weights  # scipy: after the nodes have been started
 
@@ -489,7 +516,7 @@ def run(args) -> int:
                         if child.name in running:
                             child.dump_stacks()
                     print(f"run_game: warning: {', '.join(running)} still running {FINISH_GRACE_S:g} s after the "
-                          f"run finished; stopping them (their stacks are in {log_dir}/)", file=sys.stderr)
+                          f"run finished; stopping them (their stacks are in {plan.log_dir}/)", file=sys.stderr)
                     break
                 continue  # finished: no more progress lines while the nodes exit
             if not args.quiet and terminal.enabled:
@@ -515,13 +542,20 @@ def run(args) -> int:
         rclpy.try_shutdown(context=context)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-
     for child in failed:
         if child is not None:
             print(f"run_game: node {child.name} failed (exit code {codes.get(child.name)}); end of {child.log_path}:\n{child.tail()}",
                   file=sys.stderr)
-    if record:
-        print(f"run_game: recorded to {out_dir}")
+    return Watched(monitor, failed, lingering, interrupted, codes)
+
+
+def outcome(plan: Plan, watched: Watched, marks: dict, command_wall: float) -> int:
+    """What the run came to, said once: DIVERGED, FAILED (unfinished) or the result table;
+    --json in every case. Returns the exit code."""
+    args, run_settings = plan.args, plan.config.run
+    monitor, failed, interrupted = watched.monitor, watched.failed, watched.interrupted
+    if plan.record:
+        print(f"run_game: recorded to {plan.out_dir}")
     diagnostics = [f if f is not None else d for f, d in zip(monitor.final, monitor.diagnostics)]
     state = monitor.state
     diverged = None if monitor.diverged is None else Divergence(
@@ -534,7 +568,35 @@ def run(args) -> int:
         else:
             print("run_game: no result (the graph did not run)", file=sys.stderr)
         return 130 if interrupted else 1
-    p = config.game.basis_size
+    summary = _summary(plan, monitor, diagnostics, diverged, marks, command_wall)
+    if diverged is not None:
+        # An outcome, not a result: the one line, then what there is under a heading that says so.
+        print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr, flush=True)
+        print(f"DIVERGED at t = {diverged.time:.6g} s: each player's last learning state before the run stopped "
+              "(not a result)")
+        print(format_table(summary), flush=True)
+        if args.json:
+            write_json(summary, args.json)
+        return 130 if interrupted else 1
+    if failed or interrupted:  # an unfinished run: no table of it; --json says finished false
+        why = "interrupted" if interrupted else ", ".join(
+            "timed out" if child is None else f"{child.name} exited with code {watched.codes.get(child.name)}" for child in failed)
+        print(f"run_game: FAILED: the run did not finish ({why}) at t = {state.time:.6g} s of {run_settings.duration:g} s; "
+              "its last learning states are in --json, not a result", file=sys.stderr)
+        if args.json:
+            write_json({**summary, "finished": False}, args.json)
+        return 130 if interrupted else 1
+    print(format_table(summary))
+    _warnings(summary, diagnostics, run_settings)
+    if args.json:
+        write_json(summary, args.json)
+    return 1 if any(code not in (0, None) for name, code in watched.codes.items()
+                    if name != "recorder" and name not in watched.lingering) else 0
+
+
+def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, command_wall: float) -> dict:
+    """The table's and --json's content (the schema of simulate --json, plus the graph's own)."""
+    config, state, N, p = plan.config, monitor.state, plan.config.game.num_players, plan.config.game.basis_size
     critic = np.array([np.asarray(d.critic_weights) for d in diagnostics]).reshape(N, p)
     actor = np.array([np.asarray(d.actor_weights) for d in diagnostics]).reshape(N, p)
     # Wall time on the plant's clock (header stamps) from the first state this launcher saw
@@ -553,17 +615,17 @@ def run(args) -> int:
             events["finished_seen"] = monitor.finished_time
         print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
               file=sys.stderr)
-    summary = summarize(
-        config, game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
+    return summarize(
+        config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],
         theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
         diverged=diverged, settle_rate=[d.settle_rate for d in diagnostics],
         settled=[d.settled if d.final else None for d in diagnostics],
         extra={
-            "mode": run_settings.mode,
+            "mode": config.run.mode,
             "integrator": "euler",
-            "namespace": namespace,
-            "recording": out_dir if record else None,
+            "namespace": plan.namespace,
+            "recording": plan.out_dir if plan.record else None,
             "finished": monitor.finished_wall is not None,
             "learning_steps": [int(d.step) for d in diagnostics],
             "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
@@ -574,24 +636,11 @@ def run(args) -> int:
             **rejection_report(monitor, diagnostics),
         },
     )
-    if diverged is not None:
-        # An outcome, not a result: the one line, then what there is under a heading that says so.
-        print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr, flush=True)
-        print(f"DIVERGED at t = {diverged.time:.6g} s: each player's last learning state before the run stopped "
-              "(not a result)")
-        print(format_table(summary), flush=True)
-        if args.json:
-            write_json(summary, args.json)
-        return 130 if interrupted else 1
-    if failed or interrupted:  # an unfinished run: no table of it; --json says finished false
-        why = "interrupted" if interrupted else ", ".join(
-            "timed out" if child is None else f"{child.name} exited with code {codes.get(child.name)}" for child in failed)
-        print(f"run_game: FAILED: the run did not finish ({why}) at t = {state.time:.6g} s of {run_settings.duration:g} s; "
-              "its last learning states are in --json, not a result", file=sys.stderr)
-        if args.json:
-            write_json({**summary, "finished": False}, args.json)
-        return 130 if interrupted else 1
-    print(format_table(summary))
+
+
+def _warnings(summary: dict, diagnostics, run_settings) -> None:
+    """What a finished run's table needs said beside it: unsettled players, rows that are not
+    final, an identifier that did not identify, realtime late steps."""
     warning = unsettled_warning(summary)
     if warning:
         print(f"run_game: warning: {warning}", file=sys.stderr)
@@ -603,7 +652,7 @@ def run(args) -> int:
         if len(d.theta_hat) and not d.identifier_identified:
             print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
                   f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
-    if realtime:
+    if run_settings.mode == "realtime":
         ticks = run_settings.learning_every  # control ticks per learning step (run.learning_rate)
         print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step * ticks}" for i, d in enumerate(diagnostics))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
@@ -612,13 +661,16 @@ def run(args) -> int:
             print(f"run_game: warning: {100 * worst:.0f} % of a player's steps were late; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate "
                   f"(bench graph prints the highest rate it sustains)", file=sys.stderr)
-    if args.json:
-        write_json(summary, args.json)
-    if interrupted:
-        return 130
-    return 1 if failed or any(
-        code not in (0, None) for name, code in codes.items() if name != "recorder" and name not in lingering
-    ) else 0
+
+
+def run(args) -> int:
+    """The whole run: plan it, start and watch it, say what it came to."""
+    command_wall = process_start_time()
+    marks = {"imported": time.time()}  # wall times of the run's phases (NASH_CL_TIMELINE=1 prints them)
+    planned = make_plan(args)
+    if isinstance(planned, int):
+        return planned
+    return outcome(planned, start_and_watch(planned, marks), marks, command_wall)
 
 
 def main(argv=None) -> int:

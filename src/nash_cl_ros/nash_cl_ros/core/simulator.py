@@ -6,7 +6,6 @@ RK4 integrates the joint ODE (plant and learners together) as a reference.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 

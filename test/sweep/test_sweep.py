@@ -85,10 +85,13 @@ def test_two_varied_parameters_give_a_heat_map_and_samples_are_drawn_in_their_ra
 
 
 def test_ctrl_c_keeps_the_finished_runs(tmp_path):
-    """SIGINT while a sweep runs in one process: exit 130, the CSV holds the finished runs."""
+    """SIGINT while a sweep runs in one process: exit 130, the CSV holds the finished runs. So
+    many runs that a loaded machine cannot finish them all between two looks at the CSV (with
+    40, one loaded run was over before its SIGINT)."""
+    RUNS = 400
     out = tmp_path / "out"
     process = subprocess.Popen(
-        [sys.executable, "-m", "nash_cl_ros", "sweep", str(CONFIG), "--set", "learner.eta_a1=" + ",".join(["5"] * 40),
+        [sys.executable, "-m", "nash_cl_ros", "sweep", str(CONFIG), "--set", "learner.eta_a1=" + ",".join(["5"] * RUNS),
          "--set", "run.duration=0.5", "--workers", "1", "--batch-size", "1", "--out", str(out), "--quiet"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -107,9 +110,9 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path):
             process.kill()
     assert process.returncode == 130, stderr
     rows = read_rows(out / "results.csv")
-    assert 2 <= len(rows) < 40
+    assert 2 <= len(rows) < RUNS
     assert [int(r["run"]) for r in rows] == list(range(len(rows)))
-    assert "interrupted" in stderr and f"{len(rows)} of 40 runs done" in stderr
+    assert "interrupted" in stderr and f"{len(rows)} of {RUNS} runs done" in stderr
 
 
 @pytest.mark.parametrize("arguments, option", [

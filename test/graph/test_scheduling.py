@@ -15,7 +15,12 @@ worker.start(); ready.wait()
 changed = batch_scheduling()
 late = threading.Thread(target=lambda: print("late", os.sched_getscheduler(0) == os.SCHED_BATCH))
 late.start(); late.join()
-policies = {os.sched_getscheduler(int(tid)) for tid in os.listdir("/proc/self/task")}
+def policy(tid):
+    try:
+        return os.sched_getscheduler(int(tid))
+    except ProcessLookupError:  # a thread that ended between the listing and the look (seen once)
+        return None
+policies = {policy(tid) for tid in os.listdir("/proc/self/task")} - {None}
 stop.set(); worker.join()
 print("changed", changed)
 print("all batch", policies == {os.SCHED_BATCH})

@@ -19,6 +19,10 @@ from .errors import ConfigError
 from .game import Game
 from .learner import LearnerGains
 from .models import make_model, matrix_param
+from .param_values import (
+    MAX_DEGREE, MAX_INPUT_DIM, MAX_PLAYERS, MAX_POINTS, MAX_STATE_DIM, MAX_STEPS, read_choice, read_count,
+    read_flag, read_integer, read_integers, read_number, read_section, read_value, read_vector,
+)
 from .settling import SETTLE_TOLERANCE
 
 INTEGRATORS = ("euler", "rk4")
@@ -29,109 +33,6 @@ STEP_CHECKS = ("refuse", "warn", "off")  # core.step_limit
 QUADRATURES = ("rectangle", "trapezoid")
 STACK_MODES = ("select", "accumulate")
 EXCITATION_MODES = ("auto", "on", "off")
-
-
-def _get(params: dict, key: str, name: str, default=None, required=False):
-    if key in params:
-        return params[key]
-    if required:
-        raise ConfigError(name, "is required")
-    return default
-
-
-def _number(params, key, name, default=None, required=False, positive=False, nonnegative=False) -> float:
-    value = _get(params, key, name, default, required)
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise ConfigError(name, f"must be a number, got {value!r}") from None
-    if not np.isfinite(value):
-        raise ConfigError(name, f"must be finite, got {value}")
-    if positive and value <= 0:
-        raise ConfigError(name, f"must be positive, got {value}")
-    if nonnegative and value < 0:
-        raise ConfigError(name, f"must be non-negative, got {value}")
-    return value
-
-
-def _vector(params, key, name, length=None, default=None, required=False) -> np.ndarray:
-    value = _get(params, key, name, default, required)
-    try:
-        array = np.asarray(value, dtype=float).ravel()
-    except (TypeError, ValueError):
-        raise ConfigError(name, f"must be a list of numbers, got {value!r}") from None
-    if length is not None and array.size != length:
-        raise ConfigError(name, f"must have {length} values, got {array.size}")
-    if not np.all(np.isfinite(array)):
-        raise ConfigError(name, f"has non-finite values: {array.tolist()}")
-    return array
-
-
-# Upper bounds of the structural integers: beyond them a file is a typo (or an attack), and
-# building what it asks for would exhaust memory before any error could be reported.
-INT_LIMIT = 2 ** 63 - 1  # what a ROS integer parameter holds
-MAX_STATE_DIM = 1000
-MAX_PLAYERS = 64
-MAX_INPUT_DIM = 1000
-MAX_DEGREE = 20
-MAX_POINTS = 1_000_000  # extrapolation points, history stack entries
-MAX_STEPS = 10 ** 10
-
-
-def _as_integer(value, name, low, high, what):
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ConfigError(name, f"must be {what}, got {value!r}")
-    if isinstance(value, (float, np.floating)) and (not np.isfinite(value) or value != int(value)):
-        raise ConfigError(name, f"must be {what}, got {value!r}")
-    value = int(value)
-    if value < low:
-        raise ConfigError(name, f"must be {what}, got {value}" if low == 1 else f"must be in {low}..{high}, got {value}")
-    if value > high:
-        raise ConfigError(name, f"must be in {low}..{high}, got {value}")
-    return value
-
-
-def _integers(params, key, name, default=None, required=False, high=INT_LIMIT) -> tuple[int, ...]:
-    """One positive integer or a flat, non-empty list of them."""
-    value = _get(params, key, name, default, required)
-    values = list(value) if isinstance(value, (list, tuple)) else [value]
-    if not values or any(isinstance(v, (list, tuple, dict)) for v in values):
-        raise ConfigError(name, f"must be positive integers, got {value!r}")
-    return tuple(_as_integer(v, name, 1, high, "a positive integer" if len(values) == 1 else "positive integers")
-                 for v in values)
-
-
-def _integer(params, key, name, default=None, required=False, low=0, high=INT_LIMIT) -> int:
-    """One integer in low..high (a seed, an order)."""
-    return _as_integer(_get(params, key, name, default, required), name, low, high, "an integer")
-
-
-def _section(params, key, name) -> dict:
-    """A nested mapping of the params tree; {} where absent."""
-    value = params.get(key)
-    if value is None and key not in params:
-        return {}
-    if not isinstance(value, dict):
-        raise ConfigError(name, f"must be a mapping of settings, got {value!r}")
-    return value
-
-
-def _flag(params, key, name, default=False) -> bool:
-    value = _get(params, key, name, default)
-    if not isinstance(value, bool):
-        raise ConfigError(name, f"must be true or false, got {value!r}")
-    return value
-
-
-def _count(params, key, name, default, high=MAX_POINTS) -> int:
-    return _as_integer(_get(params, key, name, default), name, 1, high, "a positive integer")
-
-
-def _choice(params, key, name, choices, default) -> str:
-    value = str(_get(params, key, name, default))
-    if value not in choices:
-        raise ConfigError(name, f"must be one of {', '.join(choices)}, got {value!r}")
-    return value
 
 
 @dataclass(frozen=True)
@@ -148,27 +49,27 @@ class ExtrapolationSpec:
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str) -> "ExtrapolationSpec":
-        kind = _choice(params, "kind", f"{prefix}.kind", EXTRAPOLATION_KINDS, "none")
+        kind = read_choice(params, "kind", f"{prefix}.kind", EXTRAPOLATION_KINDS, "none")
         if kind == "none":
             return cls()
         if kind == "list":
-            points = _vector(params, "points", f"{prefix}.points", required=True)
+            points = read_vector(params, "points", f"{prefix}.points", required=True)
             if points.size == 0 or points.size % state_dim:
                 raise ConfigError(f"{prefix}.points", f"must hold M x {state_dim} values (row-major), got {points.size}")
             return cls(kind=kind, points=tuple(points))
-        low = _vector(params, "low", f"{prefix}.low", length=state_dim, required=True)
-        high = _vector(params, "high", f"{prefix}.high", length=state_dim, required=True)
+        low = read_vector(params, "low", f"{prefix}.low", length=state_dim, required=True)
+        high = read_vector(params, "high", f"{prefix}.high", length=state_dim, required=True)
         if np.any(high <= low):
             raise ConfigError(f"{prefix}.high", f"must exceed {prefix}.low in every coordinate, got {high.tolist()} vs {low.tolist()}")
         if kind == "grid":
-            counts = _integers(params, "counts", f"{prefix}.counts", required=True, high=MAX_POINTS)
+            counts = read_integers(params, "counts", f"{prefix}.counts", required=True, high=MAX_POINTS)
             if len(counts) == 1:
                 counts = counts * state_dim
             if len(counts) != state_dim:
                 raise ConfigError(f"{prefix}.counts", f"must have 1 or {state_dim} values, got {len(counts)}")
             return cls(kind=kind, low=tuple(low), high=tuple(high), counts=counts)
-        num_points = _integers(params, "num_points", f"{prefix}.num_points", required=True, high=MAX_POINTS)[0]
-        seed = _integer(params, "seed", f"{prefix}.seed", default=0)
+        num_points = read_integers(params, "num_points", f"{prefix}.num_points", required=True, high=MAX_POINTS)[0]
+        seed = read_integer(params, "seed", f"{prefix}.seed", default=0)
         return cls(kind=kind, low=tuple(low), high=tuple(high), num_points=num_points, seed=seed)
 
     def build(self, state_dim: int) -> np.ndarray:
@@ -194,9 +95,9 @@ class ProbingSettings:
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "ProbingSettings":
-        amplitude = _number(params, "amplitude", f"{prefix}.amplitude", default=0.0, nonnegative=True)
-        frequencies = _vector(params, "frequencies", f"{prefix}.frequencies", default=[1.0])
-        duration = _number(params, "duration", f"{prefix}.duration", default=0.0, nonnegative=True)
+        amplitude = read_number(params, "amplitude", f"{prefix}.amplitude", default=0.0, nonnegative=True)
+        frequencies = read_vector(params, "frequencies", f"{prefix}.frequencies", default=[1.0])
+        duration = read_number(params, "duration", f"{prefix}.duration", default=0.0, nonnegative=True)
         return cls(amplitude, tuple(frequencies), duration)
 
     def signal(self, t: float, size: int) -> np.ndarray:
@@ -220,19 +121,19 @@ class ExcitationSettings:
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "ExcitationSettings":
-        frequencies = _vector(params, "frequencies", f"{prefix}.frequencies", default=list(cls.frequencies))
+        frequencies = read_vector(params, "frequencies", f"{prefix}.frequencies", default=list(cls.frequencies))
         if frequencies.size == 0 or np.any(frequencies <= 0):
             raise ConfigError(f"{prefix}.frequencies", f"must be positive numbers, got {frequencies.tolist()}")
-        threshold = _number(params, "threshold", f"{prefix}.threshold", default=cls.threshold, positive=True)
+        threshold = read_number(params, "threshold", f"{prefix}.threshold", default=cls.threshold, positive=True)
         if threshold >= 1.0:
             raise ConfigError(f"{prefix}.threshold", f"must be below 1 (a ratio lambda_min / lambda_max), got {threshold}")
         return cls(
-            mode=_choice(params, "mode", f"{prefix}.mode", EXCITATION_MODES, cls.mode),
-            amplitude=_number(params, "amplitude", f"{prefix}.amplitude", default=cls.amplitude, nonnegative=True),
+            mode=read_choice(params, "mode", f"{prefix}.mode", EXCITATION_MODES, cls.mode),
+            amplitude=read_number(params, "amplitude", f"{prefix}.amplitude", default=cls.amplitude, nonnegative=True),
             frequencies=tuple(frequencies),
-            duration=_number(params, "duration", f"{prefix}.duration", default=cls.duration, nonnegative=True),
+            duration=read_number(params, "duration", f"{prefix}.duration", default=cls.duration, nonnegative=True),
             threshold=threshold,
-            seed=_integer(params, "seed", f"{prefix}.seed", default=0),
+            seed=read_integer(params, "seed", f"{prefix}.seed", default=0),
         )
 
 
@@ -260,28 +161,28 @@ class IdentifierSettings:
     def from_params(cls, params: dict, prefix: str) -> "IdentifierSettings":
         if not isinstance(params, dict):
             raise ConfigError(prefix, f"must be a mapping of identifier settings, got {params!r}")
-        step_fraction = _number(params, "step_fraction", f"{prefix}.step_fraction", default=cls.step_fraction, positive=True)
+        step_fraction = read_number(params, "step_fraction", f"{prefix}.step_fraction", default=cls.step_fraction, positive=True)
         if step_fraction >= 2.0:
             raise ConfigError(f"{prefix}.step_fraction", f"must be below 2 (explicit Euler is unstable beyond), got {step_fraction}")
-        form = _choice(params, "pair_form", f"{prefix}.pair_form", PAIR_FORMS, cls.pair_form)
-        frame = _count(params, "derivative_window", f"{prefix}.derivative_window", cls.derivative_window)
-        order = _integer(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, high=MAX_POINTS)
+        form = read_choice(params, "pair_form", f"{prefix}.pair_form", PAIR_FORMS, cls.pair_form)
+        frame = read_count(params, "derivative_window", f"{prefix}.derivative_window", cls.derivative_window)
+        order = read_integer(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, high=MAX_POINTS)
         if frame % 2 == 0 or order >= frame or order < 1:
             raise ConfigError(f"{prefix}.derivative_window", f"must be odd and above derivative_order ({order} >= 1), got {frame}")
-        excitation = _section(params, "excitation", f"{prefix}.excitation")
+        excitation = read_section(params, "excitation", f"{prefix}.excitation")
         return cls(
-            enabled=_flag(params, "enabled", f"{prefix}.enabled", False),
-            theta_initial=tuple(_vector(params, "theta_initial", f"{prefix}.theta_initial", default=[])),
-            gain=_number(params, "gain", f"{prefix}.gain", default=0.0, nonnegative=True),
+            enabled=read_flag(params, "enabled", f"{prefix}.enabled", False),
+            theta_initial=tuple(read_vector(params, "theta_initial", f"{prefix}.theta_initial", default=[])),
+            gain=read_number(params, "gain", f"{prefix}.gain", default=0.0, nonnegative=True),
             step_fraction=step_fraction,
-            gamma=tuple(_vector(params, "gamma", f"{prefix}.gamma", default=[])),
-            instantaneous_gain=_number(params, "instantaneous_gain", f"{prefix}.instantaneous_gain", default=0.0, nonnegative=True),
-            stack_size=_count(params, "stack_size", f"{prefix}.stack_size", cls.stack_size),
-            window=_count(params, "window", f"{prefix}.window", cls.window),
+            gamma=tuple(read_vector(params, "gamma", f"{prefix}.gamma", default=[])),
+            instantaneous_gain=read_number(params, "instantaneous_gain", f"{prefix}.instantaneous_gain", default=0.0, nonnegative=True),
+            stack_size=read_count(params, "stack_size", f"{prefix}.stack_size", cls.stack_size),
+            window=read_count(params, "window", f"{prefix}.window", cls.window),
             pair_form=form,
-            quadrature=_choice(params, "quadrature", f"{prefix}.quadrature", QUADRATURES, cls.quadrature),
-            window_stride=_integer(params, "window_stride", f"{prefix}.window_stride", default=0, high=MAX_POINTS),
-            stack=_choice(params, "stack", f"{prefix}.stack", STACK_MODES, cls.stack),
+            quadrature=read_choice(params, "quadrature", f"{prefix}.quadrature", QUADRATURES, cls.quadrature),
+            window_stride=read_integer(params, "window_stride", f"{prefix}.window_stride", default=0, high=MAX_POINTS),
+            stack=read_choice(params, "stack", f"{prefix}.stack", STACK_MODES, cls.stack),
             derivative_window=frame,
             derivative_order=order,
             excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),
@@ -303,22 +204,22 @@ class PlayerSettings:
     @classmethod
     def from_params(cls, params: dict, basis_size: int, state_dim: int, prefix: str) -> "PlayerSettings":
         gains = LearnerGains(
-            eta_c1=_number(params, "eta_c1", f"{prefix}.eta_c1", required=True, positive=True),
-            eta_c2=_number(params, "eta_c2", f"{prefix}.eta_c2", required=True, nonnegative=True),
-            eta_a1=_number(params, "eta_a1", f"{prefix}.eta_a1", required=True, positive=True),
-            eta_a2=_number(params, "eta_a2", f"{prefix}.eta_a2", required=True, nonnegative=True),
-            beta=_number(params, "beta", f"{prefix}.beta", required=True, nonnegative=True),
-            nu=_number(params, "nu", f"{prefix}.nu", required=True, positive=True),
-            gamma_max=_number(params, "gamma_max", f"{prefix}.gamma_max", required=True, positive=True),
+            eta_c1=read_number(params, "eta_c1", f"{prefix}.eta_c1", required=True, positive=True),
+            eta_c2=read_number(params, "eta_c2", f"{prefix}.eta_c2", required=True, nonnegative=True),
+            eta_a1=read_number(params, "eta_a1", f"{prefix}.eta_a1", required=True, positive=True),
+            eta_a2=read_number(params, "eta_a2", f"{prefix}.eta_a2", required=True, nonnegative=True),
+            beta=read_number(params, "beta", f"{prefix}.beta", required=True, nonnegative=True),
+            nu=read_number(params, "nu", f"{prefix}.nu", required=True, positive=True),
+            gamma_max=read_number(params, "gamma_max", f"{prefix}.gamma_max", required=True, positive=True),
         )
-        gamma_initial = _number(params, "gamma_initial", f"{prefix}.gamma_initial", required=True, positive=True)
+        gamma_initial = read_number(params, "gamma_initial", f"{prefix}.gamma_initial", required=True, positive=True)
         if gamma_initial > gains.gamma_max:
             raise ConfigError(f"{prefix}.gamma_initial", f"must not exceed gamma_max ({gains.gamma_max}), got {gamma_initial}")
-        critic = _vector(params, "critic_initial", f"{prefix}.critic_initial", length=basis_size, required=True)
-        actor = _vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
-        extrapolation = ExtrapolationSpec.from_params(_section(params, "extrapolation", f"{prefix}.extrapolation"), state_dim, f"{prefix}.extrapolation")
-        probing = ProbingSettings.from_params(_section(params, "probing", f"{prefix}.probing"), f"{prefix}.probing")
-        identifier = IdentifierSettings.from_params(_section(params, "identifier", f"{prefix}.identifier"), f"{prefix}.identifier")
+        critic = read_vector(params, "critic_initial", f"{prefix}.critic_initial", length=basis_size, required=True)
+        actor = read_vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
+        extrapolation = ExtrapolationSpec.from_params(read_section(params, "extrapolation", f"{prefix}.extrapolation"), state_dim, f"{prefix}.extrapolation")
+        probing = ProbingSettings.from_params(read_section(params, "probing", f"{prefix}.probing"), f"{prefix}.probing")
+        identifier = IdentifierSettings.from_params(read_section(params, "identifier", f"{prefix}.identifier"), f"{prefix}.identifier")
         return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing, identifier)
 
 
@@ -344,20 +245,20 @@ class RunSettings:
         rate = params.get("control_rate")
         learning = params.get("learning_rate")
         settings = cls(
-            time_step=_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
-            duration=_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
-            integrator=_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
-            mode=_choice(params, "mode", f"{prefix}.mode", MODES, "lockstep"),
-            initial_state=tuple(_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
-            record_every=_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
-            control_rate=None if rate in (None, 0, 0.0) else _number(params, "control_rate", f"{prefix}.control_rate", positive=True),
-            measurement_noise=_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
-            noise_seed=_integer(params, "noise_seed", f"{prefix}.noise_seed", default=0),
-            learning_rate=None if learning in (None, 0, 0.0) else _number(params, "learning_rate", f"{prefix}.learning_rate", positive=True),
-            state_bound=_number(params, "state_bound", f"{prefix}.state_bound", default=0.0, nonnegative=True),
-            weight_bound=_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
-            settle_tolerance=_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
-            step_check=_choice(params, "step_check", f"{prefix}.step_check", STEP_CHECKS, "refuse"),
+            time_step=read_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
+            duration=read_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
+            integrator=read_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
+            mode=read_choice(params, "mode", f"{prefix}.mode", MODES, "lockstep"),
+            initial_state=tuple(read_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
+            record_every=read_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
+            control_rate=None if rate in (None, 0, 0.0) else read_number(params, "control_rate", f"{prefix}.control_rate", positive=True),
+            measurement_noise=read_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
+            noise_seed=read_integer(params, "noise_seed", f"{prefix}.noise_seed", default=0),
+            learning_rate=None if learning in (None, 0, 0.0) else read_number(params, "learning_rate", f"{prefix}.learning_rate", positive=True),
+            state_bound=read_number(params, "state_bound", f"{prefix}.state_bound", default=0.0, nonnegative=True),
+            weight_bound=read_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
+            settle_tolerance=read_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
+            step_check=read_choice(params, "step_check", f"{prefix}.step_check", STEP_CHECKS, "refuse"),
         )
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate
@@ -401,13 +302,13 @@ class GameSpec:
 
     @classmethod
     def from_params(cls, params: dict, prefix: str = "game") -> "GameSpec":
-        model = str(_get(params, "model", f"{prefix}.model", required=True))
-        state_dim = _integers(params, "state_dim", f"{prefix}.state_dim", required=True, high=MAX_STATE_DIM)[0]
-        input_dims = _integers(params, "input_dims", f"{prefix}.input_dims", required=True, high=MAX_INPUT_DIM)
-        num_players = _integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims), high=MAX_PLAYERS)[0]
+        model = str(read_value(params, "model", f"{prefix}.model", required=True))
+        state_dim = read_integers(params, "state_dim", f"{prefix}.state_dim", required=True, high=MAX_STATE_DIM)[0]
+        input_dims = read_integers(params, "input_dims", f"{prefix}.input_dims", required=True, high=MAX_INPUT_DIM)
+        num_players = read_integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims), high=MAX_PLAYERS)[0]
         if num_players != len(input_dims):
             raise ConfigError(f"{prefix}.input_dims", f"must have one entry per player ({num_players}), got {len(input_dims)}")
-        degrees = _integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,), high=MAX_DEGREE)
+        degrees = read_integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,), high=MAX_DEGREE)
         basis_size = PolynomialBasis(state_dim, degrees).size
         state_costs, input_costs, ideal = [], [], []
         for i in range(num_players):
@@ -416,14 +317,14 @@ class GameSpec:
             if not isinstance(section, dict):
                 raise ConfigError(name, "is required (Q, R of this player)")
             state_costs.append(matrix_param(section, "Q", f"{name}.Q", state_dim, state_dim))
-            r = _vector(section, "R", f"{name}.R", length=sum(m * m for m in input_dims), required=True)
+            r = read_vector(section, "R", f"{name}.R", length=sum(m * m for m in input_dims), required=True)
             blocks, offset = [], 0
             for m in input_dims:
                 blocks.append(r[offset : offset + m * m].reshape(m, m))
                 offset += m * m
             input_costs.append(tuple(blocks))
             known = section.get("ideal_weights")
-            ideal.append(None if known in (None, []) else tuple(_vector(section, "ideal_weights", f"{name}.ideal_weights", length=basis_size)))
+            ideal.append(None if known in (None, []) else tuple(read_vector(section, "ideal_weights", f"{name}.ideal_weights", length=basis_size)))
         return cls(
             name=str(params.get("name", "game")),
             model=model,
@@ -466,8 +367,8 @@ class GameConfig:
         """
         if not isinstance(shared, dict):
             raise ConfigError("/**", f"must be a mapping of parameters, got {shared!r}")
-        game = GameSpec.from_params(_section(shared, "game", "game"))
-        run = RunSettings.from_params(_section(shared, "run", "run"), game.state_dim)
+        game = GameSpec.from_params(read_section(shared, "game", "game"))
+        run = RunSettings.from_params(read_section(shared, "run", "run"), game.state_dim)
         required = range(game.num_players) if players_required is None else players_required
         players = []
         for i in range(game.num_players):

@@ -152,7 +152,9 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
         status_pub = intruder.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
         state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
         control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
-        probe.until(lambda: status_pub.get_subscription_count() >= N + 2 and state_pub.get_subscription_count() >= N + 1
+        # status: the players, the plant, run_game's watch and this probe (a volatile status is
+        # lost on a reader not matched yet: under load run_game's was once late)
+        probe.until(lambda: status_pub.get_subscription_count() >= N + 3 and state_pub.get_subscription_count() >= N + 1
                     and control_pub.get_subscription_count() >= 1, what="the graph matching the intruder")
         probe.until(lambda: bool(probe.states), what="a state")
         step = probe.states[-1].step

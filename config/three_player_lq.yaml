@@ -1,6 +1,6 @@
 # Three-player linear-quadratic game, n = 3, one input per player. Its
 # feedback-Nash solution V_i = x' P_i x comes from the coupled algebraic Riccati
-# equations (nash_cl_ros.core.references.solve_coupled_riccati), so the learned
+# equations (nash_cl_ros.core.analysis.references.solve_coupled_riccati), so the learned
 # critic weights can be checked exactly.
 /**:
   ros__parameters:

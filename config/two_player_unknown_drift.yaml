@@ -1,6 +1,6 @@
 # The default two-player game (Vamvoudakis & Lewis 2011) with the drift f unknown to the
 # players: each identifies f(x) = Y(x) theta online with its own concurrent-learning
-# identifier (core/identifier.py: integral pairs over 50-step windows, a history stack of 30,
+# identifier (core/learning/identifier.py: integral pairs over 50-step windows, a history stack of 30,
 # the stack's least-squares gain), starting from theta_hat(0) = 0. Only the plant uses the
 # true theta = [1, -2, -0.5, -1, 0.25, 0.25]. `enabled: true` alone is enough; the other keys
 # show the defaults.

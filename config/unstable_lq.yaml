@@ -1,7 +1,7 @@
 # Open-loop unstable two-player linear-quadratic game (A has eigenvalues -1.68 and +0.63);
 # the initial weights W(0) = [-3.2, 5.5, 6.0] do not stabilise it. Its learning converges with
 # eta_a1 = 1 and diverges with eta_a1 = 10 (the game of test/diverging_game.py); W* comes from
-# the coupled Riccati equations (core/references.py). Used by docs/sweeps.md.
+# the coupled Riccati equations (core/analysis/references.py). Used by docs/sweeps.md.
 /**:
   ros__parameters:
     game:

@@ -60,7 +60,7 @@ def run_synthetic(ros_context, out_dir: Path, steps: int, params_file: Path, sto
     from rclpy.node import Node
     from rclpy.serialization import serialize_message
 
-    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.config.sections import load_params_file
     from nash_cl_ros.bench.synthetic_run import SyntheticGraph, lockstep_messages
 
     config = load_params_file(params_file)

@@ -27,6 +27,18 @@ LAYERS = {
     "__main__": 5,
     "__init__": 5,
 }
+# Inside core, the same rule between its sub-packages (core/__init__.py names them); errors.py
+# is the foundation every one of them may import.
+CORE_LAYERS = {
+    "errors": 0,
+    "games": 1,
+    "learning": 2,
+    "analysis": 2,
+    "config": 3,
+    "runs": 4,
+    "results": 4,
+    "__init__": 5,
+}
 # Third-party packages the pure layer may use; anything else there is a ROS leak.
 CORE_ALLOWED = {"numpy", "scipy", "yaml"}
 
@@ -35,6 +47,12 @@ def layer_of(module: str) -> str:
     """'nash_cl_ros.graph.topics' -> 'graph'; 'nash_cl_ros' -> '__init__'."""
     parts = module.split(".")
     return parts[1] if len(parts) > 1 else "__init__"
+
+
+def core_layer_of(module: str) -> str:
+    """'nash_cl_ros.core.runs.agents' -> 'runs'; 'nash_cl_ros.core.errors' -> 'errors'."""
+    parts = module.split(".")
+    return parts[2] if len(parts) > 2 else "__init__"
 
 
 def module_name(path: Path, package_dir: Path) -> str:
@@ -100,6 +118,19 @@ def violations(package_dir: Path = PACKAGE) -> list[str]:
                     found.append(f"{where}: core imports {target}")
                 continue
             dst_layer = layer_of(target)
+            if dst_layer == src_layer == "core":
+                src_sub, dst_sub = core_layer_of(source), core_layer_of(target)
+                if src_sub not in CORE_LAYERS:
+                    found.append(f"{path.relative_to(package_dir)}: core module outside every sub-package ({src_sub})")
+                    break
+                if dst_sub == src_sub:
+                    continue
+                if dst_sub not in CORE_LAYERS:
+                    found.append(f"{where}: {source} imports {target}, which is in no sub-package of core")
+                elif CORE_LAYERS[dst_sub] >= CORE_LAYERS[src_sub]:
+                    found.append(f"{where}: {source} (core.{src_sub}) imports {target} (core.{dst_sub}), "
+                                 "not a lower sub-package")
+                continue
             if dst_layer == src_layer or target == root + ".__version__" or target == root:
                 continue
             if dst_layer not in LAYERS:
@@ -119,6 +150,15 @@ def test_every_import_points_downward():
     assert violations() == []
 
 
+def test_every_core_module_is_in_a_sub_package():
+    core = PACKAGE / "core"
+    assert sorted(p.name for p in core.glob("*.py")) == ["__init__.py", "errors.py"]
+    for folder in (p for p in core.iterdir() if p.is_dir() and p.name != "__pycache__"):
+        assert folder.name in CORE_LAYERS, folder
+        docstring = ast.get_docstring(ast.parse((folder / "__init__.py").read_text()))
+        assert docstring and "import" in docstring, f"core/{folder.name}/__init__.py must say what it may import"
+
+
 def test_every_module_is_in_a_layer_folder():
     top_level = sorted(p.name for p in PACKAGE.glob("*.py"))
     assert top_level == ["__init__.py", "__main__.py", "launch_game.py"]
@@ -131,17 +171,20 @@ def test_every_module_is_in_a_layer_folder():
 @pytest.mark.parametrize(
     "relative, statement, expected",
     [
-        ("core/game.py", "from ..graph import topics", "core/game.py:1: nash_cl_ros.core.game (core) imports nash_cl_ros.graph (graph)"),
+        ("core/games/game.py", "from ...graph import topics", "core/games/game.py:1: nash_cl_ros.core.games.game (core) imports nash_cl_ros.graph (graph)"),
         ("graph/plant_node.py", "from ..recording.bag import BagReader", "(graph) imports nash_cl_ros.recording.bag (recording)"),
         ("recording/report.py", "from ..robot import bridge", "(recording) imports nash_cl_ros.robot (robot)"),
-        ("core/learner.py", "import rclpy", "core imports rclpy"),
+        ("core/learning/learner.py", "import rclpy", "core imports rclpy"),
+        ("core/games/game.py", "from ..runs import simulator", "(core.games) imports nash_cl_ros.core.runs (core.runs)"),
+        ("core/runs/step_limit.py", "from ..results.summary import x", "(core.runs) imports nash_cl_ros.core.results.summary (core.results)"),
         ("bench/core.py", "def f():\n    import importlib\n    importlib.import_module('nash_cl_ros.cli.simulate')", "(bench) imports nash_cl_ros.cli.simulate (cli)"),
     ],
 )
 def test_an_upward_import_is_caught(tmp_path, relative, statement, expected):
     """The checker itself fails on an upward import, in a copy of the package's layout."""
     package = tmp_path / "nash_cl_ros"
-    for folder in ("core", "graph", "recording", "robot", "bench", "cli"):
+    for folder in ("core", "core/games", "core/runs", "core/results", "core/learning", "graph", "recording", "robot",
+                   "bench", "cli"):
         (package / folder).mkdir(parents=True)
         (package / folder / "__init__.py").write_text("")
     (package / "__init__.py").write_text("")

@@ -90,7 +90,7 @@ def check(code, stderr) -> str:
     if code == 0:
         return "" if not lines else f"exit 0 with stderr {lines}"
     if code == 1 and len(lines) == 1 and lines[0].startswith("simulate: DIVERGED: diverged at t = "):
-        return ""  # a run that diverged: an outcome, said in one line (core.divergence)
+        return ""  # a run that diverged: an outcome, said in one line (core.runs.divergence)
     if len(lines) != 1 or not lines[0].startswith("error: "):
         return f"exit {code} with stderr {lines}"
     return ""

@@ -54,7 +54,7 @@ def test_nash_gap_reads_the_weights_of_a_recording(recorded_run, tmp_path):
     code, _, err = cli("nash-gap", "--weights", bag_dir, "--tolerance", "1e-3", "--json", out)  # the recording's own config
     assert code == 0, err
     # J_i of the recording's last actor weights from its x(0), computed here from the recording.
-    from nash_cl_ros.core.policy_cost import ClosedLoop, policy_costs
+    from nash_cl_ros.core.analysis.policy_cost import ClosedLoop, policy_costs
     from nash_cl_ros.recording.load import load_recording
 
     rec = load_recording(bag_dir)

@@ -66,8 +66,8 @@ def test_probing_excites_the_baseline_only_as_documented():
     import numpy as np
 
     sys.path.insert(0, ENV_PATH)
-    from nash_cl_ros.core.config import ProbingSettings, load_params_file
-    from nash_cl_ros.core.simulator import Simulator
+    from nash_cl_ros.core.config.sections import ProbingSettings, load_params_file
+    from nash_cl_ros.core.runs.simulator import Simulator
 
     plain = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "2", "--compare-baseline")
     probed = _run("simulate", "--config", str(TWO_PLAYER), "--duration", "2", "--compare-baseline", "--probing", "0.5")

@@ -2,10 +2,10 @@
 import numpy as np
 import pytest
 
-from nash_cl_ros.core.agents import PlantAgent, PlayerAgent
-from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.runs.agents import PlantAgent, PlayerAgent
+from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
-from nash_cl_ros.core.simulator import Simulator
+from nash_cl_ros.core.runs.simulator import Simulator
 
 from helpers import THREE_PLAYER_LQ, TWO_PLAYER
 

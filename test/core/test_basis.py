@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from nash_cl_ros.core.basis import PolynomialBasis
+from nash_cl_ros.core.games.basis import PolynomialBasis
 from nash_cl_ros.core.errors import ConfigError
 
 

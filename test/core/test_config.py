@@ -4,7 +4,7 @@ import copy
 import numpy as np
 import pytest
 
-from nash_cl_ros.core.config import ExtrapolationSpec, GameConfig, load_params_file, read_params_file
+from nash_cl_ros.core.config.sections import ExtrapolationSpec, GameConfig, load_params_file, read_params_file
 from nash_cl_ros.core.errors import ConfigError
 
 from helpers import THREE_PLAYER_LQ, TWO_PLAYER
@@ -55,9 +55,9 @@ def test_bad_values_name_the_parameter(edit, parameter, message):
 
 
 def test_unequal_basis_sizes_are_refused_for_the_actor_law():
-    from nash_cl_ros.core.basis import PolynomialBasis
-    from nash_cl_ros.core.game import Game
-    from nash_cl_ros.core.models import VamvoudakisLewis2011
+    from nash_cl_ros.core.games.basis import PolynomialBasis
+    from nash_cl_ros.core.games.game import Game
+    from nash_cl_ros.core.games.models import VamvoudakisLewis2011
 
     with pytest.raises(ConfigError, match="same size"):
         Game(VamvoudakisLewis2011(), [np.eye(2), np.eye(2)], [[np.eye(1)] * 2] * 2, [PolynomialBasis(2, (2,)), PolynomialBasis(2, (2, 4))])
@@ -92,7 +92,7 @@ def test_extrapolation_points_grid_random_and_list():
 
 
 def test_learning_rate_divides_the_control_rate():
-    from nash_cl_ros.core.config import RunSettings
+    from nash_cl_ros.core.config.sections import RunSettings
 
     base = {"time_step": 0.001, "duration": 1.0, "initial_state": [1.0, -1.0], "mode": "realtime"}
     assert RunSettings.from_params(base, 2).learning_every == 1  # default: every tick, as before

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from nash_cl_ros.core.agents import PlantAgent, PlayerAgent
-from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.runs.agents import PlantAgent, PlayerAgent
+from nash_cl_ros.core.config.sections import load_params_file
 
 from helpers import TWO_PLAYER
 

@@ -1,17 +1,17 @@
-"""The drift identifier (core/identifier.py): exact integral pairs, the history stack, the gain's
+"""The drift identifier (core/learning/identifier.py): exact integral pairs, the history stack, the gain's
 stability bound, finite excitation, and the learning runs of issue "Unknown drift"."""
 import numpy as np
 import pytest
 import yaml
 
-from nash_cl_ros.core import naive
-from nash_cl_ros.core.agents import PlantAgent, PlayerAgent
-from nash_cl_ros.core.config import IdentifierSettings, load_params_file
+from nash_cl_ros.core.learning import naive
+from nash_cl_ros.core.runs.agents import PlantAgent, PlayerAgent
+from nash_cl_ros.core.config.sections import IdentifierSettings, load_params_file
 from nash_cl_ros.core.errors import ConfigError
-from nash_cl_ros.core.identifier import Identifier, identifier_warnings
-from nash_cl_ros.core.learner import LearnerState, drift_regressor_at
-from nash_cl_ros.core.references import ideal_weights
-from nash_cl_ros.core.simulator import Simulator, build_learner
+from nash_cl_ros.core.learning.identifier import Identifier, identifier_warnings
+from nash_cl_ros.core.learning.learner import LearnerState, drift_regressor_at
+from nash_cl_ros.core.analysis.references import ideal_weights
+from nash_cl_ros.core.runs.simulator import Simulator, build_learner
 
 from helpers import ROOT, THREE_PLAYER_LQ, TWO_PLAYER
 
@@ -252,8 +252,8 @@ def test_lq_game_without_excitation_reports_the_ill_conditioned_stack(tmp_path):
 @pytest.mark.parametrize("num_players, state_dim, seed", [(2, 2, 3), (4, 3, 5)])
 def test_enabled_alone_identifies_generated_lq_games(num_players, state_dim, seed):
     """`enabled: true` and nothing else, on LQ games of the shipped games' scale it was not tuned on."""
-    from nash_cl_ros.core.config import GameConfig
-    from nash_cl_ros.core.generated import lq_game_sections
+    from nash_cl_ros.core.config.sections import GameConfig
+    from nash_cl_ros.core.config.generated import lq_game_sections
 
     shared, nodes = lq_game_sections(num_players, state_dim, num_points=25, duration=4.0, seed=seed)
     for tree in nodes.values():
@@ -271,8 +271,8 @@ def test_trapezoid_quadrature_for_a_continuous_time_plant():
     exponential): the rectangle sum is biased by O(h), the trapezoid rule by O(h^2)."""
     from scipy.linalg import expm
 
-    from nash_cl_ros.core.config import IdentifierSettings
-    from nash_cl_ros.core.identifier import Identifier
+    from nash_cl_ros.core.config.sections import IdentifierSettings
+    from nash_cl_ros.core.learning.identifier import Identifier
 
     A = np.array([[0.0, 1.0], [-4.0, -0.4]])
     h = 1e-3

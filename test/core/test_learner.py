@@ -2,11 +2,11 @@
 import numpy as np
 import pytest
 
-from nash_cl_ros.core import naive
-from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.learning import naive
+from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
-from nash_cl_ros.core.learner import LearnerGains, LearnerState
-from nash_cl_ros.core.simulator import build_learner
+from nash_cl_ros.core.learning.learner import LearnerGains, LearnerState
+from nash_cl_ros.core.runs.assemble import build_learner
 
 from helpers import THREE_PLAYER_LQ, TWO_PLAYER
 
@@ -88,7 +88,7 @@ def test_too_few_extrapolation_points_are_rank_deficient(count):
     points at all c_x = 0 and rank 0 hold by construction and are not worth a test.)"""
     from dataclasses import replace
 
-    from nash_cl_ros.core.config import ExtrapolationSpec
+    from nash_cl_ros.core.config.sections import ExtrapolationSpec
 
     config = load_params_file(TWO_PLAYER)
     points = np.array([[0.9, -0.4], [-1.2, 0.7], [0.3, 1.6]])[:count]

@@ -5,16 +5,16 @@ import pytest
 from scipy import linalg
 
 from helpers import THREE_PLAYER_LQ, TWO_PLAYER
-from nash_cl_ros.core.basis import PolynomialBasis
-from nash_cl_ros.core.best_response import ShootingSettings, _ShootingBatch, riccati_best_response
-from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.games.basis import PolynomialBasis
+from nash_cl_ros.core.analysis.best_response import ShootingSettings, _ShootingBatch, riccati_best_response
+from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
-from nash_cl_ros.core.game import Game
-from nash_cl_ros.core.models import LinearModel
-from nash_cl_ros.core.nash_gap import NashGapSettings, evaluation_states, nash_gap
-from nash_cl_ros.core.policy_cost import ClosedLoop, policy_costs
-from nash_cl_ros.core.references import ideal_weights, quadratic_weights, solve_coupled_riccati
-from nash_cl_ros.core.simulator import Simulator
+from nash_cl_ros.core.games.game import Game
+from nash_cl_ros.core.games.models import LinearModel
+from nash_cl_ros.core.analysis.nash_gap import NashGapSettings, evaluation_states, nash_gap
+from nash_cl_ros.core.analysis.policy_cost import ClosedLoop, policy_costs
+from nash_cl_ros.core.analysis.references import ideal_weights, quadratic_weights, solve_coupled_riccati
+from nash_cl_ros.core.runs.simulator import Simulator
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,7 @@
 """The progress line of run_game and simulate."""
 import io
 
-from nash_cl_ros.core.progress import ProgressLine, progress_text
+from nash_cl_ros.core.results.progress import ProgressLine, progress_text
 
 
 def test_text_has_time_rate_eta_and_the_worst_errors():

@@ -3,11 +3,11 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from nash_cl_ros.core.basis import PolynomialBasis
-from nash_cl_ros.core.config import load_params_file
-from nash_cl_ros.core.game import Game
-from nash_cl_ros.core.models import LinearModel
-from nash_cl_ros.core.references import (
+from nash_cl_ros.core.games.basis import PolynomialBasis
+from nash_cl_ros.core.config.sections import load_params_file
+from nash_cl_ros.core.games.game import Game
+from nash_cl_ros.core.games.models import LinearModel
+from nash_cl_ros.core.analysis.references import (
     hj_residual,
     ideal_weights,
     quadratic_weights,

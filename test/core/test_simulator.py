@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from nash_cl_ros.core.config import load_params_file
-from nash_cl_ros.core.learner import LearnerState
-from nash_cl_ros.core.references import ideal_weights
-from nash_cl_ros.core.simulator import Simulator, initial_learner_state
+from nash_cl_ros.core.config.sections import load_params_file
+from nash_cl_ros.core.learning.learner import LearnerState
+from nash_cl_ros.core.analysis.references import ideal_weights
+from nash_cl_ros.core.runs.simulator import Simulator, initial_learner_state
 
 from helpers import THREE_PLAYER_LQ, TWO_PLAYER
 

@@ -1,10 +1,10 @@
 import pytest
 
 from helpers import TWO_PLAYER
-from nash_cl_ros.core.config import load_params_file
+from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
-from nash_cl_ros.core.simulator import Simulator
-from nash_cl_ros.core.step_limit import REFUSE_FACTOR, check_graph_learning_step, learning_step_limit
+from nash_cl_ros.core.runs.simulator import Simulator
+from nash_cl_ros.core.runs.step_limit import REFUSE_FACTOR, check_graph_learning_step, learning_step_limit
 
 
 def test_the_estimate_lies_between_the_steps_that_learn_and_the_one_that_diverges():

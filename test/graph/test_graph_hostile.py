@@ -85,7 +85,7 @@ def _expect(graph, realtime: bool):
     rejected = graph["rejected"]
     for i in range(1, N + 1):
         # Lockstep: none of another writer's states is believed (the publication sequence of the
-        # plant's writer, core.message_checks.SequenceLock), the second plant's included.
+        # plant's writer, graph.message_checks.SequenceLock), the second plant's included.
         expected = {"wrong_size": 1, "non_finite": 1, "step_jump": 1} if realtime else {"not_the_source": 4}
         assert rejected[f"player_{i}"] == expected, rejected
     assert rejected["plant"] == ({"bad_player": 1, "non_finite": 1} if realtime else {"bad_player": 1, "not_the_source": 1}), rejected
@@ -116,8 +116,8 @@ def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
 
 
 def _equals_the_simulator(graph, duration: float) -> None:
-    from nash_cl_ros.core.config import load_params_file
-    from nash_cl_ros.core.simulator import Simulator
+    from nash_cl_ros.core.config.sections import load_params_file
+    from nash_cl_ros.core.runs.simulator import Simulator
 
     trajectory = Simulator(load_params_file(CONFIG, {"duration": duration, "integrator": "euler"})).run()
     assert graph["steps"] == trajectory.steps

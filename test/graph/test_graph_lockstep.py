@@ -48,8 +48,8 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
     Two and three players: the coordinator leaves the state alone; one player: it takes it.
     Unknown drift: each player's identifier, fed by the plant's applied inputs, gives the
     simulator's theta_hat; with measurement noise the plant draws the simulator's noise."""
-    from nash_cl_ros.core.config import load_params_file
-    from nash_cl_ros.core.simulator import Simulator
+    from nash_cl_ros.core.config.sections import load_params_file
+    from nash_cl_ros.core.runs.simulator import Simulator
 
     config = _one_player_lq(tmp_path) if game == "one_player_lq" else ROOT / "config" / f"{game}.yaml"
     duration = 0.3

@@ -11,7 +11,7 @@ from nash_cl_ros.graph import topics
 from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
 
 # A killed or frozen player's held control may let the open-loop unstable plant leave the default
-# bounds (core.divergence); what is tested here is not the learning, so they are out of the way.
+# bounds (core.runs.divergence); what is tested here is not the learning, so they are out of the way.
 REALTIME = ["run.mode:=realtime", "run.control_rate:=100.0", "run.record_every:=10",
             "run.state_bound:=1e300", "run.weight_bound:=1e300"]
 

@@ -45,8 +45,8 @@ def _env():
 
 
 def _simulated(duration: float, mode="lockstep"):
-    from nash_cl_ros.core.config import load_params_file
-    from nash_cl_ros.core.simulator import Simulator
+    from nash_cl_ros.core.config.sections import load_params_file
+    from nash_cl_ros.core.runs.simulator import Simulator
 
     config = load_params_file(CONFIG, {"duration": duration, "mode": mode, "integrator": "euler"})
     return config, Simulator(config).run()
@@ -65,7 +65,7 @@ def _final(recording, player: int) -> dict:
 
 def _unbounded(tmp_path):
     """The default game with its divergence bounds out of the way: a cut or killed player's held
-    control may let the open-loop unstable plant leave them (core.divergence), and what the
+    control may let the open-loop unstable plant leave them (core.runs.divergence), and what the
     realtime tests here measure is the graph's behaviour, not the learning."""
     import yaml
 

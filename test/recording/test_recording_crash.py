@@ -95,7 +95,7 @@ def test_a_recorder_killed_mid_chunk_keeps_every_completed_chunk(ros_context, tm
     from rclpy.serialization import serialize_message
 
     from nash_cl_ros.bench.synthetic_run import SyntheticGraph, lockstep_messages
-    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.config.sections import load_params_file
     from recording_helpers import NAMESPACE, Recorder
 
     steps_a, steps_b = 40, 40

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
-from nash_cl_ros.core.config import load_params_file
-from nash_cl_ros.core.references import quadratic_weights, solve_coupled_riccati
+from nash_cl_ros.core.config.sections import load_params_file
+from nash_cl_ros.core.analysis.references import quadratic_weights, solve_coupled_riccati
 from nash_cl_ros.robot.mujoco_game import play_lockstep
 from nash_cl_ros.robot.mujoco_sim import RobotSettings, linearise, load_model, rollout_costs
 

@@ -33,7 +33,7 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
         assert pa["critic_weights"] == pb["critic_weights"] and pa["actor_weights"] == pb["actor_weights"]
         assert pa["theta_hat"] == pb["theta_hat"] and len(pa["theta_hat"]) == 16
     # The graph computes what robot.mujoco_game computes in one process (test_mujoco_game's runs).
-    from nash_cl_ros.core.config import load_params_file
+    from nash_cl_ros.core.config.sections import load_params_file
     from nash_cl_ros.robot.mujoco_game import play_lockstep
     from nash_cl_ros.robot.mujoco_sim import RobotSettings
 

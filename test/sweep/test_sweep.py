@@ -18,8 +18,8 @@ from diverging_game import write_diverging_game  # noqa: E402
 
 from nash_cl_ros import sweep  # noqa: E402
 from nash_cl_ros.__main__ import main  # noqa: E402
-from nash_cl_ros.core.batched import run_serial  # noqa: E402
-from nash_cl_ros.core.references import ideal_weights  # noqa: E402
+from nash_cl_ros.core.runs.batched import run_serial  # noqa: E402
+from nash_cl_ros.core.analysis.references import ideal_weights  # noqa: E402
 from nash_cl_ros.sweep.spec import SweepSpec, expand, parse_initial_states  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -182,7 +182,7 @@ def test_a_local_worker_process_killed_mid_sweep_loses_no_run(tmp_path):
 
 def test_a_sweep_where_no_run_finishes_says_so_and_exits_1(tmp_path):
     """eta_a1 = 100 diverges; eta_a1 = 3000 is refused before it starts, as simulate refuses it
-    (core.step_limit): one row each, one line, exit 1."""
+    (core.runs.step_limit): one row each, one line, exit 1."""
     from contextlib import redirect_stdout
 
     config = write_diverging_game(tmp_path / "game.yaml", duration=2.5)
@@ -197,7 +197,7 @@ def test_a_sweep_where_no_run_finishes_says_so_and_exits_1(tmp_path):
     assert [r["outcome"] for r in rows] == ["diverged", "refused"]
     assert rows[1]["note"].startswith("run.time_step: the learning laws' Euler step") and rows[1]["critic_error"] == ""
     with pytest.raises(Exception) as refused:  # simulate refuses the same config in the same words
-        from nash_cl_ros.core.simulator import Simulator
+        from nash_cl_ros.core.runs.simulator import Simulator
 
         Simulator(expand(SweepSpec(str(config), {"learner.eta_a1": [3000]}))[0].config)
     assert str(refused.value) == rows[1]["note"]

@@ -6,7 +6,7 @@ import importlib
 import sys
 import warnings
 
-from .core.divergence import DivergedError
+from .core.runs.divergence import DivergedError
 from .core.errors import ConfigError
 
 # command -> (module that defines add_arguments(parser) and run(args) -> int, help)

@@ -30,13 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .core.config import load_params_file
-from .core.divergence import Divergence
+from .core.config.sections import load_params_file
+from .core.runs.divergence import Divergence
 from .core.errors import ConfigError
-from .core.message_checks import SequenceLock
-from .core.progress import ProgressLine, progress_text
-from .core.step_limit import check_graph_learning_step
-from .core.summary import format_table, summarize, unsettled_warning, write_json
+from .graph.message_checks import SequenceLock
+from .core.results.progress import ProgressLine, progress_text
+from .core.runs.step_limit import check_graph_learning_step
+from .core.results.summary import format_table, summarize, unsettled_warning, write_json
 from .graph.dds import use_discovery, use_graph_profiles
 from .graph.node_util import DIVERGED_EXIT, sequence_number, subscribe_with_info
 from .graph.run_options import RunOptions, add_run_options
@@ -185,7 +185,7 @@ class Monitor:
         self.received = 0
         self.finished_wall = None
         self.last_state_wall = None  # time.time() when the newest state was taken
-        # A state is believed only if it fits the game (core.message_checks) and a step the
+        # A state is believed only if it fits the game (graph.message_checks) and a step the
         # plant can reach: a foreign State must not become the run's result.
         self.state_dim = None if config is None else config.game.state_dim
         self.input_total = None if config is None else sum(config.game.input_dims)
@@ -250,7 +250,7 @@ class Monitor:
     def _on_state(self, msg):
         self.received += 1
         if self.state_dim is not None:
-            from .core import message_checks as checks
+            from .graph import message_checks as checks
 
             if checks.check_state(msg.x, msg.applied_controls, self.state_dim, self.input_total, msg.time) \
                     or msg.step > self.max_step:
@@ -303,10 +303,10 @@ def compact_progress(monitor: Monitor, ideal, duration: float) -> str:
 
 
 def rejection_report(monitor: Monitor, diagnostics) -> dict:
-    """What the nodes refused (core.message_checks), by node and reason, and the publishers
+    """What the nodes refused (graph.message_checks), by node and reason, and the publishers
     they reported beside their sources: from the plant's last state, the coordinator's
     status and each player's final diagnostics."""
-    from .core.message_checks import merge_counts
+    from .graph.message_checks import merge_counts
 
     by_node = {}
     if monitor.state is not None:
@@ -351,8 +351,8 @@ class Plan:
     """What to start: the run's settings and one command per node started here."""
 
     args: argparse.Namespace
-    config: object  # core.config.GameConfig
-    game: object  # core.game.Game
+    config: object  # core.config.sections.GameConfig
+    game: object  # core.games.game.Game
     options: RunOptions
     namespace: str
     record: bool
@@ -466,7 +466,7 @@ def start_and_watch(plan: Plan, marks: dict) -> Watched:
         rclpy.init(args=[], context=context, signal_handler_options=SignalHandlerOptions.NO)
         monitor = Monitor(context, plan.namespace, N, run_settings.mode == "realtime", config)
         marks["monitor"] = time.time()
-        from .core.references import ideal_weights  # scipy: after the nodes have been started
+        from .core.analysis.references import ideal_weights  # scipy: after the nodes have been started
 
         ideal = ideal_weights(config.game, game)
         last_line = 0.0

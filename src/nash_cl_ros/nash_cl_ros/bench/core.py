@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import naive
-from ..core.config import load_params_file
-from ..core.generated import lq_game_config
-from ..core.simulator import Simulator, initial_learner_state
+from ..core.learning import naive
+from ..core.config.sections import load_params_file
+from ..core.config.generated import lq_game_config
+from ..core.runs.simulator import Simulator, initial_learner_state
 
 DEFAULT_CONFIG = Path(__file__).resolve().parents[4] / "config" / "two_player.yaml"
 UNKNOWN_DRIFT_CONFIG = DEFAULT_CONFIG.with_name("two_player_unknown_drift.yaml")
@@ -28,7 +28,7 @@ def _step_cost(config, steps: int, repeats: int) -> float:
 
 
 def _naive_step_cost(config, steps: int) -> float:
-    """The same Euler step with the per-point loop laws of core/naive.py."""
+    """The same Euler step with the per-point loop laws of core/learning/naive.py."""
     simulator = Simulator(config)
     game = simulator.game
     gains = [s.gains for s in config.players]
@@ -79,7 +79,7 @@ def run(args) -> int:
           f"{full.wall_time_s:.3f} s wall, {full.steps * config.run.time_step / full.wall_time_s:.1f}x faster than real time; "
           f"best of 3; config loading and the summary table not counted)")
     print(f"  without the recording (the step alone): {1 / vectorised:10.0f} steps/s  ({vectorised * 1e6:7.1f} us/step)")
-    print(f"  without the recording, per-point loop (core/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
+    print(f"  without the recording, per-point loop (core/learning/naive.py): {1 / loop:6.0f} steps/s  ({loop * 1e6:7.1f} us/step)")
     print(f"  speed-up vectorised / loop, both without the recording: {loop / vectorised:.0f}x")
     _identifier_cost(config, 1000 if quick else 3000, 3 if quick else 5)
     players, points = (2, 4, 8), (25, 100, 400)

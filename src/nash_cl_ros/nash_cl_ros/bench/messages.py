@@ -575,7 +575,7 @@ def part_dds(round_trips: int, burst: int, repeats: int) -> dict:
 
 # -- (d) conversions on receipt -----------------------------------------------------------------------------
 def part_receipt(clock, loops: int, repeats: int) -> dict:
-    from ..core import message_checks as checks
+    from ..graph import message_checks as checks
 
     print(f"\n(d) on receipt, the array field of a taken typed message (an array('d')), µs per message, median of "
           f"{repeats} interleaved repetitions of {loops}")

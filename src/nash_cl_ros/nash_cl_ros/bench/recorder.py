@@ -50,7 +50,7 @@ def _domain() -> str:
 
 
 def graph_run(duration: float, workdir: Path, record: bool = True) -> dict:
-    from ..core.config import load_params_file
+    from ..core.config.sections import load_params_file
 
     config = load_params_file(CONFIG, {"duration": duration})
     steps, N = config.run.num_steps, config.game.num_players
@@ -83,7 +83,7 @@ def saturation(steps: int, workdir: Path, rate: float = 0.0, **recorder_params) 
     from rclpy.node import Node
     from rclpy.serialization import serialize_message
 
-    from ..core.config import load_params_file
+    from ..core.config.sections import load_params_file
     from .synthetic_run import SyntheticGraph, lockstep_messages
 
     domain = int(_domain())

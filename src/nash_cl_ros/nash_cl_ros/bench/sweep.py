@@ -1,4 +1,4 @@
-"""bench sweep: run-steps per second of the batched core (core/batched.py) at 1, 10, 100 and 1000
+"""bench sweep: run-steps per second of the batched core (core/runs/batched.py) at 1, 10, 100 and 1000
 runs of the default game against serial ``simulate`` (Simulator.run) measured in the same run;
 the memory a run needs; a whole sweep of 1000 runs of the default 10 s game on every core; and
 how far a batched run-step is from the arithmetic it does.
@@ -34,7 +34,7 @@ def _configs(count: int, duration: float):
 
 def _serial(duration: float, repeats: int) -> tuple[float, float]:
     """Best wall and CPU seconds per step of Simulator.run on the default game."""
-    from ..core.simulator import Simulator
+    from ..core.runs.simulator import Simulator
 
     config = _configs(1, duration)[0]
     simulator = Simulator(config)
@@ -48,7 +48,7 @@ def _serial(duration: float, repeats: int) -> tuple[float, float]:
 
 def _batched(count: int, duration: float, repeats: int) -> float:
     """Best wall seconds per run-step of BatchedRuns.run on ``count`` runs."""
-    from ..core.batched import BatchedRuns
+    from ..core.runs.batched import BatchedRuns
 
     configs = _configs(count, duration)
     game = configs[0].game.build()
@@ -66,8 +66,8 @@ def _batched(count: int, duration: float, repeats: int) -> float:
 def _memory(counts=(100, 1000), steps: int = 20) -> tuple[float, float]:
     """Bytes per run: of the batch's arrays at their peak during a step (tracemalloc, numpy
     reports its allocations) and of a run's validated config (the driver keeps one per run)."""
-    from ..core.batched import BatchedRuns
-    from ..core.config import load_params_file  # noqa: F401  (imported before the measurement)
+    from ..core.runs.batched import BatchedRuns
+    from ..core.config.sections import load_params_file  # noqa: F401  (imported before the measurement)
 
     peaks = []
     for count in counts:
@@ -100,7 +100,7 @@ def _flops_per_run_step() -> int:
     """Multiply-adds of one batched step of one run of the default game, times 2: the points'
     products (omega, the costs, Gamma omega, omega' W_c, rho, the critic sum, the actor's coupling
     table and its contraction) and slot 0's; elementwise updates left out (a lower bound)."""
-    from ..core.config import load_params_file
+    from ..core.config.sections import load_params_file
 
     config = load_params_file(DEFAULT_CONFIG)
     N, p = config.game.num_players, config.game.basis_size

@@ -13,7 +13,7 @@ from typing import Iterator
 
 import numpy as np
 
-from ..core.agents import PlantAgent, PlayerAgent
+from ..core.runs.agents import PlantAgent, PlayerAgent
 from ..graph.node_util import fill_diagnostics
 from ..graph.topics import ACTOR_WEIGHTS, BUNDLE, CLOCK, CONTROL, DIAGNOSTICS, GRAPH_TOPICS, STATE, STATUS
 

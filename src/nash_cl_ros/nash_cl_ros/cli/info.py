@@ -69,7 +69,7 @@ def identifier_lines(path) -> list[str]:
     import numpy as np
 
     from ..core.errors import ConfigError
-    from ..core.summary import true_drift_parameters
+    from ..core.results.summary import true_drift_parameters
     from ..recording.load import load_recording
 
     rec = load_recording(path)

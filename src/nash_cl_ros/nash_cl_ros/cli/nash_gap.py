@@ -7,16 +7,16 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.config import load_params_file
-from ..core.divergence import Divergence, DivergedError
+from ..core.config.sections import load_params_file
+from ..core.runs.divergence import Divergence, DivergedError
 from ..core.errors import ConfigError
-from ..core.best_response import ShootingSettings
-from ..core.nash_gap import (
+from ..core.analysis.best_response import ShootingSettings
+from ..core.analysis.nash_gap import (
     STATE_SETS, NashGapSettings, check_state_set, evaluation_states, format_table, nash_gap, to_json,
 )
-from ..core.references import ideal_weights
-from ..core.simulator import Simulator
-from ..core.summary import write_json
+from ..core.analysis.references import ideal_weights
+from ..core.runs.simulator import Simulator
+from ..core.results.summary import write_json
 
 DEFAULT_CONFIG = "config/two_player.yaml"
 WEIGHT_SOURCES = ("learned", "initial", "ideal")

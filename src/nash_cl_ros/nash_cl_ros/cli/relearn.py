@@ -15,9 +15,9 @@ import numpy as np
 
 from ..recording.load import Recording, load_recording
 from ..recording.bag import BagError
-from ..core.agents import PlayerAgent
-from ..core.divergence import Divergence, DivergedError
-from ..core.summary import write_json
+from ..core.runs.agents import PlayerAgent
+from ..core.runs.divergence import Divergence, DivergedError
+from ..core.results.summary import write_json
 
 
 def add_arguments(parser) -> None:

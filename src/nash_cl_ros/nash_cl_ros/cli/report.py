@@ -7,9 +7,9 @@ from pathlib import Path
 from ..recording.load import load_recording
 from ..recording import report
 from ..recording.bag import BagError, find_mcap
-from ..core.divergence import DivergedError
+from ..core.runs.divergence import DivergedError
 from ..core.errors import ConfigError
-from ..core.summary import format_table, write_json
+from ..core.results.summary import format_table, write_json
 
 
 def add_arguments(parser) -> None:
@@ -25,7 +25,7 @@ def run(args) -> int:
     try:
         config = rec.config()
         game = config.game.build()
-        from ..core.references import ideal_weights
+        from ..core.analysis.references import ideal_weights
 
         ideal = ideal_weights(config.game, game)
     except (BagError, ConfigError) as exc:

@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 
-from ..core.config import ProbingSettings, load_params_file
-from ..core.references import ideal_weights
-from ..core.identifier import identifier_warnings
-from ..core.progress import ProgressLine, progress_text
-from ..core.simulator import Simulator
-from ..core.summary import format_table, summarize, unsettled_warning, write_json
+from ..core.config.sections import ProbingSettings, load_params_file
+from ..core.analysis.references import ideal_weights
+from ..core.learning.identifier import identifier_warnings
+from ..core.results.progress import ProgressLine, progress_text
+from ..core.runs.simulator import Simulator
+from ..core.results.summary import format_table, summarize, unsettled_warning, write_json
 
 
 def add_arguments(parser) -> None:

@@ -4,8 +4,8 @@ Here live one module per node (``plant_node``, ``player_node``, ``coordinator_no
 contract and its QoS profiles (``topics``), the declaration and validation of ROS parameters
 (``params``), small node helpers (``node_util``: message conversion, executors, scheduling,
 the stop flag) and the bounded teardown (``teardown``). A player's path from state to control:
-``player_node.PlayerNode`` takes ``State`` → ``core.agents.PlayerAgent.control`` (eq. Vu) →
-``Control``; its learning step is ``PlayerAgent.update`` (``core.learner``).
+``player_node.PlayerNode`` takes ``State`` → ``core.runs.agents.PlayerAgent.control`` (eq. Vu) →
+``Control``; its learning step is ``PlayerAgent.update`` (``core.learning.learner``).
 
 May import: ``core``, rclpy and the message packages. Never ``robot``, ``recording``, ``cli``,
 ``bench`` or the launcher.

@@ -24,7 +24,7 @@ from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, GameStatus, Learn
 from rclpy.node import Node
 
 from . import topics
-from ..core import message_checks as checks
+from . import message_checks as checks
 from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
     subscribe_with_info
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
@@ -64,7 +64,7 @@ class CoordinatorNode(Node):
         self.checkpoints: dict = {}
         self.checkpoint_dirty = set()
         self.guard = InputGuard(self)
-        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (graph.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: weights or a state more than this many steps past the newest taken are refused.", 1, 2 ** 62)

@@ -36,7 +36,7 @@ def stamp(header, clock) -> None:
 
 
 def fill_diagnostics(msg, diag) -> None:
-    """A LearningDiagnostics message's learning fields from core.agents.PlayerDiagnostics."""
+    """A LearningDiagnostics message's learning fields from core.runs.agents.PlayerDiagnostics."""
     msg.critic_weights = doubles(diag.critic_weights)
     msg.actor_weights = doubles(diag.actor_weights)
     msg.gamma = doubles(diag.gamma)
@@ -60,7 +60,7 @@ def fill_diagnostics(msg, diag) -> None:
 
 def subscribe_with_info(node, msg_type, topic: str, callback, qos):
     """A subscription whose ``callback(msg, info)`` also gets the message info (a dict with
-    ``publication_sequence_number``, see core.message_checks.SequenceLock), under either
+    ``publication_sequence_number``, see graph.message_checks.SequenceLock), under either
     executor. Jazzy's C++ EventsExecutor hands a callback marked WithMessageInfo the
     (msg, info) tuple as one argument (rclpy's events_executor.cpp, HandleSubscriptionReady),
     the SingleThreadedExecutor unpacks it; rclpy marks a callback WithMessageInfo only if it
@@ -150,11 +150,11 @@ STOP = StopRequest()  # the process's one stop flag (signals are per process)
 LOCKSTEP_ACK_BUDGET_S = 3.0  # s for all of a lockstep node's last acknowledgements
 REALTIME_ACK_BUDGET_S = 0.5  # the same in realtime: a node exits within about 1 s of "finished"
 PEER_TIMEOUT_EXIT = 3  # exit code of a node that gave up waiting for its peers
-DIVERGED_EXIT = 1  # exit code of every node of a run that left its bounds (core.divergence)
+DIVERGED_EXIT = 1  # exit code of every node of a run that left its bounds (core.runs.divergence)
 
 
 def divergence_msg(divergence, node: str):
-    """A nash_cl_msgs/Divergence from core.divergence.Divergence, seen by ``node``."""
+    """A nash_cl_msgs/Divergence from core.runs.divergence.Divergence, seen by ``node``."""
     from nash_cl_msgs.msg import Divergence
 
     return Divergence(time=float(divergence.time), what=divergence.what, value=float(divergence.value),
@@ -284,7 +284,7 @@ class Finisher:
 
 
 class InputGuard:
-    """A node's side of core.message_checks: counts a refused message by reason, warns about
+    """A node's side of graph.message_checks: counts a refused message by reason, warns about
     it (once per reason per few seconds, naming the stream and the message's claimed sender),
     and fills the rejected_* / source_conflicts fields of the node's status messages.
 
@@ -297,7 +297,7 @@ class InputGuard:
     """
 
     def __init__(self, node, warn_period: float = 5.0):
-        from ..core.message_checks import Rejections
+        from .message_checks import Rejections
 
         self.node = node
         self.rejections = Rejections(warn_period)
@@ -306,7 +306,7 @@ class InputGuard:
         self.conflicts: list = []  # "topic: /ns/node (gid)"
         self.single: set = set()  # topics with one source, locked by GID
         self._watch: list = []
-        from ..core.message_checks import SequenceLock
+        from .message_checks import SequenceLock
 
         # The writer of each single-source stream, by its messages' sequence numbers: the lock
         # moves to a new writer only when the locked source has left the graph.
@@ -326,7 +326,7 @@ class InputGuard:
         sequence of the writer the stream is locked onto (``stream``, default the topic: one
         lock per player on a shared topic, say); refused ones are counted (NOT_THE_SOURCE).
         The node calls ``source_took`` once the message has passed its other checks."""
-        from ..core.message_checks import NOT_THE_SOURCE
+        from .message_checks import NOT_THE_SOURCE
 
         key = topic if stream is None else (topic, stream)
         if self.sequences.check(key, sequence_number(info)) is None:

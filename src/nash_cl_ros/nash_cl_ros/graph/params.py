@@ -1,4 +1,4 @@
-"""ROS parameters of the graph's nodes: schema with descriptors, read back for core/config.py.
+"""ROS parameters of the graph's nodes: schema with descriptors, read back for core/config/sections.py.
 
 Every setting is a declared ROS parameter, loaded by ROS from the same params file as
 ``python -m nash_cl_ros simulate`` (``--ros-args --params-file CONFIG``): the ``/**``
@@ -24,7 +24,7 @@ from typing import Optional
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
 
-from ..core.config import GameConfig
+from ..core.config.sections import GameConfig
 from ..core.errors import ConfigError
 
 INT_MAX = 2 ** 63 - 1
@@ -259,7 +259,7 @@ def _name_the_node(function):
 @_name_the_node
 def declare_game_config(node, player: Optional[int] = None) -> GameConfig:
     """Declare ``game.*``, ``run.*`` (and ``learner.*`` for ``player``, 0-based) on ``node``
-    and parse them with core/config.py. Raises ConfigError naming the bad parameter."""
+    and parse them with core/config/sections.py. Raises ConfigError naming the bad parameter."""
     overrides = _overrides(node)
     shared: dict = {}
     declarations: list = []

@@ -1,7 +1,7 @@
 """plant: simulates x' = f(x) + sum_i g_i(x) u_i and publishes the state and /clock.
 
 lockstep: publishes State k, advances to k+1 only once Control k of every player has
-arrived (explicit Euler, core.agents.PlantAgent), so the run is deterministic.
+arrived (explicit Euler, core.runs.agents.PlantAgent), so the run is deterministic.
 realtime: a timer at run.control_rate advances with the latest control of each player
 (zero for one never heard from).
 
@@ -22,9 +22,9 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 from . import topics
-from ..core.agents import PlantAgent
-from ..core.divergence import DivergedError, RunBounds
-from ..core import message_checks as checks
+from ..core.runs.agents import PlantAgent
+from ..core.runs.divergence import DivergedError, RunBounds
+from . import message_checks as checks
 from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
     subscribe_with_info
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
@@ -68,7 +68,7 @@ class PlantNode(Node):
         self.received = 0
         self.lost_controls = 0
         self.guard = InputGuard(self)
-        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (graph.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: a control more than this many steps past the newest one of its player is refused.", 1, 2 ** 62)
@@ -187,7 +187,7 @@ class PlantNode(Node):
         if self.diverged is None:
             self._advance()
 
-    diverged = None  # the core.divergence.Divergence of the state, once it left its bound
+    diverged = None  # the core.runs.divergence.Divergence of the state, once it left its bound
 
     def _advance(self):
         """One step and its State. A state beyond run.state_bound is still published (the players

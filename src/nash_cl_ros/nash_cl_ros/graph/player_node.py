@@ -1,4 +1,4 @@
-"""player: one player's critic, least-squares gain and actor (core.agents.PlayerAgent).
+"""player: one player's critic, least-squares gain and actor (core.runs.agents.PlayerAgent).
 
 Started once per player: ``-p player_index:=i -r __node:=player_i``; the params file's
 ``/**/player_i`` section gives its learner. It holds only its own learning state and
@@ -27,12 +27,12 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from . import topics
-from ..core.agents import PlayerAgent
-from ..core.divergence import DivergedError
-from ..core.step_limit import check_graph_learning_step
+from ..core.runs.agents import PlayerAgent
+from ..core.runs.divergence import DivergedError
+from ..core.runs.step_limit import check_graph_learning_step
 from ..core.errors import ConfigError
-from ..core.identifier import identifier_warnings
-from ..core import message_checks as checks
+from ..core.learning.identifier import identifier_warnings
+from . import message_checks as checks
 from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, divergence_msg, doubles, now_ns, \
     fill_diagnostics, stamp, subscribe_with_info
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
@@ -68,7 +68,7 @@ class PlayerNode(Node):
         self.bundles: dict = {}
         self.late_steps = 0
         self.lost_messages = 0
-        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (core.message_checks)
+        self.jump_gates = {}  # streams waiting for a step jump to be confirmed (graph.message_checks)
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: a state or bundle more than this many steps past the last one taken is refused.", 1, 2 ** 62)

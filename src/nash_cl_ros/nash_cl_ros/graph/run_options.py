@@ -70,7 +70,7 @@ class RunOptions:
         return words
 
     def run_overrides(self) -> dict:
-        """{"duration": 2.0, ...}: the run.* values given, for core.config.load_params_file."""
+        """{"duration": 2.0, ...}: the run.* values given, for core.config.sections.load_params_file."""
         return {dest: getattr(self, dest) for dest in RUN_PARAMETERS if getattr(self, dest) is not None}
 
     def resolved_namespace(self) -> str:

@@ -45,7 +45,7 @@ class Recording:
 
     def config(self, players_required=()):
         """The GameConfig of the run, from the params file stored in the recording."""
-        from ..core.config import GameConfig, read_params_file
+        from ..core.config.sections import GameConfig, read_params_file
 
         if not self.params_text:
             raise BagError(f"{self.path} holds no params file (MCAP metadata 'nash_cl'), so its game is unknown")
@@ -64,9 +64,9 @@ class Recording:
 
     @property
     def diverged(self):
-        """The core.divergence.Divergence that ended the recorded run (the coordinator's last
+        """The core.runs.divergence.Divergence that ended the recorded run (the coordinator's last
         "diverged" status), or None."""
-        from ..core.divergence import Divergence
+        from ..core.runs.divergence import Divergence
 
         for status in reversed(self.status):
             entries = getattr(status, "diverged", None) or ()  # absent in recordings before the field

@@ -170,7 +170,7 @@ def _guess_time_step(rec: Recording) -> float:
 
 def summary(rec: Recording, config=None, game=None) -> dict:
     """The summary table's dict (summary.summarize) from the last recorded learning state."""
-    from ..core.summary import summarize
+    from ..core.results.summary import summarize
 
     players = sorted(set(rec.diagnostics) | set(rec.actor_weights))
     num = config.game.num_players if config is not None else (max(players) if players else 0)

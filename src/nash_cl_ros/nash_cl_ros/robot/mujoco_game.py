@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.agents import PlayerAgent
-from ..core.config import GameConfig
+from ..core.runs.agents import PlayerAgent
+from ..core.config.sections import GameConfig
 from .mujoco_sim import RobotSettings, SimulatedRobot
 
 

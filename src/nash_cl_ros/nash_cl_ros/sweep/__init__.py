@@ -2,7 +2,7 @@
 cores or a Dask distributed cluster, with one row per run (``results.csv``), a summary and plots.
 
 ``spec`` turns what varies into validated run configs; ``rows`` makes each run's row from its
-``core.batched.RunOutcome``; ``engines`` runs batches (local processes, Dask); ``runner``
+``core.runs.batched.RunOutcome``; ``engines`` runs batches (local processes, Dask); ``runner``
 streams the rows to the CSV; ``plots`` draws them.
 
     from nash_cl_ros import sweep

@@ -20,7 +20,7 @@ import multiprocessing
 
 import numpy as np
 
-from ..core.batched import run_batch
+from ..core.runs.batched import run_batch
 from ..core.errors import ConfigError
 
 LOCAL_RETRIES = 3
@@ -42,7 +42,7 @@ class Batch:
 class BatchResult:
     number: int
     indices: list
-    outcomes: list  # core.batched.RunOutcome per run
+    outcomes: list  # core.runs.batched.RunOutcome per run
     gaps: list  # eps_i per player per run (None without --nash-gap or for a run that did not finish)
     wall_time_s: float
     host: str = field(default_factory=socket.gethostname)
@@ -56,7 +56,7 @@ def execute(batch: Batch) -> BatchResult:
     outcomes = run_batch(batch.configs, batch.ideal, batch.error_tolerance, game)
     gaps = [None] * len(outcomes)
     if batch.nash_gap:
-        from ..core.nash_gap import nash_gap
+        from ..core.analysis.nash_gap import nash_gap
 
         for k, (config, outcome) in enumerate(zip(batch.configs, outcomes)):
             if outcome.finished:

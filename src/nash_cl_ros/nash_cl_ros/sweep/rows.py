@@ -56,7 +56,7 @@ def _largest(values):
 
 
 def row_of(run, outcome, ideal, theta=None, gap=None) -> dict:
-    """``run``: spec.Run; ``outcome``: core.batched.RunOutcome; ``ideal``: W_i* per player (None
+    """``run``: spec.Run; ``outcome``: core.runs.batched.RunOutcome; ``ideal``: W_i* per player (None
     where unknown); ``theta``: the plant's true theta, if known; ``gap``: eps_i per player."""
     row = {"run": run.index}
     for key, value in run.values.items():

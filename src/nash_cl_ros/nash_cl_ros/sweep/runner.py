@@ -14,11 +14,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..core.batched import batch_key
+from ..core.runs.batched import batch_key
 from ..core.errors import ConfigError
-from ..core.progress import ProgressLine
-from ..core.references import ideal_weights
-from ..core.summary import true_drift_parameters
+from ..core.results.progress import ProgressLine
+from ..core.analysis.references import ideal_weights
+from ..core.results.summary import true_drift_parameters
 from .engines import Batch, engine_for
 from .rows import METRICS, columns, row_of
 from .spec import _check_key, Sampled, SweepSpec, expand, parse_initial_states, parse_sample, parse_set
@@ -80,7 +80,7 @@ def _samples(mapping):
 
 
 def batches_of(runs, ideal, error_tolerance, nash_gap, workers: int, batch_size: int | None = None) -> list[Batch]:
-    """Runs grouped by structure (``core.batched.batch_key``), cut into batches: by default
+    """Runs grouped by structure (``core.runs.batched.batch_key``), cut into batches: by default
     about four per worker, of ``MIN_BATCH`` to ``MAX_BATCH`` runs (fewer where there are not
     enough runs for every worker); a run that cannot be batched is its own."""
     groups = {}

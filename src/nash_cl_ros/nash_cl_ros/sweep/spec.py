@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from ..core.config import GameConfig, read_params_file
+from ..core.config.sections import GameConfig, read_params_file
 from ..core.errors import ConfigError
 
 SAMPLE_SCALES = ("log", "lin")

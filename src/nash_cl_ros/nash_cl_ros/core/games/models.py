@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 class VamvoudakisLewis2011:

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import integrate, linalg
 
-from .errors import ConfigError
-from .game import Game
+from ..errors import ConfigError
+from ..games.game import Game
 
 
 class ClosedLoop:

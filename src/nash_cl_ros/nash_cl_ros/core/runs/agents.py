@@ -9,14 +9,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import GameConfig
+from ..config.sections import GameConfig
 from .divergence import DivergedError, RunBounds
-from .errors import ConfigError
-from .game import Game
-from .identifier import ExcitationSignal, IdentifierStatus
-from .learner import LearnerState, drift_regressor_at
-from .settling import SettleMeter
-from .simulator import MeasurementNoise, build_identifier, build_learner, initial_learner_state
+from ..errors import ConfigError
+from ..games.game import Game
+from ..learning.identifier import ExcitationSignal, IdentifierStatus
+from ..learning.learner import LearnerState, drift_regressor_at
+from ..learning.settling import SettleMeter
+from .assemble import MeasurementNoise, build_identifier, build_learner, initial_learner_state
 
 
 @dataclass
@@ -30,7 +30,7 @@ class PlayerDiagnostics:
     rank: int
     gamma_norm: float
     identifier: IdentifierStatus | None = None  # None: the player knows f
-    settle_rate: float = 0.0  # the largest weight rate over the last tenth of the run so far (core.settling)
+    settle_rate: float = 0.0  # the largest weight rate over the last tenth of the run so far (core.learning.settling)
     settled: bool = False
 
 
@@ -142,7 +142,7 @@ class PlayerAgent:
         Returns the PlayerDiagnostics, or None with ``diagnostics=False`` (a node that
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
         Raises DivergedError when x_k or the new weights, gain or theta_hat leave the run's
-        bounds (core.divergence); the learning state is then the one that left them.
+        bounds (core.runs.divergence); the learning state is then the one that left them.
         """
         state = np.asarray(state, dtype=float)
         time = self.step * time_step if time is None else time
@@ -205,7 +205,7 @@ class PlantAgent:
     def __init__(self, game: Game, initial_state, time_step: float, measurement_noise: float = 0.0, noise_seed: int = 0,
                  bounds: RunBounds | None = None):
         self.game = game
-        self.bounds = bounds  # core.divergence; None: only a non-finite state ends the run
+        self.bounds = bounds  # core.runs.divergence; None: only a non-finite state ends the run
         self.state = np.asarray(initial_state, dtype=float).copy()
         if self.state.shape != (game.state_dim,):
             raise ConfigError("run.initial_state", f"must have {game.state_dim} values, got {self.state.size}")

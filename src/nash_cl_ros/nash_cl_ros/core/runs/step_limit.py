@@ -20,8 +20,9 @@ import math
 
 import numpy as np
 
-from .errors import ConfigError
-from .learner import LearnerState
+from .assemble import build_learner, initial_learner_state
+from ..errors import ConfigError
+from ..learning.learner import LearnerState
 
 REFUSE_FACTOR = 1.5  # a step this far above the estimate diverged on every game tried (the default at 10 ms)
 
@@ -30,8 +31,6 @@ def learning_step_limit(config, game=None, players=None) -> float:
     """The estimated largest stable Euler step (s) of the laws of ``players`` (0-based; default
     all). The actor weights of players outside ``players`` are taken equal to the first local
     player's initial ones (a player node knows only its own)."""
-    from .simulator import build_learner, initial_learner_state
-
     game = game if game is not None else config.game.build()
     players = list(range(config.game.num_players)) if players is None else list(players)
     learner = build_learner(config, game, players)

@@ -119,7 +119,7 @@ def _finite_or_inf(value: float) -> float:
 
 
 class DivergedError(FloatingPointError):
-    """Raised by a step that left the run's bounds (``core.agents``); carries the verdict."""
+    """Raised by a step that left the run's bounds (``core.runs.agents``); carries the verdict."""
 
     def __init__(self, divergence: Divergence):
         self.divergence = divergence

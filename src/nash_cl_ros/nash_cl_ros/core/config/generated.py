@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import GameConfig
+from .sections import GameConfig
 
 
 def lq_game_sections(num_players: int, state_dim: int = 2, num_points: int = 25, duration: float = 1.0, seed: int = 0):

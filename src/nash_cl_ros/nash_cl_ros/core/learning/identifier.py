@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 STABILITY_LIMIT = 2.0  # explicit Euler on theta' = -k Gamma S theta is stable for h k lambda_max(Gamma S) < 2
 AUTO_REGULARISATION = 1e-6  # mu of the auto gain (S + mu lambda_max I)^-1: directions of S weaker than mu lambda_max are left alone

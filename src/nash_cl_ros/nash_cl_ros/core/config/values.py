@@ -1,12 +1,12 @@
 """Reading one typed, checked value out of a ROS 2 params tree: the helpers every section of
-``core.config`` is built with. Each names the parameter in its ConfigError and refuses what a
+``core.config.sections`` is built with. Each names the parameter in its ConfigError and refuses what a
 params file can hold but the game cannot take (a string for a number, NaN, a nested list, an
 integer beyond what a ROS parameter holds)."""
 from __future__ import annotations
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 __all__ = [
     "INT_LIMIT", "MAX_DEGREE", "MAX_INPUT_DIM", "MAX_PLAYERS", "MAX_POINTS", "MAX_STATE_DIM", "MAX_STEPS",

@@ -1,5 +1,5 @@
 """Many learning runs of one structure advanced together: the simulator's explicit Euler step
-(``core.simulator.Simulator.run`` with f known and no measurement noise) with a leading runs axis.
+(``core.runs.simulator.Simulator.run`` with f known and no measurement noise) with a leading runs axis.
 
 Runs of one batch share the game, the time step, the number of steps and each player's number
 of extrapolation points; their gains, initial state, initial weights, probing and the points
@@ -24,13 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import GameConfig
+from ..config.sections import GameConfig
 from .divergence import Divergence, RunBounds
-from .errors import ConfigError
-from .game import Game
-from .learner import _vecdot
-from .simulator import CHECK_EVERY, Simulator, build_learner, initial_learner_state
-from .settling import SETTLE_WINDOW
+from ..errors import ConfigError
+from ..games.game import Game
+from ..learning.learner import _vecdot
+from .assemble import build_learner, initial_learner_state
+from .simulator import CHECK_EVERY, Simulator
+from ..learning.settling import SETTLE_WINDOW
 from .step_limit import check_learning_step, smaller_time_step
 
 # c_x (an eigenvalue problem per player and run) is sampled every CX_SAMPLES_APART samples of
@@ -51,8 +52,8 @@ class RunOutcome:
     gamma: np.ndarray  # (N, p, p)
     diverged: Divergence | None = None
     error: str | None = None  # a step that failed (the simulator raises FloatingPointError there)
-    refused: str | None = None  # the run not started: the simulator refuses its config (core.step_limit)
-    warning: str | None = None  # what the simulator warns of before the run (core.step_limit)
+    refused: str | None = None  # the run not started: the simulator refuses its config (core.runs.step_limit)
+    warning: str | None = None  # what the simulator warns of before the run (core.runs.step_limit)
     settle_rate: np.ndarray | None = None  # (N,) largest weight rate over the last tenth
     settled: np.ndarray | None = None  # (N,) bool
     bellman_error: np.ndarray | None = None  # (N,) delta_i on the trajectory at the end
@@ -386,7 +387,7 @@ class BatchedRuns:
                         arrays[key] = arrays[key][keep]
                     if not len(active):
                         break
-                if t >= settle_start - 1e-12:  # core.settling.SettleMeter.observe
+                if t >= settle_start - 1e-12:  # core.learning.settling.SettleMeter.observe
                     seen = True
                     d_critic, _, d_actor = self._views(rates)
                     np.maximum(max_rate, np.maximum(np.abs(d_critic).max(axis=-1), np.abs(d_actor).max(axis=-1)), out=max_rate)
@@ -395,7 +396,7 @@ class BatchedRuns:
         return outcomes
 
     def _out_of_bounds(self, x, flat, arrays):
-        """Runs outside any bound (core.divergence.RunBounds; NaN counts as outside), (R,)."""
+        """Runs outside any bound (core.runs.divergence.RunBounds; NaN counts as outside), (R,)."""
         critic, gamma, actor = self._views(flat)
         R = x.shape[0]
         largest = np.abs(x).max(axis=1)
@@ -443,7 +444,7 @@ def run_serial(config: GameConfig, ideal=None, error_tolerance: float = 0.02, ga
     """One run with ``Simulator.run``, summarised as ``BatchedRuns.run`` summarises a run."""
     try:
         simulator = Simulator(config)
-    except ConfigError as exc:  # refused before the run (core.step_limit)
+    except ConfigError as exc:  # refused before the run (core.runs.step_limit)
         return _not_run(config, refused=str(exc))
     try:
         trajectory = simulator.run()

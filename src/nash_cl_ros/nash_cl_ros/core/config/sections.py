@@ -14,22 +14,22 @@ from typing import Optional
 import numpy as np
 import yaml
 
-from .basis import PolynomialBasis
-from .errors import ConfigError
-from .game import Game
-from .learner import LearnerGains
-from .models import make_model, matrix_param
-from .param_values import (
+from ..games.basis import PolynomialBasis
+from ..errors import ConfigError
+from ..games.game import Game
+from ..learning.learner import LearnerGains
+from ..games.models import make_model, matrix_param
+from .values import (
     MAX_DEGREE, MAX_INPUT_DIM, MAX_PLAYERS, MAX_POINTS, MAX_STATE_DIM, MAX_STEPS, read_choice, read_count,
     read_flag, read_integer, read_integers, read_number, read_section, read_value, read_vector,
 )
-from .settling import SETTLE_TOLERANCE
+from ..learning.settling import SETTLE_TOLERANCE
 
 INTEGRATORS = ("euler", "rk4")
 MODES = ("lockstep", "realtime")
 EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
 PAIR_FORMS = ("integral", "derivative")
-STEP_CHECKS = ("refuse", "warn", "off")  # core.step_limit
+STEP_CHECKS = ("refuse", "warn", "off")  # core.runs.step_limit
 QUADRATURES = ("rectangle", "trapezoid")
 STACK_MODES = ("select", "accumulate")
 EXCITATION_MODES = ("auto", "on", "off")
@@ -110,7 +110,7 @@ class ProbingSettings:
 class ExcitationSettings:
     """Finite excitation for the identifier: a seeded sum of sinusoids on this player's input,
     amplitude / sqrt(K) * sum_k sin(w_k s_k t + phi_k), for at most ``duration`` seconds.
-    mode on: from t = 0; auto: only while the stack is ill-conditioned (core.identifier); off."""
+    mode on: from t = 0; auto: only while the stack is ill-conditioned (core.learning.identifier); off."""
 
     mode: str = "auto"
     amplitude: float = 1.0
@@ -139,7 +139,7 @@ class ExcitationSettings:
 
 @dataclass(frozen=True)
 class IdentifierSettings:
-    """One player's concurrent-learning identifier of f(x) = Y(x) theta (core.identifier)."""
+    """One player's concurrent-learning identifier of f(x) = Y(x) theta (core.learning.identifier)."""
 
     enabled: bool = False
     theta_initial: tuple = ()  # () = zeros
@@ -235,10 +235,10 @@ class RunSettings:
     learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None: the control rate
     measurement_noise: float = 0.0  # standard deviation added to the published state
     noise_seed: int = 0
-    state_bound: float = 0.0  # |x|_inf beyond which the run has diverged; 0: from the game (core.divergence)
+    state_bound: float = 0.0  # |x|_inf beyond which the run has diverged; 0: from the game (core.runs.divergence)
     weight_bound: float = 0.0  # |W_c|, |W_a| beyond which the run has diverged; 0: from the game
-    settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.settling
-    step_check: str = "refuse"  # a learning step above the estimated stable one (core.step_limit): refuse, warn, off
+    settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.learning.settling
+    step_check: str = "refuse"  # a learning step above the estimated stable one (core.runs.step_limit): refuse, warn, off
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigError
-from .game import Game, PointTerms
+from ..errors import ConfigError
+from ..games.game import Game, PointTerms
 
 # a . b over the last axis. np.vecdot (numpy >= 2) is a single pass; the einsum serves the
 # numpy 1.26 of a ROS 2 Jazzy apt install. (A batched matmul of 1 x p by p x 1 products here

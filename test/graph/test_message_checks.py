@@ -1,9 +1,9 @@
-"""The checks every graph node runs on a message before it uses it (core.message_checks)."""
+"""The checks every graph node runs on a message before it uses it (graph.message_checks)."""
 import math
 
 import numpy as np
 
-from nash_cl_ros.core import message_checks as checks
+from nash_cl_ros.graph import message_checks as checks
 
 
 def test_vectors_must_have_the_games_size_and_finite_values():
@@ -87,7 +87,7 @@ def test_a_jump_confirmed_by_the_next_message_is_believed_a_lone_one_never():
 
 
 def test_the_sequence_lock_believes_only_the_next_publication_of_the_first_writer():
-    from nash_cl_ros.core.message_checks import NOT_THE_SOURCE, SequenceLock
+    from nash_cl_ros.graph.message_checks import NOT_THE_SOURCE, SequenceLock
 
     lock = SequenceLock()
 

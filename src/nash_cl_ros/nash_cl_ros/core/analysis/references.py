@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import linalg, optimize
 
-from .errors import ConfigError
-from .game import Game
+from ..errors import ConfigError
+from ..games.game import Game
 
 
 @dataclass

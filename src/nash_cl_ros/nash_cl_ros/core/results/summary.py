@@ -17,10 +17,10 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
               diverged=None, settle_rate=None, settled=None) -> dict:
     """Learned weights against W_i* where known; errors are max-abs and relative 2-norm.
     ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta.
-    ``diverged``: the run's core.divergence.Divergence, or None when it finished;
+    ``diverged``: the run's core.runs.divergence.Divergence, or None when it finished;
     ``settle_rate[i]``, ``settled[i]``: player i's largest weight rate over the last tenth of
-    the run and whether it was below run.settle_tolerance (core.settling), None where unknown."""
-    from .references import ideal_weights  # scipy: only once there is a result to compare
+    the run and whether it was below run.settle_tolerance (core.learning.settling), None where unknown."""
+    from ..analysis.references import ideal_weights  # scipy: only once there is a result to compare
 
     ideal = ideal_weights(config.game, game)
     theta = true_drift_parameters(game)

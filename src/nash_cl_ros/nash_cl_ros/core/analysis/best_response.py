@@ -29,7 +29,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy import linalg, optimize
 
-from .models import LinearModel
+from ..games.models import LinearModel
 from .policy_cost import ClosedLoop
 
 RK4_WEIGHTS = np.array([1.0, 2.0, 2.0, 1.0]) / 6.0

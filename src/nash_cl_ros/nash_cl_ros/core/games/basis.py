@@ -5,7 +5,7 @@ import itertools
 
 import numpy as np
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 def monomial_exponents(state_dim: int, degrees) -> np.ndarray:

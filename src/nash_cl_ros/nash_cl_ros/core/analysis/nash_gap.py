@@ -23,8 +23,8 @@ from typing import Callable, Optional
 import numpy as np
 
 from .best_response import ShootingSettings, numerical_best_response, riccati_best_response
-from .errors import ConfigError
-from .game import Game
+from ..errors import ConfigError
+from ..games.game import Game
 from .policy_cost import ClosedLoop, policy_costs
 
 STATE_SETS = ("run", "grid", "random:N")

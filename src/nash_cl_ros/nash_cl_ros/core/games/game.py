@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .basis import PolynomialBasis
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 def _check_symmetric(name: str, matrix: np.ndarray, definite: bool) -> None:

@@ -91,6 +91,8 @@ RUN_SPECS = [
          "per second over the last tenth of the run.", 1e-2, 0.0, math.inf),
     Spec("step_check", "string", "A learning step above the largest stable one estimated at start: refuse, warn or off.",
          "refuse"),
+    Spec("sample_period", "double", "Seconds between the plant's (robot's) samples, a whole multiple of time_step: the "
+         "learning laws take that many Euler steps of time_step per sample (0 = time_step).", 0.0, 0.0, math.inf),
 ]
 
 LEARNER_SPECS = [

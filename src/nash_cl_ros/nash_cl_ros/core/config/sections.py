@@ -239,11 +239,13 @@ class RunSettings:
     weight_bound: float = 0.0  # |W_c|, |W_a| beyond which the run has diverged; 0: from the game
     settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.learning.settling
     step_check: str = "refuse"  # a learning step above the estimated stable one (core.runs.step_limit): refuse, warn, off
+    sample_period: Optional[float] = None  # s between the plant's (robot's) samples, a whole multiple of time_step; None: time_step
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
         rate = params.get("control_rate")
         learning = params.get("learning_rate")
+        period = params.get("sample_period")
         settings = cls(
             time_step=read_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
             duration=read_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
@@ -259,7 +261,16 @@ class RunSettings:
             weight_bound=read_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
             settle_tolerance=read_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
             step_check=read_choice(params, "step_check", f"{prefix}.step_check", STEP_CHECKS, "refuse"),
+            sample_period=None if period in (None, 0, 0.0) else read_number(params, "sample_period", f"{prefix}.sample_period", positive=True),
         )
+        if settings.sample_period is not None:
+            ratio = settings.sample_period / settings.time_step
+            if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+                raise ConfigError(f"{prefix}.sample_period", f"must be a whole multiple of {prefix}.time_step "
+                                  f"({settings.time_step:g} s; the learning laws sub-step between samples), got {settings.sample_period:g} s")
+            if not 1 <= settings.num_samples:
+                raise ConfigError(f"{prefix}.duration", f"must hold at least one sample period ({settings.sample_period:g} s), "
+                                  f"got {settings.duration:g} s")
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate
             if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
@@ -284,6 +295,21 @@ class RunSettings:
     @property
     def num_steps(self) -> int:
         return int(round(self.duration / self.time_step))
+
+    @property
+    def period(self) -> float:
+        """Seconds between two samples of the plant or robot (run.sample_period, default run.time_step)."""
+        return self.time_step if self.sample_period is None else self.sample_period
+
+    @property
+    def substeps(self) -> int:
+        """Euler steps of run.time_step the learning laws take per sample (1: a sample every step)."""
+        return 1 if self.sample_period is None else int(round(self.sample_period / self.time_step))
+
+    @property
+    def num_samples(self) -> int:
+        """Samples of the run (each ``substeps`` learning steps); = num_steps at the default sample period."""
+        return self.num_steps if self.sample_period is None else int(round(self.duration / self.sample_period))
 
 
 @dataclass(frozen=True)

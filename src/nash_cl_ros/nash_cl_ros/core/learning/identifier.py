@@ -131,6 +131,11 @@ class Identifier:
         else:
             self.theta = self.theta + time_step * self.rate()
 
+    def step_law(self) -> tuple:
+        """(I - h A, h b): the Euler step ``advance`` takes with the stack as it is now, for a
+        caller that takes it later (a player learning over samples it has buffered)."""
+        return self._step_matrix, self._step_vector
+
     # -- data ----------------------------------------------------------------------------------
 
     def observe(self, state, regressor, input_term, next_state, duration: float | None = None,

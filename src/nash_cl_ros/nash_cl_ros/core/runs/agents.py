@@ -1,7 +1,9 @@
 """What one node of the graph computes, without ROS: a single player's learner and the plant.
 
-Both advance by explicit Euler, one step per exchanged state, which is the
-discretisation ``Simulator`` uses with ``integrator="euler"``.
+Both advance by explicit Euler at run.time_step, which is the discretisation ``Simulator``
+uses with ``integrator="euler"``. A sample (an exchanged state) comes every run.sample_period,
+a whole number of those steps: the plant holds the controls over them, the player's learning
+laws take that many steps at the sample's state (core.runs.samples).
 """
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from ..learning.identifier import ExcitationSignal, IdentifierStatus
 from ..learning.learner import LearnerState, drift_regressor_at
 from ..learning.settling import SettleMeter
 from .assemble import MeasurementNoise, build_identifier, build_learner, initial_learner_state
+from .samples import LearningPass, Sample, SampleBuffer
 
 
 @dataclass
@@ -32,6 +35,7 @@ class PlayerDiagnostics:
     identifier: IdentifierStatus | None = None  # None: the player knows f
     settle_rate: float = 0.0  # the largest weight rate over the last tenth of the run so far (core.learning.settling)
     settled: bool = False
+    learning_lag: float = 0.0  # s of samples the learning pass that gave these started behind the newest (core.runs.samples)
 
 
 class PlayerAgent:
@@ -56,24 +60,38 @@ class PlayerAgent:
         self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
         self.bounds = RunBounds.of(config, [player])
         self.settle = SettleMeter(1, config.run.duration)
+        check_sampling(config, [player])
+        self.time_step = config.run.time_step
+        self.substeps = config.run.substeps  # learning steps per sample
+        self.period = config.run.period
+        self.samples = SampleBuffer()  # received, not yet learned over (learn)
 
     def observe(self, step: int, state, applied_controls, time: float | None = None) -> None:
-        """State ``step`` (at ``time``) arrived with the inputs the plant applied over the step
-        before it (all players', concatenated): one step of data for the identifier. A gap in
-        the steps (a lost state) or a missing input restarts the identifier's window. The step
-        lasted the time step h unless the states' times say otherwise (a robot's states)."""
+        """Sample ``step`` (x_k at ``time``, default step * run.sample_period) arrived with the
+        inputs the plant applied over the period before it (all players', concatenated): kept
+        for the next ``learn``, and one period of data for the identifier at once (its stack
+        decides the excitation the next control carries). A gap in the steps (a lost state) or
+        a missing input restarts the identifier's window. The period lasted run.sample_period
+        unless the states' times say otherwise (a robot's states)."""
+        state = np.array(state, dtype=float)
+        time_k = step * self.period if time is None else float(time)
         if self.identifier is None:
+            self.samples.append(Sample(int(step), time_k, state))
             return
-        state = np.asarray(state, dtype=float)
+        self._identifier_data(step, state, applied_controls, time)
+        self.samples.append(Sample(int(step), time_k, state, self.identifier.step_law()))
+
+    def _identifier_data(self, step: int, state: np.ndarray, applied_controls, time) -> None:
         last = self._last_sample
         applied = np.asarray(applied_controls, dtype=float)
         if last is not None and last[0] == step - 1 and applied.size == sum(self.game.input_dims):
             padded = self.game.pad_controls(np.split(applied, np.cumsum(self.game.input_dims)[:-1]))
-            duration = None
+            nominal = None if self.substeps == 1 else self.period  # None: the identifier's own step h
+            duration = nominal
             if time is not None and last[4] is not None:
                 elapsed = time - last[4]
-                h = self.identifier.time_step
-                duration = None if abs(elapsed - h) <= 1e-9 * h else elapsed  # the plant's own step: exactly h
+                period = self.period
+                duration = nominal if abs(elapsed - period) <= 1e-9 * period else elapsed  # the plant's own period: exact
             if duration is None or duration > 0:
                 self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state, duration,
                                         self._drift_regressor(state))
@@ -135,9 +153,49 @@ class PlayerAgent:
             u = u + self._excitation.value(time, self.identifier.probing(time))
         return u
 
+    def learn(self, all_actor, diagnostics: bool = True) -> LearningPass:
+        """Integrate eqs. CriticUpdate and ActorUpdate over every sample observed since the last
+        pass, oldest first, at run.time_step: ``substeps`` Euler steps per sample at its state,
+        with the bundle ``all_actor`` of the others' actor weights held (this player's own row
+        is always its current weights). Taken one by one after each sample (lockstep), it is
+        ``update`` step for step; taken every few samples (a lower learning rate, or a pass late
+        behind wall time), the same steps on the same data, only the others' weights are older.
+
+        A sample whose period the learning has passed (its step below ``self.step``) adds no
+        step; after a lost sample the next one is learned over the missing periods too, so the
+        learning's clock stays the samples' (``self.step`` = the next sample's step).
+        Returns the LearningPass: the samples and steps taken, how far the pass started behind
+        the newest sample, and (``diagnostics``) the PlayerDiagnostics of its last step.
+        Raises DivergedError as ``update`` does.
+        """
+        pending = self.samples.take()
+        h, S = self.time_step, self.substeps
+        lag = max(pending[-1].step - self.step, 0) if pending else 0
+        evaluation = extra = None
+        taken = steps = 0
+        for index, sample in enumerate(pending):
+            count = (sample.step + 1 - self.step) * S
+            if count <= 0:
+                continue
+            want = diagnostics and index == len(pending) - 1
+            first = self.step * S
+            for j in range(count):
+                time = (first + j) * h
+                evaluation, extra = self._euler_step(sample.state, all_actor, h, time, want and j == count - 1,
+                                                     sample.identifier_law)
+            self.step = sample.step + 1
+            self._check_learning(time + h)
+            taken, steps = taken + 1, steps + count
+        learning_pass = LearningPass(taken, steps, lag, lag * self.period)
+        if diagnostics and extra is not None:
+            learning_pass.diagnostics = self._diagnostics(evaluation, *extra)
+            learning_pass.diagnostics.learning_lag = learning_pass.lag_s
+        return learning_pass
+
     def update(self, state, all_actor, time_step: float, diagnostics: bool = True, time: float | None = None):
         """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k (taken at ``time``,
-        default step * time_step) and the bundle of step k.
+        default step * time_step) and the bundle of step k; the samples observed so far count
+        as learned over (``learn`` integrates over them instead).
 
         Returns the PlayerDiagnostics, or None with ``diagnostics=False`` (a node that
         publishes them only every few steps skips c_x, rank and ||Gamma|| in between).
@@ -146,26 +204,40 @@ class PlayerAgent:
         """
         state = np.asarray(state, dtype=float)
         time = self.step * time_step if time is None else time
+        self.samples.clear()
+        evaluation, extra = self._euler_step(state, all_actor, time_step, time, diagnostics)
+        self.step += 1
+        self._check_learning(time + time_step)
+        if not diagnostics:
+            return None
+        return self._diagnostics(evaluation, *extra)
+
+    def _euler_step(self, state: np.ndarray, all_actor, time_step: float, time: float, diagnostics: bool, law=None):
+        """W(t + h) = W(t) + h W'(x, W(t)) (and theta_hat with its law, the current one or the
+        ``law`` of a buffered sample); (the evaluation, (c_x, rank, RMS) or None)."""
         diverged = self.bounds.check_state(time, state)
         if diverged:
             raise DivergedError(diverged)
         evaluation = self._evaluate(state, all_actor)
         self.settle.observe(time, evaluation.rate.critic, evaluation.rate.actor)
+        extra = None
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
-            rms = self.learner.extrapolation_rms(evaluation)
+            extra = (cx, rank, self.learner.extrapolation_rms(evaluation))
         self.learning = self.learning.axpy(time_step, evaluation.rate)
         if self.identifier is not None:
-            self.identifier.advance(time_step)
-        self.step += 1
+            if law is None:
+                self.identifier.advance(time_step)
+            else:  # = advance(h) with the stack as it stood at the sample
+                self.identifier.theta = law[0] @ self.identifier.theta + law[1]
+        return evaluation, extra
+
+    def _check_learning(self, time: float) -> None:
         learning = self.learning
-        diverged = self.bounds.check_learning(time + time_step, learning.critic, learning.gamma, learning.actor,
+        diverged = self.bounds.check_learning(time, learning.critic, learning.gamma, learning.actor,
                                               None if self.identifier is None else self.identifier.theta)
         if diverged:
             raise DivergedError(diverged)
-        if not diagnostics:
-            return None
-        return self._diagnostics(evaluation, cx, rank, rms)
 
     def diagnostics(self, state, all_actor) -> PlayerDiagnostics:
         """The learning state as it is, without a step: the weights after ``self.step`` updates,
@@ -203,29 +275,35 @@ class PlantAgent:
     """x_{k+1} = x_k + h (f(x_k) + sum_i g_i(x_k) u_i) (eq. Dynamics, explicit Euler)."""
 
     def __init__(self, game: Game, initial_state, time_step: float, measurement_noise: float = 0.0, noise_seed: int = 0,
-                 bounds: RunBounds | None = None):
+                 bounds: RunBounds | None = None, substeps: int = 1):
         self.game = game
         self.bounds = bounds  # core.runs.divergence; None: only a non-finite state ends the run
         self.state = np.asarray(initial_state, dtype=float).copy()
         if self.state.shape != (game.state_dim,):
             raise ConfigError("run.initial_state", f"must have {game.state_dim} values, got {self.state.size}")
         self.time_step = float(time_step)
-        self.step = 0
+        self.substeps = int(substeps)  # Euler steps per sample, the controls held over them
+        if self.substeps < 1:
+            raise ConfigError("run.sample_period", f"must hold at least one run.time_step, got {substeps} steps")
+        self.step = 0  # samples
         self._noise = MeasurementNoise(measurement_noise, noise_seed, game.state_dim)
         self.measured = self._noise.measure(self.state)  # what the plant publishes for this step
         self.applied = np.zeros(0)  # the inputs applied over the last step, concatenated
 
     @property
     def time(self) -> float:
-        return self.step * self.time_step
+        return self.step * self.time_step if self.substeps == 1 else self.step * self.substeps * self.time_step
 
     def advance(self, controls) -> np.ndarray:
-        """Apply one control per player (each of its own length) for one step."""
+        """Apply one control per player (each of its own length) for one sample period: ``substeps``
+        Euler steps with the controls held (a zero-order hold, as a robot holds its command)."""
         for i, (u, m) in enumerate(zip(controls, self.game.input_dims)):
             if np.asarray(u).shape != (m,):
                 raise ConfigError("control", f"player {i + 1} must send {m} values, got {np.asarray(u).size}")
-        terms = self.game.point_terms(self.state[None, :])
-        self.state = self.state + self.time_step * self.game.state_derivative(terms, self.game.pad_controls(controls))
+        padded = self.game.pad_controls(controls)
+        for _ in range(self.substeps):
+            terms = self.game.point_terms(self.state[None, :])
+            self.state = self.state + self.time_step * self.game.state_derivative(terms, padded)
         self.applied = np.concatenate([np.asarray(u, dtype=float) for u in controls])
         self.step += 1
         self.measured = self._noise.measure(self.state)
@@ -236,3 +314,16 @@ class PlantAgent:
         elif not np.all(np.isfinite(self.state)):
             raise FloatingPointError(f"plant state became non-finite at step {self.step}")
         return self.state
+
+
+def check_sampling(config: GameConfig, players=None) -> None:
+    """Refuse what a sample period above run.time_step cannot serve: the derivative form of an
+    identifier's pairs (its Savitzky-Golay filter assumes a sample every run.time_step)."""
+    if config.run.substeps == 1:
+        return
+    for i in range(config.game.num_players) if players is None else players:
+        settings = config.players[i]
+        if settings is not None and settings.identifier.enabled and settings.identifier.pair_form == "derivative":
+            raise ConfigError(f"player_{i + 1}.learner.identifier.pair_form",
+                              "derivative needs a sample every run.time_step; with run.sample_period "
+                              f"{config.run.period:g} s use integral pairs")

@@ -3,6 +3,11 @@
 The node graph exchanges messages once per step and so integrates with explicit
 Euler; ``integrator="euler"`` here is that same discretisation step for step.
 RK4 integrates the joint ODE (plant and learners together) as a reference.
+
+With run.sample_period S times run.time_step the players sample the plant every S steps: the
+controls are held over the period (the plant still steps at run.time_step) and the learning
+laws take S steps at the sample's state (core.runs.samples), the players' actor weights current
+at every step (one process exchanges them for free; a graph holds the others' over the period).
 """
 from __future__ import annotations
 
@@ -19,6 +24,7 @@ from ..learning.identifier import ExcitationSignal, Identifier
 from ..learning.learner import Learner, LearnerState, drift_regressor_at
 from ..learning.settling import SettleMeter
 from .step_limit import check_learning_step, smaller_time_step
+from .agents import check_sampling
 from .assemble import MeasurementNoise, build_identifier, build_learner, initial_learner_state
 
 CHECK_EVERY = 8  # steps between checks of the run's bounds (core.runs.divergence), and at the last
@@ -70,6 +76,10 @@ class Simulator:
         self.identified = [s.identifier.enabled for s in config.players]
         if config.run.integrator != "euler" and (any(self.identified) or config.run.measurement_noise > 0):
             raise ConfigError("run.integrator", "the identifier and measurement noise run on the graph's explicit Euler step; use euler")
+        if config.run.integrator != "euler" and config.run.substeps > 1:
+            raise ConfigError("run.sample_period", "a sample period above run.time_step is the graph's explicit Euler "
+                                                   "sampling; use the euler integrator")
+        check_sampling(config)
         self._identifiers()  # validates every identifier's settings now, not at the first step
         # Caught before the run where it can be: an Euler step the learning laws cannot take.
         self.warnings = []
@@ -92,10 +102,11 @@ class Simulator:
         if any(self.identified) or self.config.run.measurement_noise > 0:
             return self._run_measured(duration, record_every, progress)
         run = self.config.run
-        h = run.time_step
+        h, S = run.time_step, run.substeps
         steps, every = self._steps(duration, record_every)
         state = np.array(run.initial_state, dtype=float)
         learner_state = initial_learner_state(self.config)
+        sampled = None  # S > 1: (x_k, its point terms, the controls held over the period)
         samples = {key: [] for key in SAMPLED}
         bounds, settle = RunBounds.of(self.config), SettleMeter(self.game.num_players, steps * h)
         diverged = None
@@ -108,8 +119,15 @@ class Simulator:
                 if k % CHECK_EVERY == 0 or k == steps:
                     diverged = bounds.check_state(t, state) or bounds.check_learning(
                         t, learner_state.critic, learner_state.gamma, learner_state.actor)
-                xdot, evaluation, controls = self.derivatives(t, state, learner_state)
-                if k % every == 0 or k == steps or diverged:
+                if S == 1:
+                    xdot, evaluation, controls = self.derivatives(t, state, learner_state)
+                elif k % S == 0:  # a sample: the controls at x_k, held over the period
+                    xdot, evaluation, controls = self.derivatives(t, state, learner_state)
+                    sampled = (state, self.game.point_terms(state[None, :]), controls)
+                else:  # the plant moves on under the held controls; the laws at the sample's state
+                    xdot = self.game.state_derivative(self.game.point_terms(state[None, :]), controls)
+                    evaluation = self.learner.evaluate(sampled[0], learner_state, learner_state.actor, sampled[1])
+                if k % (every * S) == 0 or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     if progress is not None:
                         progress(t, evaluation.delta[:, 0], learner_state.critic)
@@ -125,8 +143,12 @@ class Simulator:
                            settle, run.settle_tolerance)
 
     def _steps(self, duration, record_every) -> tuple[int, int]:
-        h = self.config.run.time_step
-        steps = self.config.run.num_steps if duration is None else int(round(duration / h))
+        run = self.config.run
+        h, S = run.time_step, run.substeps
+        if S == 1:
+            steps = run.num_steps if duration is None else int(round(duration / h))
+        else:  # whole sample periods
+            steps = S * (run.num_samples if duration is None else int(round(duration / run.period)))
         if steps < 1:
             raise ConfigError("run.duration", f"gives no steps at time_step {h}")
         return steps, self.config.run.record_every if record_every is None else record_every
@@ -176,7 +198,8 @@ class Simulator:
         theta_hat_{k+1} = theta_hat_k + h theta_hat'; then each identifier takes the data
         (x~_k, u_k, x~_{k+1}) of the step, as a player node does when State k+1 arrives."""
         run, game = self.config.run, self.game
-        h = run.time_step
+        h, S = run.time_step, run.substeps
+        period = None if S == 1 else run.period  # the identifier's pairs: a sample's duration (None: h)
         steps, every = self._steps(duration, record_every)
         identifiers = self._identifiers()
         excitations = [None if e is None else ExcitationSignal(self.config.players[i].identifier.excitation, i, game.input_dims[i])
@@ -203,24 +226,26 @@ class Simulator:
                     diverged = bounds.check_state(t, state) or bounds.check_learning(
                         t, learner_state.critic, learner_state.gamma, learner_state.actor,
                         [e.theta for e in distinct] if distinct else None)
-                if previous is not None:
-                    for identifier in distinct:
-                        identifier.observe(previous[0], previous[1], previous[2], measured)
-                terms = game.point_terms(measured[None, :])
-                regressor = drift_regressor_at(game.model, measured) if identified else None
-                controls = game.policy(terms, learner_state.actor)
-                if self._probed:
-                    controls = controls + np.stack([probe.signal(t, m) for probe in self.probing])
-                if identified and any([e.probing(t) for e in distinct]):
-                    controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
-                                                    for i, e in enumerate(identifiers)])
+                sample = k % S == 0
+                if sample:  # x~_k: the identifier's data of the period before, the controls of this one
+                    terms = game.point_terms(measured[None, :])
+                    regressor = drift_regressor_at(game.model, measured) if identified else None
+                    if previous is not None:
+                        for identifier in distinct:
+                            identifier.observe(previous[0], previous[1], previous[2], measured, period, regressor)
+                    controls = game.policy(terms, learner_state.actor)
+                    if self._probed:
+                        controls = controls + np.stack([probe.signal(t, m) for probe in self.probing])
+                    if identified and any([e.probing(t) for e in distinct]):
+                        controls = controls + np.stack([np.zeros(m) if e is None else _padded(excitations[i].value(t, e.probing(t)), m)
+                                                        for i, e in enumerate(identifiers)])
                 if shared is not None:  # one identifier for every identified player: its theta_hat
                     theta = shared.theta
                 else:
                     for row, i in enumerate(identified):
                         theta[row] = identifiers[i].theta
                 evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
-                if k % every == 0 or k == steps or diverged:
+                if (sample and k % (every * S) == 0) or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     status = [None if e is None else e.status() for e in identifiers]
                     samples["theta"].append(np.array([np.full(q, np.nan) if st is None else st.theta for st in status]))
@@ -231,17 +256,19 @@ class Simulator:
                 if k == steps or diverged:
                     break
                 settle.observe(t, evaluation.rate.critic, evaluation.rate.actor)
-                if noise.sigma == 0.0:  # the players measure the true state: one g u serves both
-                    effect = game.input_effect(terms, controls)
+                if sample:
+                    effect = game.input_effect(terms, controls)  # g at the measured state, as a player has it
+                if noise.sigma == 0.0 and sample:  # the players measure the true state: one g u serves both
                     state = state + h * (terms.drift[0] + effect)  # = state_derivative, term for term
                 else:
-                    effect = game.input_effect(terms, controls)  # g at the measured state, as a player has it
                     state = state + h * game.state_derivative(game.point_terms(state[None, :]), controls)
                 learner_state.flat += h * evaluation.rate.flat
                 for identifier in distinct:
                     identifier.advance(h)
-                previous = (measured, regressor, effect)
-                measured = noise.measure(state)
+                if sample:
+                    previous = (measured, regressor, effect)
+                if (k + 1) % S == 0:
+                    measured = noise.measure(state)
         trajectory = _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
                                  settle, run.settle_tolerance)
         if identified:

@@ -3,11 +3,14 @@ computes (mujoco_robot, robot_bridge, the players, the coordinator), step for st
 DDS. The measurements of docs/robots.md and their tests run it; ``test_mujoco_game`` holds it
 equal to a graph run.
 
-Per step k, as in the graph: the robot's joint state x_k (positions then velocities of the
+Per sample k, as in the graph: the robot's joint state x_k (positions then velocities of the
 joints, the bridge's ``state_fields`` of the example) at t_k (its stamp), every player observes
-it with the efforts applied over the step before, sends u_i(x_k), and updates with the bundle of
-step k; the bridge clips the stacked command to ``command_limit``, the robot clips it to its
-ctrlrange, holds it and steps ``substeps`` model timesteps.
+it with the efforts applied over the period before, sends u_i(x_k), and learns over it with the
+bundle of step k (``PlayerAgent.learn``: run.sample_period / run.time_step Euler steps of the
+laws, one at the default sample period); the bridge clips the stacked command to
+``command_limit``, the robot clips it to its ctrlrange, holds it and steps ``substeps`` model
+timesteps, which is the sample period: a robot slower than the learning step (a 20 ms model
+timestep with a 1 ms run.time_step, run.sample_period 0.02) is sampled at its own rate.
 """
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ import numpy as np
 
 from ..core.runs.agents import PlayerAgent
 from ..core.config.sections import GameConfig
+from ..core.errors import ConfigError
 from .mujoco_sim import RobotSettings, SimulatedRobot
 
 
@@ -38,11 +42,14 @@ def stamp_time(t: float) -> int:
 
 def play_lockstep(config: GameConfig, robot: RobotSettings, steps: int, command_limit: float = 0.0,
                   record_every: int = 100) -> RobotRun:
-    """``steps`` lockstep steps of the game ``config`` on the robot ``robot``."""
+    """``steps`` lockstep samples of the game ``config`` on the robot ``robot``."""
     sim = SimulatedRobot(robot)
+    period = sim.timestep * robot.substeps
+    if abs(period - config.run.period) > 1e-9 * period:
+        raise ConfigError("run.sample_period", f"must be the robot's sample period, its model timestep {sim.timestep:g} s x "
+                                               f"substeps {robot.substeps} = {period:g} s, got {config.run.period:g} s")
     game = config.game.build()
     players = [PlayerAgent(config, i, game) for i in range(game.num_players)]
-    h = config.run.time_step
     applied = np.zeros(0)
     first_ns = None
     states, applieds, history = [], [], []
@@ -63,7 +70,7 @@ def play_lockstep(config: GameConfig, robot: RobotSettings, steps: int, command_
         u = np.concatenate([p.control(x, t) for p in players])
         bundle = np.array([p.actor_weights for p in players])
         for p in players:
-            p.update(x, bundle, h, diagnostics=False)
+            p.learn(bundle, diagnostics=False)
         if command_limit > 0:
             u = np.clip(u, -command_limit, command_limit)
         sim.command(u, sim.time)

@@ -44,6 +44,7 @@ class PlayerAgent:
     def __init__(self, config: GameConfig, player: int, game: Game | None = None):
         if not 0 <= player < config.game.num_players:
             raise ConfigError("player_index", f"must be 1..{config.game.num_players}, got {player + 1}")
+        check_sampling(config, [player])
         self.config = config
         self.player = player
         self.game = game if game is not None else config.game.build()
@@ -60,7 +61,6 @@ class PlayerAgent:
         self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
         self.bounds = RunBounds.of(config, [player])
         self.settle = SettleMeter(1, config.run.duration)
-        check_sampling(config, [player])
         self.time_step = config.run.time_step
         self.substeps = config.run.substeps  # learning steps per sample
         self.period = config.run.period

@@ -1,0 +1,232 @@
+"""Learning at its own step over every sample (core.runs.samples, PlayerAgent.observe/learn):
+a pass over buffered samples is the same Euler steps as one update after each, at any sample
+period and learning rate; what it reports when it runs behind; run.sample_period."""
+import functools
+
+import numpy as np
+import pytest
+
+from nash_cl_ros.core.config.sections import load_params_file
+from nash_cl_ros.core.errors import ConfigError
+from nash_cl_ros.core.runs.agents import PlantAgent, PlayerAgent
+from nash_cl_ros.core.runs.samples import LAG_WARNING_S
+from nash_cl_ros.core.runs.simulator import Simulator
+from nash_cl_ros.core.runs.step_limit import check_graph_learning_step
+
+from helpers import TWO_PLAYER
+from test_agents import _with_identifier
+
+
+@functools.lru_cache(maxsize=None)
+def _closed_loop():
+    return Simulator(load_params_file(TWO_PLAYER, {"duration": 1.0, "record_every": 1})).run()
+
+
+def _samples(config, count):
+    """``count`` samples of the default game's closed loop (the plant's own Euler run)."""
+    trajectory = _closed_loop()
+    states = trajectory.state[:: max(1, 1000 // count)][:count]
+    applied = trajectory.controls[:count]
+    return states, applied
+
+
+def _learning(agent):
+    state = [agent.learning.critic, agent.learning.gamma, agent.learning.actor]
+    return state + ([agent.identifier.theta] if agent.identifier is not None else [])
+
+
+@pytest.mark.parametrize("sample_period", [0.001, 0.01])
+@pytest.mark.parametrize("identified", [False, True], ids=["f known", "identifier"])
+def test_a_pass_over_buffered_samples_is_the_updates_one_by_one(sample_period, identified, tmp_path):
+    path = _with_identifier(TWO_PLAYER, tmp_path) if identified else TWO_PLAYER
+    config = load_params_file(str(path), {"sample_period": sample_period, "duration": 1.0})
+    S, h = config.run.substeps, config.run.time_step
+    assert S == round(sample_period / h)
+    states, applied = _samples(config, 40)
+    bundle = np.array([[0.4, 0.1, 0.9], [0.2, 0.05, 0.45]])  # the others' weights, held over the pass
+    batched, one_by_one = PlayerAgent(config, 0), PlayerAgent(config, 0)
+    for k in range(len(states)):
+        batched.observe(k, states[k], applied[k])
+    learning_pass = batched.learn(bundle)
+    for k in range(len(states)):
+        one_by_one.observe(k, states[k], applied[k])  # the identifier's data of the period before
+        law = None if one_by_one.identifier is None else one_by_one.identifier.step_law()
+        for j in range(S):
+            one_by_one.update(states[k], bundle, h, diagnostics=False, time=(k * S + j) * h)
+        assert law is None or law[0] is one_by_one.identifier.step_law()[0]  # update advanced theta_hat with it
+    assert (learning_pass.samples, learning_pass.substeps) == (len(states), len(states) * S)
+    assert batched.step == len(states)
+    for a, b in zip(_learning(batched), _learning(one_by_one)):
+        assert np.array_equal(a, b)
+    assert not np.array_equal(batched.learning.critic, PlayerAgent(config, 0).learning.critic)  # it did learn
+
+
+def test_a_pass_every_sample_is_update_bit_for_bit():
+    """Lockstep: observe then learn after each sample is the update of step k exactly (the graph's
+    lockstep player, simulate and robot.mujoco_game rely on it)."""
+    config = load_params_file(TWO_PLAYER, {"duration": 1.0})
+    states, applied = _samples(config, 30)
+    bundle = np.array([[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]])
+    learned, updated = PlayerAgent(config, 1), PlayerAgent(config, 1)
+    for k in range(len(states)):
+        learned.observe(k, states[k], applied[k])
+        diag = learned.learn(bundle).diagnostics
+        reference = updated.update(states[k], bundle, config.run.time_step)
+        assert np.array_equal(diag.critic_weights, reference.critic_weights)
+        assert diag.bellman_error == reference.bellman_error and diag.learning_lag == 0.0
+    assert learned.step == updated.step == len(states)
+
+
+def test_a_late_pass_catches_up_and_says_how_far_behind_it_was():
+    config = load_params_file(TWO_PLAYER, {"duration": 1.0})
+    states, applied = _samples(config, 300)
+    agent = PlayerAgent(config, 0)
+    bundle = np.array([agent.actor_weights, agent.actor_weights])
+    for k in range(10):
+        agent.observe(k, states[k], applied[k])
+    first = agent.learn(bundle)
+    assert (first.samples, first.lag_samples) == (10, 9) and first.lag_s == pytest.approx(0.009)
+    assert first.warning is None and first.diagnostics.learning_lag == pytest.approx(0.009)
+    for k in range(10, 300):  # 290 ms of samples behind: more than the bound
+        agent.observe(k, states[k], applied[k])
+    late = agent.learn(bundle)
+    assert late.lag_s > LAG_WARNING_S and "0.289 s (289 samples) behind" in late.warning
+    assert late.samples == 290 and agent.step == 300  # every sample learned over, none dropped
+    assert agent.learn(bundle).samples == 0  # nothing pending
+
+
+def test_a_lost_sample_is_learned_over_by_the_next_and_an_old_one_adds_nothing():
+    config = load_params_file(TWO_PLAYER, {"duration": 1.0, "sample_period": 0.005})
+    x = np.array([0.3, -0.1])
+    agent = PlayerAgent(config, 0)
+    bundle = np.array([agent.actor_weights, agent.actor_weights])
+    for k in (0, 1, 4):  # samples 2 and 3 lost
+        agent.observe(k, x, np.zeros(2))
+    learning_pass = agent.learn(bundle)
+    assert (learning_pass.samples, learning_pass.substeps, agent.step) == (3, 5 * 5, 5)
+    agent.observe(3, x, np.zeros(2))  # a straggler from before the learning's clock
+    assert agent.learn(bundle).substeps == 0 and agent.step == 5
+
+
+def test_update_takes_the_pending_samples_as_learned():
+    config = load_params_file(TWO_PLAYER, {"duration": 1.0})
+    agent = PlayerAgent(config, 0)
+    for k in range(3):
+        agent.observe(k, [0.1, 0.2], np.zeros(2))
+    agent.update([0.1, 0.2], np.zeros((2, 3)), config.run.time_step)
+    assert agent.learn(np.zeros((2, 3))).samples == 0
+
+
+def test_the_plant_holds_the_controls_over_its_sample_period():
+    config = load_params_file(TWO_PLAYER, {"duration": 1.0})
+    game = config.game.build()
+    sampled = PlantAgent(game, [1.0, -0.5], 0.001, substeps=7)
+    stepped = PlantAgent(game, [1.0, -0.5], 0.001)
+    u = [np.array([0.3]), np.array([-0.2])]
+    sampled.advance(u)
+    for _ in range(7):
+        stepped.advance(u)
+    assert np.array_equal(sampled.state, stepped.state)
+    assert sampled.step == 1 and sampled.time == pytest.approx(0.007)
+
+
+def test_sample_period_must_be_a_whole_multiple_of_the_time_step():
+    with pytest.raises(ConfigError, match=r"run\.sample_period: must be a whole multiple of run\.time_step"):
+        load_params_file(TWO_PLAYER, {"sample_period": 0.0015})
+    with pytest.raises(ConfigError, match=r"run\.sample_period"):
+        load_params_file(TWO_PLAYER, {"sample_period": 0.0005})
+    run = load_params_file(TWO_PLAYER, {"sample_period": 0.02}).run
+    assert (run.substeps, run.num_samples, run.period) == (20, 500, 0.02)
+    default = load_params_file(TWO_PLAYER).run
+    assert (default.substeps, default.num_samples, default.period) == (1, default.num_steps, default.time_step)
+
+
+def test_the_step_check_is_on_the_time_step_not_the_sample_period():
+    """20 ms samples with a 1 ms learning step are accepted; a 20 ms learning step is refused."""
+    assert Simulator(load_params_file(TWO_PLAYER, {"sample_period": 0.02})).warnings == []
+    with pytest.raises(ConfigError, match=r"run\.time_step: the learning laws' Euler step 20 ms"):
+        Simulator(load_params_file(TWO_PLAYER, {"time_step": 0.02}))
+    # the graph's nodes exchange a state every time step so far: refused with the reason, not run wrongly
+    with pytest.raises(ConfigError, match=r"run\.sample_period: 0\.02 s: the graph's nodes sample every run\.time_step"):
+        check_graph_learning_step(load_params_file(TWO_PLAYER, {"sample_period": 0.02}))
+
+
+def test_derivative_pairs_need_a_sample_every_time_step(tmp_path):
+    import yaml
+
+    path = _with_identifier(TWO_PLAYER, tmp_path)
+    document = yaml.safe_load(path.read_text())
+    document["/**/player_2"]["ros__parameters"]["learner"]["identifier"]["pair_form"] = "derivative"
+    path.write_text(yaml.safe_dump(document))
+    config = load_params_file(str(path), {"sample_period": 0.01})
+    with pytest.raises(ConfigError, match=r"player_2\.learner\.identifier\.pair_form: derivative needs a sample"):
+        PlayerAgent(config, 1)
+    with pytest.raises(ConfigError, match="pair_form"):
+        Simulator(config)
+
+
+def _critic_error(config, critic):
+    ideal = np.array(config.game.ideal_weights, dtype=float)
+    return np.abs(np.asarray(critic) - ideal).max(axis=1)
+
+
+def _agents_run(config, learn_every=1):
+    """What a player graph computes in process: a sample every run.sample_period, each player's
+    control from its latest actor weights, a learning pass and the exchange of the weights every
+    ``learn_every`` samples (the others' weights held in between)."""
+    game = config.game.build()
+    run = config.run
+    players = [PlayerAgent(config, i, game) for i in range(game.num_players)]
+    plant = PlantAgent(game, run.initial_state, run.time_step, substeps=run.substeps)
+    bundle = np.array([p.actor_weights for p in players])
+    lags = []
+    for k in range(run.num_samples):
+        x, t = plant.measured.copy(), plant.time
+        for p in players:
+            p.observe(k, x, plant.applied, t)
+        controls = [p.control(x, t) for p in players]
+        if (k + 1) % learn_every == 0:
+            lags += [p.learn(bundle, diagnostics=False).lag_samples for p in players]
+            bundle = np.array([p.actor_weights for p in players])
+        plant.advance(controls)
+    return np.array([p.learning.critic[0] for p in players]), lags
+
+
+DURATION = 3.0  # s: the default game's critic has settled by 2.5 s (its error at 3 s is the 10 s one to 4 digits)
+
+
+@pytest.fixture(scope="module")
+def one_ms_samples():
+    config = load_params_file(TWO_PLAYER, {"duration": DURATION})
+    return config, Simulator(config).run().final_learner.critic
+
+
+def test_samples_every_10ms_learn_what_samples_every_1ms_learn(one_ms_samples):
+    """The default game sampled every 10 ms (controls held, the laws' ten 1 ms steps at the
+    sample): the critic's error against W* within 20 % of the 1 kHz run's (measured +8 %,
+    1.407e-4 against 1.306e-4 for player 1, over 10 s the same). Only the trajectory's slot of
+    the Bellman error sees the coarser samples; the extrapolation points, which carry most of
+    the learning, do not. A graph holding the others' weights over each 10 ms sample lands
+    within 2e-6 of simulate, which exchanges them at every step (measured 1.3e-6)."""
+    config, critic_1ms = one_ms_samples
+    config_10ms = load_params_file(TWO_PLAYER, {"duration": DURATION, "sample_period": 0.01})
+    trajectory = Simulator(config_10ms).run()
+    error_1ms, error_10ms = _critic_error(config, critic_1ms), _critic_error(config, trajectory.final_learner.critic)
+    assert np.all(error_1ms < 2e-4)
+    assert np.all(np.abs(error_10ms - error_1ms) <= 0.2 * error_1ms), (error_1ms, error_10ms)
+    assert trajectory.time[1] == pytest.approx(config_10ms.run.record_every * 0.01)  # record_every counts samples
+    critic_graph, _ = _agents_run(config_10ms)
+    assert np.abs(critic_graph - trajectory.final_learner.critic).max() <= 2e-6
+
+
+def test_learning_at_100hz_over_1khz_samples_learns_what_every_sample_learns(one_ms_samples):
+    """run.learning_rate 100 Hz with 1 kHz samples: each pass takes the ten buffered samples at
+    the 1 ms step, so the learning is that of every sample but for the weights exchanged (and the
+    controls' actor weights renewed) every 10 ms: critic within 1e-3 of W* (measured 1.36e-4,
+    6.8e-5 after 3 s and after 10 s, against 1.31e-4, 6.5e-5 learning every sample)."""
+    config, critic_every_sample = one_ms_samples
+    critic, lags = _agents_run(config, learn_every=10)
+    error = _critic_error(config, critic)
+    assert np.all(error <= 1e-3)
+    assert np.all(error <= 1.1 * _critic_error(config, critic_every_sample)), error
+    assert set(lags) == {9}  # each pass started nine samples behind the newest

@@ -12,6 +12,10 @@ import pytest
 
 _RECORDING_CACHE = {}
 
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: takes more than 20 s on this 2-core machine (still run)")
+
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
 

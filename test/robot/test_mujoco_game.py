@@ -16,6 +16,7 @@ import pytest
 from scipy.linalg import solve_continuous_are, solve_continuous_lyapunov
 
 from nash_cl_ros.core.config.sections import load_params_file
+from nash_cl_ros.core.errors import ConfigError
 from nash_cl_ros.core.analysis.references import quadratic_weights, solve_coupled_riccati
 from nash_cl_ros.robot.mujoco_game import play_lockstep
 from nash_cl_ros.robot.mujoco_sim import RobotSettings, linearise, load_model, rollout_costs
@@ -79,3 +80,54 @@ def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
         P_br = solve_continuous_are(A_i, B[i], Q[i] + K[[j]].T @ R[i][j] @ K[[j]], R[i][i])
         eps = J - x0 @ P_br @ x0
         assert -1e-12 <= eps <= 5e-4 * J  # measured <= 6.6e-5
+
+
+# The 1 kHz example's errors against W* (test_critic_and_identified_drift_against_mujocos_linearisation,
+# exact states; docs/robots.md): the 50 Hz robot must come within 1.5 times them.
+ONE_KHZ_CRITIC_ERROR = (0.0255, 0.0501)
+
+
+def _fifty_hz(tmp_path):
+    """The shipped arm with its model's timestep 20 ms (a robot sampled at 50 Hz), the example's
+    gains and 1 ms learning step; its identifiers' pairs on the samples the robot gives: the
+    trapezoid rule (the arm moves in continuous time between samples) over 5-sample windows
+    (0.1 s; the example's 50 samples would be 1 s at 50 Hz)."""
+    import yaml
+
+    model = tmp_path / "two_link_arm_50hz.xml"
+    model.write_text(Path(ARM).read_text().replace('timestep="0.001"', 'timestep="0.02"'))
+    document = yaml.safe_load(CONFIG.read_text())
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.02
+    for i in (1, 2):
+        document[f"/**/player_{i}"]["ros__parameters"]["learner"]["identifier"].update(quadrature="trapezoid", window=5)
+    params = tmp_path / "robot_two_link_arm_50hz.yaml"
+    params.write_text(yaml.safe_dump(document, sort_keys=False))
+    config = load_params_file(str(params))
+    robot = RobotSettings.from_values({"model_file": str(model), "joints": JOINTS,
+                                       "initial_positions": list(config.run.initial_state[:2])})
+    return config, robot
+
+
+@pytest.mark.slow  # 10 s of the arm: about 15 s on an idle 2-core machine, 30-60 s on a busy one
+def test_a_50hz_robot_learns_with_the_1ms_learning_step(tmp_path):
+    """Samples every 20 ms, each 20 steps of the laws at 1 ms: critic 1.6 %, 3.8 % off W*
+    (measured; the 1 kHz example 2.6 %, 5.0 %), A 0.41 % off. With the example's identifier
+    verbatim (rectangle sums, 50-sample windows) it learned only to 18 %, 26 % (A 2.1 %)."""
+    config, robot = _fifty_hz(tmp_path)
+    assert (config.run.time_step, config.run.substeps, config.run.num_samples) == (0.001, 20, 500)
+    run = play_lockstep(config, robot, config.run.num_samples, command_limit=5.0)
+    lin = linearise(load_model(ARM), JOINTS)
+    game = config.game.build()
+    nash = solve_coupled_riccati(lin.A, [lin.B[:, :1], lin.B[:, 1:]], game.state_costs, game.input_costs)
+    for i in range(2):
+        ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
+        error = np.abs(run.critic[i] - ideal).max() / np.abs(ideal).max()
+        assert error <= 1.5 * ONE_KHZ_CRITIC_ERROR[i], (i, error)
+        assert np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() <= 0.01 * np.abs(lin.A).max()  # measured 0.41 %
+    assert len(run.states) == 501 and np.all(np.abs(run.states[-1]) < 1e-3)  # one state per 20 ms, settled
+
+
+def test_the_sample_period_must_be_the_robots(tmp_path):
+    config, robot = _fifty_hz(tmp_path)
+    with pytest.raises(ConfigError, match=r"run\.sample_period: must be the robot's sample period.*0\.02 s, got 0\.001 s"):
+        play_lockstep(load_params_file(str(CONFIG)), robot, 1)

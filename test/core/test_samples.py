@@ -151,6 +151,13 @@ def test_the_step_check_is_on_the_time_step_not_the_sample_period():
         check_graph_learning_step(load_params_file(TWO_PLAYER, {"sample_period": 0.02}))
 
 
+def test_a_sweep_simulates_a_longer_sample_period_on_its_own():
+    from nash_cl_ros.core.runs.batched import batch_key
+
+    assert batch_key(load_params_file(TWO_PLAYER)) is not None
+    assert batch_key(load_params_file(TWO_PLAYER, {"sample_period": 0.01})) is None  # the serial simulator samples
+
+
 def test_derivative_pairs_need_a_sample_every_time_step(tmp_path):
     import yaml
 

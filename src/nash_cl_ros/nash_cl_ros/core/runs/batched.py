@@ -81,9 +81,10 @@ def _rowdot(a, b):
 
 def batch_key(config: GameConfig):
     """Runs with equal keys can form one batch; None: this run is simulated on its own
-    (identifier, measurement noise or RK4)."""
+    (identifier, measurement noise, RK4 or a sample period above the time step)."""
     run = config.run
-    if run.integrator != "euler" or run.measurement_noise > 0 or any(s.identifier.enabled for s in config.players):
+    if run.integrator != "euler" or run.measurement_noise > 0 or run.substeps > 1 \
+            or any(s.identifier.enabled for s in config.players):
         return None
     points = tuple(len(s.extrapolation.build(config.game.state_dim)) for s in config.players)
     return (run.time_step, run.num_steps, run.record_every, points)

@@ -108,7 +108,7 @@ def _fifty_hz(tmp_path):
     return config, robot
 
 
-@pytest.mark.slow  # 10 s of the arm: about 15 s on an idle 2-core machine, 30-60 s on a busy one
+@pytest.mark.slow  # 10 s of the arm: 8 s on this 2-core machine when quiet, 24 s and more under load
 def test_a_50hz_robot_learns_with_the_1ms_learning_step(tmp_path):
     """Samples every 20 ms, each 20 steps of the laws at 1 ms: critic 1.6 %, 3.8 % off W*
     (measured; the 1 kHz example 2.6 %, 5.0 %), A 0.41 % off. With the example's identifier

@@ -74,6 +74,8 @@ def test_a_pass_every_sample_is_update_bit_for_bit():
         reference = updated.update(states[k], bundle, config.run.time_step)
         assert np.array_equal(diag.critic_weights, reference.critic_weights)
         assert diag.bellman_error == reference.bellman_error and diag.learning_lag == 0.0
+        assert (diag.cx, diag.rank, diag.bellman_error_extrapolation_rms) == \
+            (reference.cx, reference.rank, reference.bellman_error_extrapolation_rms)
     assert learned.step == updated.step == len(states)
 
 

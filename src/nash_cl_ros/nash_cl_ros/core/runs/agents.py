@@ -171,24 +171,23 @@ class PlayerAgent:
         pending = self.samples.take()
         h, S = self.time_step, self.substeps
         lag = max(pending[-1].step - self.step, 0) if pending else 0
-        evaluation = extra = None
+        evaluation = None
         taken = steps = 0
-        for index, sample in enumerate(pending):
+        for sample in pending:
             count = (sample.step + 1 - self.step) * S
             if count <= 0:
                 continue
-            want = diagnostics and index == len(pending) - 1
             first = self.step * S
             for j in range(count):
                 time = (first + j) * h
-                evaluation, extra = self._euler_step(sample.state, all_actor, h, time, want and j == count - 1,
-                                                     sample.identifier_law)
+                evaluation, _ = self._euler_step(sample.state, all_actor, h, time, False, sample.identifier_law)
             self.step = sample.step + 1
             self._check_learning(time + h)
             taken, steps = taken + 1, steps + count
         learning_pass = LearningPass(taken, steps, lag, lag * self.period)
-        if diagnostics and extra is not None:
-            learning_pass.diagnostics = self._diagnostics(evaluation, *extra)
+        if diagnostics and evaluation is not None:  # c_x, rank and RMS of the last step's evaluation
+            cx, rank = self.learner.assumption1(evaluation)
+            learning_pass.diagnostics = self._diagnostics(evaluation, cx, rank, self.learner.extrapolation_rms(evaluation))
             learning_pass.diagnostics.learning_lag = learning_pass.lag_s
         return learning_pass
 

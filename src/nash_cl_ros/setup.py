@@ -26,6 +26,7 @@ setup(
             "mujoco_robot = nash_cl_ros.robot.mujoco_robot_node:main",
             "recorder = nash_cl_ros.recording.recorder_node:main",
             "replay = nash_cl_ros.recording.replay_node:main",
+            "host = nash_cl_ros.graph.process:main",
         ],
     },
 )

@@ -1,9 +1,10 @@
-"""The Finisher's spin loop in realtime: Jazzy's EventsExecutor, which realtime nodes now spin
-too, was seen to raise "Unable to convert call argument" (a RuntimeError) from spin_once in a
-timer-driven player while a peer was killed. That is a lost message, never the node's end."""
+"""The runner's spin loop (graph.process.spin) in realtime: Jazzy's EventsExecutor, which
+realtime nodes now spin too, was seen to raise "Unable to convert call argument" (a
+RuntimeError) from spin_once in a timer-driven player while a peer was killed. That is a lost
+message, never the node's end. And the Finisher's one acknowledgement budget."""
 import pytest
 
-from nash_cl_ros.graph import node_util
+from nash_cl_ros.graph import lifecycle, process
 
 
 class _Context:
@@ -20,15 +21,16 @@ class _Logger:
 
 
 class _Node:
-    def __init__(self):
+    def __init__(self, name="player_1"):
         self.context = _Context()
         self.logger = _Logger()
+        self.name = name
 
     def get_logger(self):
         return self.logger
 
     def get_name(self):
-        return "player_1"
+        return self.name
 
 
 class _RaisingExecutor:
@@ -36,12 +38,13 @@ class _RaisingExecutor:
 
     def __init__(self, finisher, fails):
         self.finisher, self.fails, self.spins = finisher, fails, 0
+        self.nodes = []
 
     def add_node(self, node):
-        pass
+        self.nodes.append(node)
 
     def remove_node(self, node):
-        pass
+        self.nodes.remove(node)
 
     def spin_once(self, timeout_sec=None):
         self.spins += 1
@@ -52,27 +55,83 @@ class _RaisingExecutor:
 
 def test_the_events_executor_is_the_default_in_realtime_too(monkeypatch):
     monkeypatch.delenv("NASH_CL_EXECUTOR", raising=False)
-    executor = node_util.make_executor(None, events=False)
+    executor = lifecycle.make_executor(None)
     assert type(executor).__name__ == "EventsExecutor"
 
 
-def test_a_take_error_is_counted_as_lost_and_the_spin_goes_on(monkeypatch):
+def test_a_take_error_is_counted_as_lost_and_the_spin_goes_on():
     lost = []
     node = _Node()
-    finisher = node_util.Finisher(node, events_executor=False, on_take_error=lambda: lost.append(1))
-    executor = _RaisingExecutor(finisher, fails=5)
-    monkeypatch.setattr(node_util, "make_executor", lambda context, events: executor)
-    assert finisher.spin() == 0
-    assert len(lost) == 5 and finisher.take_errors == 5
+    node.finisher = lifecycle.Finisher(node, lockstep=False, on_take_error=lambda: lost.append(1))
+    executor = _RaisingExecutor(node.finisher, fails=5)
+    assert process.spin([node], lifecycle.StopRequest(), executor) == 0
+    assert len(lost) == 5 and node.finisher.take_errors == 5
     assert len(node.logger.warnings) == 3  # the first three are logged
+    assert executor.nodes == []  # every node taken off the executor at the end
 
 
-def test_in_lockstep_a_take_error_ends_the_node(monkeypatch):
+def test_in_lockstep_a_take_error_ends_the_node():
     node = _Node()
-    finisher = node_util.Finisher(node, events_executor=False)
-    monkeypatch.setattr(node_util, "make_executor", lambda context, events: _RaisingExecutor(finisher, fails=1))
+    node.finisher = lifecycle.Finisher(node, lockstep=False)
     with pytest.raises(RuntimeError):
-        finisher.spin()
+        process.spin([node], lifecycle.StopRequest(), _RaisingExecutor(node.finisher, fails=1))
+
+
+def test_a_take_error_is_tolerated_only_if_every_hosted_node_tolerates_it():
+    tolerant, strict = _Node("player_1"), _Node("coordinator")
+    tolerant.finisher = lifecycle.Finisher(tolerant, lockstep=False, on_take_error=lambda: None)
+    strict.finisher = lifecycle.Finisher(strict, lockstep=False)
+    with pytest.raises(RuntimeError):
+        process.spin([tolerant, strict], lifecycle.StopRequest(), _RaisingExecutor(tolerant.finisher, fails=1))
+
+
+class _FinishingExecutor(_RaisingExecutor):
+    """Each spin finishes the next of ``codes`` (one per hosted node, in order)."""
+
+    def __init__(self, nodes, codes):
+        super().__init__(None, 0)
+        self.pending = list(zip(nodes, codes))
+
+    def spin_once(self, timeout_sec=None):
+        self.spins += 1
+        if self.pending:
+            node, code = self.pending.pop(0)
+            node.finisher.finish(code)
+
+
+def test_the_loop_runs_until_every_hosted_node_is_done():
+    nodes = [_Node(name) for name in ("plant", "coordinator", "player_1")]
+    for node in nodes:
+        node.finisher = lifecycle.Finisher(node, lockstep=False)
+    executor = _FinishingExecutor(nodes, [0, 0, 0])
+    assert process.spin(nodes, lifecycle.StopRequest(), executor) == 0
+    assert executor.spins == 3 and all(node.finisher.done for node in nodes)
+
+
+def test_one_failing_node_ends_all_and_is_named():
+    nodes = [_Node(name) for name in ("plant", "player_1", "player_2")]
+    for node in nodes:
+        node.finisher = lifecycle.Finisher(node, lockstep=False)
+        node.logger.error = node.logger.warnings.append  # the error line, kept like the warnings
+    executor = _FinishingExecutor(nodes, [0, 1, 0])
+    assert process.spin(nodes, lifecycle.StopRequest(), executor) == 1
+    assert executor.spins == 2 and not nodes[2].finisher.done  # player_2 was never waited for
+    assert nodes[1].logger.warnings == ["player_1 ended with exit code 1; the process stops its other 2 node(s)"]
+
+
+def test_a_stop_request_ends_the_loop_and_runs_each_on_stop():
+    stop = lifecycle.StopRequest()
+    node = _Node("robot_bridge")  # no finisher: runs until the stop
+    stopped = []
+    node.on_stop = lambda spin_once, request: stopped.append(request.hurry)
+    executor = _RaisingExecutor(None, 0)
+    executor.spin_once = lambda timeout_sec=None: stop()
+    assert process.spin([node], stop, executor) == 0
+    assert stopped == [False]  # a first SIGINT: a drained stop
+    import signal
+
+    stop(signal.SIGTERM)
+    assert stop.hurry
 
 
 SUBSCRIBER = r"""
@@ -114,7 +173,7 @@ def test_one_acknowledgement_budget_for_all_publishers_when_a_peer_is_frozen(ros
         peer.send_signal(signal.SIGSTOP)
         for publisher in publishers:
             publisher.publish(Float64(data=1.0))
-        finisher = node_util.Finisher(node, ack_timeout=0.5, events_executor=False)
+        finisher = lifecycle.Finisher(node, ack_timeout=0.5, lockstep=False)
         started = time.monotonic()
         finisher.finish(0, publishers)
         elapsed = time.monotonic() - started

@@ -1,4 +1,4 @@
-"""node_util.batch_scheduling: every thread of the process goes under SCHED_BATCH (lockstep
+"""lifecycle.batch_scheduling: every thread of the process goes under SCHED_BATCH (lockstep
 nodes), unless NASH_CL_SCHED=other; checked in a process of its own."""
 import os
 import subprocess
@@ -8,7 +8,7 @@ import pytest
 
 CHECK = r"""
 import os, threading
-from nash_cl_ros.graph.node_util import batch_scheduling
+from nash_cl_ros.graph.lifecycle import batch_scheduling
 ready, stop = threading.Event(), threading.Event()
 worker = threading.Thread(target=lambda: (ready.set(), stop.wait()))
 worker.start(); ready.wait()

@@ -38,7 +38,8 @@ from .core.results.progress import ProgressLine, progress_text
 from .core.runs.step_limit import check_graph_learning_step
 from .core.results.summary import format_table, summarize, unsettled_warning, write_json
 from .graph.dds import use_discovery, use_graph_profiles
-from .graph.node_util import DIVERGED_EXIT, sequence_number, subscribe_with_info
+from .graph.lifecycle import DIVERGED_EXIT
+from .graph.messages import sequence_number, subscribe_with_info
 from .graph.run_options import RunOptions, add_run_options
 
 
@@ -141,7 +142,7 @@ class Child:
         return "\n".join(f"  {self.name}| {line}" for line in text[-lines:])
 
     def dump_stacks(self) -> None:
-        """Ask the node for its Python stacks (faulthandler on SIGUSR1, see params.run_node)."""
+        """Ask the node for its Python stacks (faulthandler on SIGUSR1, see graph.process)."""
         try:
             os.kill(self.process.pid, signal.SIGUSR1)
             time.sleep(0.2)

@@ -192,7 +192,7 @@ def message_class(name: str):
 # -- (a) filling a message, as the nodes do -----------------------------------------------------------------
 def fillers(name: str, clock):
     """(new, reused) functions (values -> message), each as a node would fill its message."""
-    from ..graph.node_util import doubles, stamp
+    from ..graph.messages import doubles, stamp
 
     cls = message_class(name)
     field = ARRAY_FIELD[name]
@@ -262,7 +262,7 @@ def med(values) -> float:
 
 def part_fill(clock, loops: int, repeats: int) -> dict:
     print(f"\n(a) filling a message: a new one per message vs the node's reused one (header stamp, step, arrays via "
-          f"node_util.doubles); µs per message, median of {repeats} interleaved repetitions of {loops}")
+          f"messages.doubles); µs per message, median of {repeats} interleaved repetitions of {loops}")
     print(f"{'type':<20} {'new':>8} {'reused':>8} {'reused/new':>11}")
     result = {}
     for name in TYPES:
@@ -345,7 +345,7 @@ import rclpy
 from rclpy.node import Node
 from nash_cl_ros.bench.messages import TYPES, CDR, message_class, echo_topics
 from nash_cl_ros.graph import topics
-from nash_cl_ros.graph.node_util import make_executor
+from nash_cl_ros.graph.lifecycle import make_executor
 rclpy.init()
 node = Node("bench_messages_echo")
 for name in TYPES:
@@ -445,7 +445,7 @@ def part_dds(round_trips: int, burst: int, repeats: int) -> dict:
     from rclpy.node import Node
 
     from ..graph.dds import use_graph_profiles
-    from ..graph.node_util import make_executor
+    from ..graph.lifecycle import make_executor
     from .graph import _domain
 
     domain = _domain(97)

@@ -14,7 +14,7 @@ from typing import Iterator
 import numpy as np
 
 from ..core.runs.agents import PlantAgent, PlayerAgent
-from ..graph.node_util import fill_diagnostics
+from ..graph.messages import fill_diagnostics
 from ..graph.topics import ACTOR_WEIGHTS, BUNDLE, CLOCK, CONTROL, DIAGNOSTICS, GRAPH_TOPICS, STATE, STATUS
 
 

@@ -2,8 +2,10 @@
 
 Here live one module per node (``plant_node``, ``player_node``, ``coordinator_node``), the topic
 contract and its QoS profiles (``topics``), the declaration and validation of ROS parameters
-(``params``), small node helpers (``node_util``: message conversion, executors, scheduling,
-the stop flag) and the bounded teardown (``teardown``). A player's path from state to control:
+(``params``), message helpers (``messages``), the input guard (``input_guard``), a node's
+life (``lifecycle``: executor, scheduling, stop request, peer wait, finish, exit codes), the one
+node runner that hosts one node or several in a process (``process``) and the bounded teardown
+(``teardown``). A player's path from state to control:
 ``player_node.PlayerNode`` takes ``State`` → ``core.runs.agents.PlayerAgent.control`` (eq. Vu) →
 ``Control``; its learning step is ``PlayerAgent.update`` (``core.learning.learner``).
 

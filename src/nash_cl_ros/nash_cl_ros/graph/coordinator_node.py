@@ -16,7 +16,6 @@ local, depth 1) so a restarted player can resume from it.
 """
 from __future__ import annotations
 
-import sys
 from array import array
 
 import numpy as np
@@ -25,14 +24,18 @@ from rclpy.node import Node
 
 from . import topics
 from . import message_checks as checks
-from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
-    subscribe_with_info
-from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
+from .input_guard import InputGuard
+from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
+from .messages import doubles, now_ns, stamp, subscribe_with_info
+from .process import run_node
+from .params import declare_game_config, declare_node_parameter, declare_peer_wait, warn_unused_overrides
 
 
 class CoordinatorNode(Node):
-    def __init__(self):
-        super().__init__("coordinator")
+    def __init__(self, node_name: str = "coordinator", **kwargs):
+        # kwargs as rclpy's Node takes them (namespace, cli_args, parameter_overrides,
+        # use_global_arguments): graph.process hosts several nodes in one process that way.
+        super().__init__(node_name, **kwargs)
         self.config = declare_game_config(self)
         self.stale_timeout = declare_node_parameter(
             self, "stale_timeout", 1.0, "Seconds without weights after which a player is reported stale.", 0.0, 3600.0)
@@ -68,7 +71,7 @@ class CoordinatorNode(Node):
         self.max_step_jump = declare_node_parameter(
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: weights or a state more than this many steps past the newest taken are refused.", 1, 2 ** 62)
-        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
+        self.finisher = Finisher(self, lockstep=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
 
         self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.hot_qos(self.realtime))
@@ -337,12 +340,9 @@ class CoordinatorNode(Node):
         if self.state not in ("finished", "diverged"):
             self._publish_status()
 
-    def run(self) -> int:
-        return self.finisher.spin()
-
 
 def main(args=None):
-    sys.exit(run_node(CoordinatorNode, args, "coordinator"))
+    run_node(CoordinatorNode, args, "coordinator")
 
 
 if __name__ == "__main__":

@@ -15,10 +15,6 @@ names the parameter), and only then declared with ``ignore_override=True``.
 from __future__ import annotations
 
 import math
-import os
-import re
-import sys
-import time
 from dataclasses import dataclass
 from typing import Optional
 
@@ -241,7 +237,7 @@ def _num_players(overrides: dict) -> int:
 
 def _name_the_node(function):
     """A ConfigError raised while a node is being built carries the node's logger name
-    (``nash_cl.player_1``): run_node has no node then, but its one-line message names it."""
+    (``nash_cl.player_1``): graph.process has no node then, but its one-line message names it."""
     import functools
 
     @functools.wraps(function)
@@ -310,9 +306,23 @@ def warn_unused_overrides(node) -> None:
 
 
 @_name_the_node
-def declare_node_parameter(node, name: str, default, description: str, low=None, high=None, read_only=True):
-    """A node-specific parameter (player_index, expected_subscribers, ...) with a descriptor."""
-    kind = {bool: "bool", int: "integer", float: "double", str: "string"}[type(default)]
+def declare_node_parameter(node, name: str, default, description: str, low=None, high=None, read_only=True,
+                           dynamic_typing=False):
+    """A node-specific parameter (player_index, expected_subscribers, ...) with a descriptor.
+
+    A bool, int, float or str ``default`` fixes the type (an override is coerced to it); any
+    other default (a list, a ``Parameter.Type`` for "unset", None) and ``dynamic_typing``
+    (a float that takes integers too) leave the type to rclpy, whose refusal becomes a
+    ConfigError naming the parameter."""
+    kind = {bool: "bool", int: "integer", float: "double", str: "string"}.get(type(default))
+    if kind is None or dynamic_typing:
+        from rclpy.exceptions import InvalidParameterTypeException
+
+        descriptor = ParameterDescriptor(description=description, read_only=read_only, dynamic_typing=dynamic_typing)
+        try:
+            return node.declare_parameter(name, default, descriptor).value
+        except InvalidParameterTypeException as exc:
+            raise ConfigError(name, f"has the wrong type ({str(exc).split(':')[0]})") from None
     overrides = _overrides(node)
     value = _coerce(name, kind, overrides[name].value) if name in overrides else default
     spec = Spec(name, kind, description, default, low, high, read_only)
@@ -320,12 +330,6 @@ def declare_node_parameter(node, name: str, default, description: str, low=None,
         raise ConfigError(name, f"must be in [{low}, {high}], got {value}")
     node.declare_parameter(name, value, _descriptor(spec, name), ignore_override=True)
     return value
-
-
-def _rcl_reason(exc) -> str:
-    """rcl's error text without its C source locations (', at /path/file.c:123')."""
-    text = str(exc).replace("failed to initialize rcl: ", "")
-    return re.sub(r", at [^,]*\.c:\d+", "", text).strip()
 
 
 def _params_file_problem(args) -> Optional[str]:
@@ -358,70 +362,3 @@ def _params_file_problem(args) -> Optional[str]:
                 if found:
                     return f"{path}: {found}"
     return None
-
-
-def run_node(factory, args=None, name: str = "nash_cl") -> int:
-    """rclpy.init, build the node, spin it until it finishes; exit code 2 on a ConfigError.
-
-    A bad configuration ends the process with one line naming the parameter and no
-    traceback: that is what a user reads when ``ros2 run`` refuses a params file.
-    """
-    import faulthandler
-    import signal
-
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
-    from rclpy.signals import SignalHandlerOptions
-
-    from .dds import use_discovery, use_graph_profiles
-    from .node_util import STOP
-    from .run_options import parse_node_argv
-    from .teardown import shut_down
-
-    use_graph_profiles()
-    # The shared run options (--duration, --hosts, ...) become ROS arguments and the
-    # discovery range before rclpy starts; argparse exits 2 with its usage on a bad one.
-    argv, options = parse_node_argv(list(sys.argv if args is None else args), name)
-    discovery = use_discovery(options.hosts)
-
-    # SIGUSR1 dumps every thread's Python stack into the node's log: the launcher sends it to
-    # a node that does not exit after the run finished, before stopping it.
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
-    faulthandler.enable(all_threads=True)  # a crash (SIGSEGV, SIGABRT) leaves the stacks there too
-    # Signals set a flag that the spin loop sees (node_util.StopRequest), instead of rclpy's
-    # handler shutting the context down under the executor.
-    problem = _params_file_problem(argv)
-    if problem:
-        print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file {problem}", file=sys.stderr, flush=True)
-        return 2
-    try:
-        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.UnknownROSArgsError as exc:
-        print(f"[FATAL] [{time.time():.9f}] [{name}]: unknown arguments {_rcl_reason(exc)} (run options: --help)",
-              file=sys.stderr, flush=True)
-        return 2
-    except _rclpy.RCLError as exc:  # rcl's own YAML parser refused the params file
-        print(f"[FATAL] [{time.time():.9f}] [{name}]: bad params file: {_rcl_reason(exc)}", file=sys.stderr, flush=True)
-        return 2
-    signal.signal(signal.SIGINT, STOP)
-    signal.signal(signal.SIGTERM, STOP)
-    node = None
-    code = 1  # an unexpected exception on its way out
-    try:
-        node = factory()
-        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
-        code = int(node.run() or 0)
-    except ConfigError as exc:
-        logger = getattr(exc, "logger_name", None) or (name if node is None else node.get_logger().name)
-        rclpy.logging.get_logger(logger).fatal(f"bad parameter {exc}")
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        shut_down(node, code)
-    # Everything is published, acknowledged and torn down: skip the interpreter's own
-    # finalisation of rclpy, numpy and the modules (about 0.3 s of every node's exit here).
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)

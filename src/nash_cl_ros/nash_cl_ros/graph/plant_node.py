@@ -13,7 +13,6 @@ Leave the plant out when a real robot (or robot_bridge) publishes ``state``.
 """
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
@@ -25,17 +24,21 @@ from . import topics
 from ..core.runs.agents import PlantAgent
 from ..core.runs.divergence import DivergedError, RunBounds
 from . import message_checks as checks
-from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, doubles, now_ns, stamp, \
-    subscribe_with_info
-from .params import declare_game_config, declare_node_parameter, declare_peer_wait, run_node, warn_unused_overrides
+from .input_guard import InputGuard
+from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
+from .messages import doubles, now_ns, stamp, subscribe_with_info
+from .process import run_node
+from .params import declare_game_config, declare_node_parameter, declare_peer_wait, warn_unused_overrides
 
 
 DIVERGED_WAIT_S = 5.0  # after its state left its bound, the plant waits this long for "diverged"
 
 
 class PlantNode(Node):
-    def __init__(self):
-        super().__init__("plant")
+    def __init__(self, node_name: str = "plant", **kwargs):
+        # kwargs as rclpy's Node takes them (namespace, cli_args, parameter_overrides,
+        # use_global_arguments): graph.process hosts several nodes in one process that way.
+        super().__init__(node_name, **kwargs)
         self.config = declare_game_config(self)
         game = self.config.game
         self.num_players = game.num_players
@@ -73,7 +76,7 @@ class PlantNode(Node):
             self, "max_step_jump", checks.DEFAULT_MAX_STEP_JUMP,
             "Realtime: a control more than this many steps past the newest one of its player is refused.", 1, 2 ** 62)
         self.control_steps = [None] * self.num_players  # realtime: step of each player's latest control
-        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
+        self.finisher = Finisher(self, lockstep=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(self.realtime))
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
@@ -84,6 +87,8 @@ class PlantNode(Node):
                             topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
+        self.diverged = None  # the core.runs.divergence.Divergence of the state, once it left its bound
+        self.diverged_wall = None
         # Made here, not in the callback that finds a divergence (entities made inside a callback
         # change the executor's wait set under it): idle until then.
         self.create_timer(0.5, self._check_diverged_wait)
@@ -187,8 +192,6 @@ class PlantNode(Node):
         if self.diverged is None:
             self._advance()
 
-    diverged = None  # the core.runs.divergence.Divergence of the state, once it left its bound
-
     def _advance(self):
         """One step and its State. A state beyond run.state_bound is still published (the players
         see it, and the one that takes it says "diverged" through the coordinator), then the plant
@@ -236,12 +239,9 @@ class PlantNode(Node):
         )
         self.finisher.finish(0, [self.state_pub])
 
-    def run(self) -> int:
-        return self.finisher.spin()
-
 
 def main(args=None):
-    sys.exit(run_node(PlantNode, args, "plant"))
+    run_node(PlantNode, args, "plant")
 
 
 if __name__ == "__main__":

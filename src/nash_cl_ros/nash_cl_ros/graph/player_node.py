@@ -17,7 +17,7 @@ Gains learner.eta_c1|eta_c2|eta_a1|eta_a2|beta|nu|gamma_max may be changed at ru
 """
 from __future__ import annotations
 
-import sys
+import functools
 from dataclasses import replace
 
 import numpy as np
@@ -33,15 +33,19 @@ from ..core.runs.step_limit import check_graph_learning_step
 from ..core.errors import ConfigError
 from ..core.learning.identifier import identifier_warnings
 from . import message_checks as checks
-from .node_util import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, InputGuard, PeerWait, divergence_msg, doubles, now_ns, \
-    fill_diagnostics, stamp, subscribe_with_info
-from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, run_node, \
+from .input_guard import InputGuard
+from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
+from .messages import divergence_msg, doubles, now_ns, fill_diagnostics, stamp, subscribe_with_info
+from .process import run_node
+from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, \
     warn_unused_overrides
 
 
 class PlayerNode(Node):
-    def __init__(self):
-        super().__init__("player")
+    def __init__(self, node_name: str = "player", **kwargs):
+        # kwargs as rclpy's Node takes them (namespace, cli_args, parameter_overrides,
+        # use_global_arguments): graph.process hosts several nodes in one process that way.
+        super().__init__(node_name, **kwargs)
         index = declare_node_parameter(self, "player_index", 1, "This player's number i, 1..N.", 1, 1000)
         self.index = index
         self.config = declare_game_config(self, index - 1)
@@ -74,7 +78,7 @@ class PlayerNode(Node):
             "Realtime: a state or bundle more than this many steps past the last one taken is refused.", 1, 2 ** 62)
         self.guard = InputGuard(self)
         self.n, self.m_total = game.state_dim, sum(game.input_dims)
-        self.finisher = Finisher(self, events_executor=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
+        self.finisher = Finisher(self, lockstep=not self.realtime, on_take_error=self._on_lost if self.realtime else None)
         self.clock = self.get_clock()
 
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.hot_qos(self.realtime))
@@ -87,6 +91,12 @@ class PlayerNode(Node):
         self.weights_msg = ActorWeights(player=index)
         self.weights_msg.header.frame_id = self.frame_id
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.seen = {"state": False, "bundle": False}  # a first state / bundle has arrived (PeerWait)
+        self.control_step = -1  # the step of the last control sent
+        self.game_state = None  # the coordinator's newest GameStatus.state
+        self.count_pending = False  # started from the initial weights into a running game (see _continue_count)
+        # Realtime: the update every learn_every-th tick (run.learning_rate); lockstep: every step.
+        self.learn_every = run.learning_every if self.realtime else 1
 
         if self.realtime:
             self.joined = False
@@ -94,14 +104,15 @@ class PlayerNode(Node):
             self.latest_state = None
             self.latest_bundle = None
             self.late_ns = int(1.5e9 / run.rate)
-            # run.learning_rate: the update (and the weights it sends) every learn_every-th tick,
-            # integrating over the ticks since the last one; a bundle comes once per update.
-            self.learn_every = run.learning_every
+            # The update (and the weights it sends) every learn_every-th tick integrates over the
+            # ticks since the last one; a bundle comes once per update.
             self.bundle_late_ns = self.late_ns * self.learn_every
             self.ticks = 0
             # Latest value: a reader that was cut off or is slow gets the newest, not a backlog.
-            self.create_subscription(State, topics.STATE, self._on_state_rt, topics.realtime_reader_qos())
-            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, self._on_bundle_rt, topics.realtime_reader_qos())
+            self.create_subscription(State, topics.STATE, functools.partial(self._on_latest, "state"),
+                                     topics.realtime_reader_qos())
+            self.create_subscription(ActorWeightsBundle, topics.BUNDLE, functools.partial(self._on_latest, "bundle"),
+                                     topics.realtime_reader_qos())
             self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
                                      topics.CHECKPOINT_QOS)
             self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
@@ -124,15 +135,13 @@ class PlayerNode(Node):
             f"{int(self.agent.learner.num_points[0])} extrapolation points"
         )
 
-    state_seen = bundle_seen = False  # a first state / bundle has arrived (PeerWait)
-
     def _awaited(self):
         """What this player still waits for at start-up (PeerWait), or None."""
         missing = []
-        if not self.state_seen:
+        if not self.seen["state"]:
             missing.append(f"the first state on {self.resolve_topic_name(topics.STATE)} (from the plant, which waits "
                            "for all its subscribers, or a robot_bridge)")
-        if not self.bundle_seen:
+        if not self.seen["bundle"]:
             missing.append(f"the first actor weights bundle on {self.resolve_topic_name(topics.BUNDLE)} (from the coordinator)")
         return " and ".join(missing) or None
 
@@ -164,7 +173,7 @@ class PlayerNode(Node):
         if msg.step >= self.agent.step and self._window_refused(msg.step, "state"):
             return
         self.guard.source_took(topics.STATE, info)
-        self.state_seen = True
+        self.seen["state"] = True
         if msg.step >= self.agent.step:
             held = self.states.get(msg.step)
             if held is not None:  # a second State for a step: the first one stays
@@ -180,7 +189,7 @@ class PlayerNode(Node):
         if msg.step >= self.agent.step and self._window_refused(msg.step, "actor_weights_bundle"):
             return
         self.guard.source_took(topics.BUNDLE, info)
-        self.bundle_seen = True
+        self.seen["bundle"] = True
         if msg.step >= self.agent.step:
             if msg.step in self.bundles:
                 if not np.array_equal(self.bundles[msg.step].ravel(), np.frombuffer(msg.actor_weights, dtype=float)):
@@ -207,8 +216,6 @@ class PlayerNode(Node):
                 return
             del self.states[k]
             self._update(k, state[0], bundle)
-
-    control_step = -1  # the step of the last control sent
 
     def _publish_control(self, k: int, x, t: float):
         msg = self.control_msg
@@ -252,36 +259,31 @@ class PlayerNode(Node):
         self.diag_pub.publish(msg)
 
     # -- realtime -------------------------------------------------------------------------
-    def _on_state_rt(self, msg: State):
-        last = None if self.latest_state is None else self.latest_state[0]
-        if self._state_refused(msg):
+    def _on_latest(self, stream: str, msg):
+        """The newest State (``stream`` "state") or ActorWeightsBundle ("bundle"): checked, a
+        step jump confirmed first, steps skipped counted as lost, an older one ignored."""
+        state = stream == "state"
+        latest = self.latest_state if state else self.latest_bundle
+        last = None if latest is None else latest[0]
+        if self._state_refused(msg) if state else self._bundle_refused(msg):
             return
-        self.state_seen = True
-        if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "state"):
-            self.guard.reject(checks.STEP_JUMP, "state", f"step {msg.step} after {last}")
+        self.seen[stream] = True
+        if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, stream):
+            self.guard.reject(checks.STEP_JUMP, "state" if state else "actor_weights_bundle", f"step {msg.step} after {last}")
             return
-        if self.latest_state is not None and msg.step > self.latest_state[0] + 1:
-            self.lost_messages += msg.step - self.latest_state[0] - 1
-        if self.latest_state is None or msg.step > self.latest_state[0]:
+        if last is not None and msg.step > last + 1:
+            self.lost_messages += msg.step - last - 1
+        if last is not None and msg.step <= last:
+            return
+        stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+        if state:
             self.latest_state = (msg.step, np.array(msg.x), msg.time)
             if self.joined:  # every state is one step of the identifier's data, whenever the tick comes
                 self.agent.observe(msg.step, self.latest_state[1], np.array(msg.applied_controls), msg.time)
-            self.latest_state_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
-
-    def _on_bundle_rt(self, msg: ActorWeightsBundle):
-        last = None if self.latest_bundle is None else self.latest_bundle[0]
-        if self._bundle_refused(msg):
-            return
-        self.bundle_seen = True
-        if checks.check_realtime_step(msg.step, last, self.max_step_jump, self.jump_gates, "bundle"):
-            self.guard.reject(checks.STEP_JUMP, "actor_weights_bundle", f"step {msg.step} after {last}")
-            return
-        if self.latest_bundle is not None and msg.step > self.latest_bundle[0] + 1:
-            self.lost_messages += msg.step - self.latest_bundle[0] - 1
-        if self.latest_bundle is None or msg.step > self.latest_bundle[0]:
-            weights = np.array(msg.actor_weights).reshape(self.num_players, self.basis_size)
-            self.latest_bundle = (msg.step, weights)
-            self.latest_bundle_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
+            self.latest_state_ns = stamp_ns
+        else:
+            self.latest_bundle = (msg.step, np.array(msg.actor_weights).reshape(self.num_players, self.basis_size))
+            self.latest_bundle_ns = stamp_ns
             if self.count_pending:
                 self._continue_count(msg)
 
@@ -326,10 +328,6 @@ class PlayerNode(Node):
                 "starting from the initial weights")
             self.count_pending = True
             self._join()
-
-    game_state = None
-
-    count_pending = False  # started from the initial weights into a running game (see _continue_count)
 
     def _join(self):
         self.joined = True
@@ -426,7 +424,7 @@ class PlayerNode(Node):
                 # The result of the run: the learning state as it is now (the coordinator waits for it).
                 self._publish_diagnostics(self.agent.diagnostics(self.latest_state[1], self.latest_bundle[1]), final=True)
             if not self.finisher.done:
-                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step * getattr(self, 'learn_every', 1)} ticks, "
+                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step * self.learn_every} ticks, "
                                        f"lost messages {self.lost_messages}")
                 if self.agent.identifier is not None:
                     status = self.agent.identifier.status()
@@ -459,12 +457,9 @@ class PlayerNode(Node):
         self.get_logger().info(f"gains changed: {changes}")
         return SetParametersResult(successful=True)
 
-    def run(self) -> int:
-        return self.finisher.spin()
-
 
 def main(args=None):
-    sys.exit(run_node(PlayerNode, args, "player"))
+    run_node(PlayerNode, args, "player")
 
 
 if __name__ == "__main__":

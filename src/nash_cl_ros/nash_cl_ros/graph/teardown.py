@@ -11,7 +11,7 @@ GIL and are armed around the teardown (``shut_down``):
 - a POSIX timer (``timer_create`` with ``SIGEV_THREAD``) runs libc ``_exit(code)`` on a
   thread of its own half a second later, so the process still ends with the exit code the
   node finished with. The graph's nodes have had their publications acknowledged by then
-  (``node_util.Finisher``), so what hangs is only the goodbye.
+  (``lifecycle.Finisher``), so what hangs is only the goodbye.
 
 Where the timer cannot be made (not Linux/glibc), faulthandler ends the process instead,
 with exit code 1.
@@ -100,8 +100,9 @@ def bounded(code: int, timeout: float = TEARDOWN_TIMEOUT_S):
             timer.cancel()
 
 
-def shut_down(node, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> None:
-    """Destroy ``node`` (if any) and shut rclpy down, within ``timeout`` seconds (see above)."""
+def shut_down(nodes, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> None:
+    """Destroy ``nodes`` (one node, a list of them, or None) and shut rclpy down, within
+    ``timeout`` seconds for all of it (see above)."""
     import os
     import time
 
@@ -109,8 +110,9 @@ def shut_down(node, code: int, timeout: float = TEARDOWN_TIMEOUT_S) -> None:
 
     started = time.time()
     with bounded(code, timeout):
-        if node is not None:
-            node.destroy_node()
+        for node in (nodes if isinstance(nodes, (list, tuple)) else [nodes]):
+            if node is not None:
+                node.destroy_node()
         destroyed = time.time()
         rclpy.try_shutdown()
     if os.environ.get("NASH_CL_TIMELINE"):  # development aid: where a node's exit goes

@@ -22,7 +22,6 @@ import collections
 import copy
 import datetime
 import os
-import signal
 import socket
 import sys
 import threading
@@ -35,10 +34,7 @@ from rclpy.node import Node
 
 from .. import __version__
 from .bag import BagError, BagWriter, header_stamp_ns, qos_dict
-from ..graph.dds import use_discovery, use_graph_profiles
-from ..graph.run_options import parse_node_argv
-from ..graph.node_util import batch_scheduling
-from ..graph.teardown import shut_down
+from ..graph.process import run_node
 from ..graph.topics import CLOCK, GRAPH_TOPICS, STATE
 
 # After the stop signal: keep taking messages until none came for this long ...
@@ -120,6 +116,22 @@ class RecorderNode(Node):
             self._raw_subscriptions.append(self.create_subscription(
                 msg_type, name, self._make_callback(self._resolved[name]), request, raw=True))
         self.get_logger().info(f"recording {len(GRAPH_TOPICS)} topics into {output_dir}")
+        # What graph.process looks at: throughput, not latency (a recorder that wakes for every
+        # message must not preempt the graph's nodes each time, see lifecycle.batch_scheduling);
+        # the queue written between spins, at least every 50 ms.
+        self.prefers_batch = True
+        self.spin_timeout = 0.05
+        if not self.threaded:
+            self.after_spin = self.write_pending
+        # On a machine with fewer cores than graph processes the recorder competes with the
+        # lockstep loop for CPU; at a lower priority it runs in the loop's idle time instead
+        # and catches up from its subscription queues (bench recorder measures the effect).
+        niceness = int(self._param("nice", 10))
+        if niceness > 0:
+            try:
+                os.nice(niceness)
+            except OSError:
+                pass
 
     def _param(self, name: str, default):
         if self.has_parameter(name):  # given on the command line (declared automatically)
@@ -167,6 +179,21 @@ class RecorderNode(Node):
                 return EventsExecutor(context=self.context)
         return rclpy.executors.SingleThreadedExecutor(context=self.context)
 
+    def on_stop(self, spin_once, stop) -> None:
+        """graph.process, after the stop request: the graph has stopped publishing; take what
+        the middleware still holds (until QUIET_S without a message, DRAIN_LIMIT_S at most, or
+        at once on a SIGTERM or a second signal), then close the bag."""
+        deadline = time.monotonic() + DRAIN_LIMIT_S
+        quiet_since, seen = time.monotonic(), self.received
+        while not stop.hurry and time.monotonic() < deadline and time.monotonic() - quiet_since < QUIET_S:
+            spin_once(0.05)
+            if not self.threaded:
+                self.write_pending()
+            if self.received != seen:
+                quiet_since, seen = time.monotonic(), self.received
+        info = self.finish()["rosbag2_bagfile_information"]
+        print(f"recorder: {info['message_count']} messages in {self.output_dir}", file=sys.stderr)
+
     def finish(self) -> dict:
         """Write what is queued, then the footer and metadata.yaml."""
         if self._writer is not None:
@@ -196,90 +223,30 @@ class RecorderNode(Node):
         })
 
 
-class _Stop:
-    """SIGINT/SIGTERM: the first asks for a drained stop, a SIGTERM or a second signal for an immediate one."""
-
-    def __init__(self):
-        self.requested = False
-        self.hurry = False
-
-    def __call__(self, signum, _frame):
-        if self.requested or signum == signal.SIGTERM:
-            self.hurry = True
-        self.requested = True
-
-
 def _recorder_options(parser) -> None:
     parser.add_argument("--out", metavar="DIR", help="recording directory to create (the output_dir parameter)")
 
 
-def main(args=None) -> int:
-    use_graph_profiles()
-    # The shared run options (scripts/recorder.sh takes run_game's words); --out and the
-    # params file the script gives become output_dir and params_file.
-    argv, options = parse_node_argv(list(sys.argv if args is None else args), "recorder", _recorder_options)
+def _store_params_file(argv: list, options) -> list:
+    """--out and the params file the script gives become output_dir and params_file: the file
+    is stored, not loaded (graph.process has checked it); the recorder declares only what it
+    is given with -p."""
     extra = []
     if options.extras.out:
         extra += ["-p", f"output_dir:={os.path.abspath(options.extras.out)}"]
-    # A params file is stored, not loaded: the recorder declares only what it is given with -p.
     files = [argv[i + 1] for i, arg in enumerate(argv[:-1]) if arg == "--params-file"]
-    for path in files:
+    for _ in files:
         at = argv.index("--params-file")
         del argv[at:at + 2]
     if files and not any(arg.startswith("params_file:=") for arg in argv):
         extra += ["-p", f"params_file:={os.path.abspath(files[0])}"]
-    argv = argv[:-1] + extra + argv[-1:]  # inside the closing "--"
-    discovery = use_discovery(options.hosts)
-    # Own signal handling: rclpy's would shut the context down at once and lose what is in flight.
-    rclpy.init(args=argv, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    stop = _Stop()
-    signal.signal(signal.SIGINT, stop)
-    signal.signal(signal.SIGTERM, stop)
-    node = None
-    code = 1  # an unexpected exception on its way out
-    try:
-        node = RecorderNode()
-        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
-        # On a machine with fewer cores than graph processes the recorder competes with the
-        # lockstep loop for CPU; at a lower priority it runs in the loop's idle time instead
-        # and catches up from its subscription queues (bench recorder measures the effect).
-        niceness = int(node._param("nice", 10))
-        if niceness > 0:
-            try:
-                os.nice(niceness)
-            except OSError:
-                pass
-        # Throughput, not latency: a recorder that wakes for every message must not preempt
-        # the graph's nodes each time (see node_util.batch_scheduling).
-        batch_scheduling()
-        executor = node.make_executor()
-        executor.add_node(node)
-        pump = (lambda: None) if node.threaded else node.write_pending
-        while not stop.requested and rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
-            pump()
-        # Drain: the graph has stopped publishing; take what the middleware still holds.
-        deadline = time.monotonic() + DRAIN_LIMIT_S
-        quiet_since, seen = time.monotonic(), node.received
-        while not stop.hurry and time.monotonic() < deadline and time.monotonic() - quiet_since < QUIET_S:
-            executor.spin_once(timeout_sec=0.05)
-            pump()
-            if node.received != seen:
-                quiet_since, seen = time.monotonic(), node.received
-        meta = node.finish()
-        info = meta["rosbag2_bagfile_information"]
-        print(f"recorder: {info['message_count']} messages in {node.output_dir}", file=sys.stderr)
-        code = 0
-    except BagError as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        shut_down(node, code)
-    # The bag is closed and the node torn down: skip the interpreter's finalisation (~0.3 s).
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    return argv[:-1] + extra + argv[-1:]  # inside the closing "--"
+
+
+def main(args=None) -> None:
+    # The shared run options: scripts/recorder.sh takes run_game's words.
+    run_node(RecorderNode, args, "recorder", extra=_recorder_options, rewrite_argv=_store_params_file, errors=(BagError,))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -15,14 +15,14 @@ import importlib
 import sys
 import time
 
-import rclpy
 import yaml
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .bag import BagError, BagReader
-from ..graph.teardown import shut_down
+from ..graph.lifecycle import Finisher
+from ..graph.process import STOP, run_in_process, run_node
 
 # Publishers keep at least this many samples: replaying faster than subscribers take
 # must not overwrite what is not yet delivered (the contract's /clock keeps only 10).
@@ -55,8 +55,8 @@ def selected(topic: str, wanted) -> bool:
 
 
 class ReplayNode(Node):
-    def __init__(self, **kwargs):
-        super().__init__("replay", **kwargs)
+    def __init__(self, node_name: str = "replay", **kwargs):
+        super().__init__(node_name, **kwargs)
         self.bag_path = self.declare_parameter("bag", "").value
         self.rate = float(self.declare_parameter("rate", 1.0).value)
         self.topics = [t for t in self.declare_parameter("topics", [""]).value if t]
@@ -87,6 +87,17 @@ class ReplayNode(Node):
 
             self.clock_publisher = self.create_publisher(Clock, "/clock", 10)
         self.published = 0
+        # graph.process ends the process once the recording is played; the playing itself is
+        # one callback (it paces itself and looks at the stop request between messages).
+        self.finisher = Finisher(self, ack_timeout=0.0, lockstep=False)
+        self._start = self.create_timer(0.0, self._play)
+
+    def _play(self) -> None:
+        self._start.cancel()
+        count = self.play(stop=lambda: STOP.requested)
+        print(f"replay: published {count} messages from {self.reader.path}"
+              + (" (stopped)" if STOP.requested else ""), file=sys.stderr)
+        self.finisher.finish(0)
 
     def wait_for_subscribers(self, stop=lambda: False) -> None:
         while self.wait_for > 0 and not stop() and any(
@@ -138,37 +149,15 @@ class ReplayNode(Node):
 
 
 def run_until_signal(make_node, args=None) -> int:
-    """Create the node, replay until done or SIGINT/SIGTERM, report; for main() and the CLI.
-    Signals only set a flag (rclpy's own handler would invalidate the publishers mid-publish)."""
-    import signal
-
-    from rclpy.signals import SignalHandlerOptions
-
-    stopped = []
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    previous = {sig: signal.signal(sig, lambda *_: stopped.append(True)) for sig in (signal.SIGINT, signal.SIGTERM)}
-    node = None
-    code = 1  # an exception on its way out
-    try:
-        node = make_node()
-        count = node.play(stop=lambda: bool(stopped))
-        print(f"replay: published {count} messages from {node.reader.path}"
-              + (" (stopped)" if stopped else ""), file=sys.stderr)
-        code = 0
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-        shut_down(node, code)
-    return code
+    """Create the node, replay until done or SIGINT/SIGTERM, report; for the CLI, which runs
+    it in its own process (graph.process.run_in_process: the stop request only sets a flag,
+    rclpy's own handler would invalidate the publishers mid-publish)."""
+    return run_in_process([("replay", make_node)], args, errors=(BagError,))
 
 
-def main(args=None) -> int:
-    try:
-        return run_until_signal(ReplayNode, args)
-    except BagError as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
+def main(args=None) -> None:
+    run_node(ReplayNode, args, "replay", errors=(BagError,))
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -13,27 +13,21 @@ The pure part (settings, clipping, timeout, noise) is ``nash_cl_ros.robot.mujoco
 from __future__ import annotations
 
 import os
-import signal
 import sys
 import time
 
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, NameValidationException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from ..core.errors import ConfigError
 from ..graph import topics
-from ..graph.dds import use_discovery
-from ..graph.run_options import parse_node_argv
-from ..graph.teardown import shut_down
+from ..graph.params import declare_node_parameter
+from ..graph.process import run_node
 from .mujoco_sim import RobotSettings, SimulatedRobot
 
 # name -> (default or type if unset, description)
@@ -83,9 +77,11 @@ def params_file_dirs(argv) -> list:
 class MujocoRobot(Node):
     """The simulated robot: joint_states out, <controller>/commands in."""
 
-    def __init__(self, search_dirs=(), **kwargs):
-        super().__init__("mujoco_robot", **kwargs)
-        values = self._declare_parameters()
+    def __init__(self, search_dirs=(), node_name: str = "mujoco_robot", **kwargs):
+        super().__init__(node_name, **kwargs)
+        values = {name: declare_node_parameter(self, name, default, description, read_only=False,
+                                               dynamic_typing=name in FLOAT_PARAMETERS)
+                  for name, (default, description) in PARAMETERS.items()}
         values["model_file"] = resolve_model_file(values.get("model_file"), search_dirs)
         values["mode"] = values.get("mode") or values.get("run.mode") or "lockstep"
         if not values.get("publish_rate"):
@@ -126,16 +122,6 @@ class MujocoRobot(Node):
             f"{[[float(lo), float(hi)] for lo, hi in zip(self.robot.joints.ctrl_low, self.robot.joints.ctrl_high)]}"
             f"{', timeout %g s' % settings.command_timeout if not self.lockstep else ''}"
             f"{', noise %g (seed %d)' % (settings.noise_std, settings.noise_seed) if settings.noise_std else ''}")
-
-    def _declare_parameters(self) -> dict:
-        values = {}
-        for name, (default, description) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(description=description, dynamic_typing=name in FLOAT_PARAMETERS)
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except InvalidParameterTypeException as exc:
-                raise ConfigError(name, f"has the wrong type ({str(exc).split(':')[0]})") from None
-        return values
 
     def _try_start(self) -> None:
         matched = self.state_pub.get_subscription_count()
@@ -184,49 +170,20 @@ class MujocoRobot(Node):
         self.state_pub.publish(msg)
         self.published += 1
 
+    def on_stop(self, spin_once, stop) -> None:
+        """graph.process, at the end: the counters into the log."""
+        self.get_logger().info(self.summary())
+
     def summary(self) -> str:
         r = self.robot
         return (f"t = {r.time:.3f} s after {r.steps} steps; joint states {self.published}; commands {r.commands} "
                 f"({r.clipped} clipped, {r.rejected} refused); command timeouts {r.timeouts}")
 
 
-_stop_requested = False
-
-
-def _interrupt(signum, frame):
-    global _stop_requested
-    _stop_requested = True
-
-
-def main(args=None) -> int:
-    argv, options = parse_node_argv(list(sys.argv if args is None else args), "mujoco_robot")
-    discovery = use_discovery(options.hosts)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    code = 1
-    try:
-        node = MujocoRobot(params_file_dirs(argv))
-        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not _stop_requested:
-            executor.spin_once(timeout_sec=0.1)
-        code = 0
-    except ConfigError as exc:
-        print(f"mujoco_robot: error: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        if node is not None:
-            node.get_logger().info(node.summary())
-        shut_down(node, code)
-    return code
+def main(args=None) -> None:
+    dirs = params_file_dirs(list(sys.argv if args is None else args))
+    run_node(lambda: MujocoRobot(dirs), args, "mujoco_robot")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

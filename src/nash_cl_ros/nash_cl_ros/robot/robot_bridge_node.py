@@ -10,29 +10,22 @@ command is zeroed when the bridge stops. See docs/robots.md and ``nash_cl_ros.ro
 """
 from __future__ import annotations
 
-import signal
-import sys
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
-from rclpy.exceptions import InvalidParameterTypeException, NameValidationException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.exceptions import NameValidationException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
 from nash_cl_msgs.msg import Control, State
 
 from ..graph import topics
+from ..graph.params import declare_node_parameter
+from ..graph.process import run_node
 from .bridge import BridgeConfig, ControlMixer, MissingEntry, message_type_name
 from ..core.errors import ConfigError
-from ..graph.dds import use_discovery
-from ..graph.run_options import parse_node_argv
-from ..graph.teardown import shut_down
 
 # name -> (default or type if unset, description); floats accept integers too.
 PARAMETERS = {
@@ -84,9 +77,12 @@ WATCHDOG_PERIOD = 0.05  # s, staleness check when command_rate = 0 (at most cont
 class RobotBridge(Node):
     """Maps robot state messages onto `state` and the players' `control` onto robot commands."""
 
-    def __init__(self, **kwargs):
-        super().__init__("robot_bridge", **kwargs)
-        self.config = config = BridgeConfig.from_parameters(self._declare_parameters())
+    def __init__(self, node_name: str = "robot_bridge", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.config = config = BridgeConfig.from_parameters({
+            name: declare_node_parameter(self, name, default, description, read_only=False,
+                                         dynamic_typing=name in FLOAT_PARAMETERS)
+            for name, (default, description) in PARAMETERS.items()})
         self.mixer = ControlMixer(config.input_dims, config.control_timeout, config.command_limit)
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.states_published = 0
@@ -136,16 +132,6 @@ class RobotBridge(Node):
             f"timeout {config.control_timeout:g} s; {'realtime' if config.realtime else 'lockstep'}"
             f"{', a stepped robot' if self.lockstep else ''}, "
             f"State.time from {config.state_time}")
-
-    def _declare_parameters(self) -> dict:
-        values = {}
-        for name, (default, description) in PARAMETERS.items():
-            descriptor = ParameterDescriptor(description=description, dynamic_typing=name in FLOAT_PARAMETERS)
-            try:
-                values[name] = self.declare_parameter(name, default, descriptor).value
-            except InvalidParameterTypeException as exc:
-                raise ConfigError(name, f"has the wrong type ({str(exc).split(':')[0]})") from None
-        return values
 
     def _on_robot_state(self, msg) -> None:
         try:
@@ -242,6 +228,10 @@ class RobotBridge(Node):
     def _steady_s(self) -> float:
         return self.steady.now().nanoseconds * 1e-9
 
+    def on_stop(self, spin_once, stop) -> None:
+        """graph.process, at the end, the context still up: the zero command."""
+        self.stop()
+
     def stop(self) -> None:
         """Zero the robot's command (waiting up to STOP_ACK_TIMEOUT for acknowledgement), log the counters."""
         if self.commands_published:
@@ -261,46 +251,9 @@ class RobotBridge(Node):
                 f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
 
 
-_stop_requested = False
-
-
-def _interrupt(signum, frame):
-    # Only a flag: an exception raised from the handler can surface inside an executor
-    # callback, wrapped, as a failure instead of a stop.
-    global _stop_requested
-    _stop_requested = True
-
-
-def main(args=None) -> int:
-    # Own signal handling, so that the context is still up to send the zero command on SIGINT/SIGTERM.
-    argv, options = parse_node_argv(list(sys.argv if args is None else args), "robot_bridge")
-    discovery = use_discovery(options.hosts)
-    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    node = None
-    code = 1  # an unexpected exception on its way out
-    try:
-        node = RobotBridge()
-        node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not _stop_requested:
-            executor.spin_once(timeout_sec=0.1)  # returns often enough to see the stop flag
-        code = 0
-    except ConfigError as exc:
-        print(f"robot_bridge: error: {exc}", file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        code = 0
-    finally:
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.signal(signal.SIGTERM, signal.SIG_DFL)
-        if node is not None and rclpy.ok():
-            node.stop()
-        shut_down(node, code)
-    return code
+def main(args=None) -> None:
+    run_node(RobotBridge, args, "robot_bridge")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -63,15 +63,56 @@ def _init(argv, name: str, context=None) -> bool:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    try:
-        rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.UnknownROSArgsError as exc:
-        _fatal(name, f"unknown arguments {_rcl_reason(exc)} (run options: --help)")
-        return False
-    except _rclpy.RCLError as exc:  # rcl's own YAML parser refused the params file
-        _fatal(name, f"bad params file: {_rcl_reason(exc)}")
-        return False
+    with _rcl_log_held() as held:
+        try:
+            rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.UnknownROSArgsError as exc:
+            held.drop_rcl()
+            _fatal(name, f"unknown arguments {_rcl_reason(exc)} (run options: --help)")
+            return False
+        except _rclpy.RCLError as exc:  # rcl's own YAML parser refused the params file
+            held.drop_rcl()
+            _fatal(name, f"bad params file: {_rcl_reason(exc)}")
+            return False
     return True
+
+
+class _rcl_log_held:
+    """What rcl writes to stderr during rclpy.init, held back: on a refusal its own
+    "[ERROR] [rcl]: Failed to parse ..." line would be a second line beside the one [FATAL]
+    line that says the same; anything else is written out as it came."""
+
+    def __enter__(self):
+        import tempfile
+
+        sys.stderr.flush()
+        self._saved = os.dup(2)
+        self._file = tempfile.TemporaryFile()
+        os.dup2(self._file.fileno(), 2)
+        self._drop = False
+        return self
+
+    def drop_rcl(self):
+        self._restore()
+        self._drop = True
+
+    def _restore(self):
+        if self._saved is not None:
+            sys.stderr.flush()
+            os.dup2(self._saved, 2)
+            os.close(self._saved)
+            self._saved = None
+
+    def __exit__(self, *exc_info):
+        self._restore()
+        self._file.seek(0)
+        lines = self._file.read().decode(errors="replace").splitlines(keepends=True)
+        self._file.close()
+        kept = [line for line in lines if not (self._drop and "] [rcl]: " in line)]
+        if kept:
+            sys.stderr.write("".join(kept))
+            sys.stderr.flush()
+        return False
 
 
 def check_params_files(argv, name: str) -> bool:

@@ -3,6 +3,7 @@ MuJoCo over real DDS: the bridge reads sensor_msgs/JointState by joint name and 
 Float64MultiArray efforts; in lockstep the robot steps once per complete set of controls and the
 states equal an in-process MuJoCo run with the same clipped efforts, bit for bit. The test plays
 the two players. Every wait is on messages or process exits, with generous deadlines."""
+import re
 import subprocess
 import time
 from pathlib import Path
@@ -53,7 +54,8 @@ def test_bad_model_file_exits_2_with_one_line(ros_domain, tmp_path):
     proc = _start("mujoco_robot", tmp_path, *_override(tmp_path, model_file="no/such/arm.xml"))
     assert proc.wait(DEADLINE) == 2
     out = proc.log_path.read_text().strip()
-    assert out == "mujoco_robot: error: model_file: no model file 'no/such/arm.xml'", out
+    assert re.fullmatch(r"\[FATAL\] \[[0-9.]+\] \[([\w.]+\.)?mujoco_robot\]: bad parameter model_file: no model file "
+                        r"'no/such/arm.xml'", out), out
     proc = _start("mujoco_robot", tmp_path, *_override(tmp_path, joints=["shoulder", "wrist"]))
     assert proc.wait(DEADLINE) == 2
     assert "joints: unknown joint 'wrist'" in proc.log_path.read_text()

@@ -230,7 +230,8 @@ def test_bad_parameter_exits_2(ros_domain, bridges, tmp_path, parameter, value, 
     assert bridge.wait() == 2
     out = bridge.output().strip()
     assert len(out.splitlines()) == 1 and "Traceback" not in out, out
-    assert out.startswith(f"robot_bridge: error: {parameter}:") and detail in out, out
+    assert re.match(rf"\[FATAL\] \[[0-9.]+\] \[([\w.]+\.)?robot_bridge\]: bad parameter {parameter}:", out) \
+        and detail in out, out
 
 
 def test_script_starts_bridge_with_params_file(ros_domain, bridges):

@@ -115,11 +115,11 @@ class _rcl_log_held:
         return False
 
 
-def check_params_files(argv, name: str) -> bool:
-    """The params files of ``argv`` as rcl would take them; False after the one-line error.
-    What rcl would refuse with a traceback is named first (params._params_file_problem); the
-    rest is rcl's own parser, in a scratch context (for a node that stores the file without
-    loading it, the recorder)."""
+def check_params_files(argv, name: str, rcl: bool = False) -> bool:
+    """The params files of ``argv``; False after the one-line error. What rcl would refuse
+    with a traceback is named first (params._params_file_problem); with ``rcl``, rcl's own
+    parser reads them too, in a scratch context (for a node that stores the file without
+    loading it, the recorder; for the others rclpy.init is that check)."""
     from rclpy.context import Context
 
     problem = _params_file_problem(argv)
@@ -127,7 +127,7 @@ def check_params_files(argv, name: str) -> bool:
         _fatal(name, f"bad params file {problem}")
         return False
     files = _params_files(argv)
-    if not files:
+    if not files or not rcl:
         return True
     scratch = Context()
     if not _init([argv[0], "--ros-args", *[w for f in files for w in ("--params-file", f)]], name, scratch):
@@ -214,9 +214,11 @@ def spin(nodes, stop: StopRequest = STOP, executor=None) -> int:
     return finisher.code
 
 
-def host(factories, discovery: str = "", errors=()) -> int:
+def host(factories, discovery: str = "", errors=(), passthrough=()) -> int:
     """After rclpy.init: build the nodes (``factories``: (name, factory) pairs), spin them,
-    tear them down. A ConfigError, or an exception of ``errors``, is one [FATAL] line and 2."""
+    tear them down. An exception of ``errors`` is one [FATAL] line with its text and exit code
+    2, any other ConfigError one [FATAL] "bad parameter" line and 2; one of ``passthrough``
+    goes to the caller, after the teardown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -231,11 +233,14 @@ def host(factories, discovery: str = "", errors=()) -> int:
             nodes.append(node)
             node.get_logger().info(f"{discovery}; namespace {node.get_namespace()}")
         code = spin(nodes)
-    except ConfigError as exc:
-        rclpy.logging.get_logger(getattr(exc, "logger_name", None) or name).fatal(f"bad parameter {exc}")
+    except passthrough:
         code = 2
+        raise
     except errors as exc:
         rclpy.logging.get_logger(name).fatal(str(exc))
+        code = 2
+    except ConfigError as exc:
+        rclpy.logging.get_logger(getattr(exc, "logger_name", None) or name).fatal(f"bad parameter {exc}")
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
@@ -244,7 +249,7 @@ def host(factories, discovery: str = "", errors=()) -> int:
     return code
 
 
-def run_in_process(factories, argv, discovery: str = "", errors=()) -> int:
+def run_in_process(factories, argv, discovery: str = "", errors=(), passthrough=()) -> int:
     """rclpy.init with ``argv``, STOP on SIGINT/SIGTERM (the previous handlers back at the
     end), ``host``; the exit code. For a command that runs a node inside its own process."""
     import signal
@@ -254,7 +259,7 @@ def run_in_process(factories, argv, discovery: str = "", errors=()) -> int:
         return 2
     previous = {sig: signal.signal(sig, STOP) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        return host(factories, discovery, errors)
+        return host(factories, discovery, errors, passthrough)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -295,7 +300,7 @@ def run_node(factory, args=None, name: str = "nash_cl", extra=None, rewrite_argv
     checked all the same). Never returns: the process exits with the node's code.
     """
     argv, options, discovery = _start(args, name, extra)
-    if not check_params_files(argv, name):
+    if not check_params_files(argv, name, rcl=rewrite_argv is not None):
         _exit(2)
     if rewrite_argv is not None:
         argv = rewrite_argv(argv, options)

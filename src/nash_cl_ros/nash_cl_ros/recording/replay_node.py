@@ -151,8 +151,9 @@ class ReplayNode(Node):
 def run_until_signal(make_node, args=None) -> int:
     """Create the node, replay until done or SIGINT/SIGTERM, report; for the CLI, which runs
     it in its own process (graph.process.run_in_process: the stop request only sets a flag,
-    rclpy's own handler would invalidate the publishers mid-publish)."""
-    return run_in_process([("replay", make_node)], args, errors=(BagError,))
+    rclpy's own handler would invalidate the publishers mid-publish). A BagError goes to the
+    CLI, which says it in its own words."""
+    return run_in_process([("replay", make_node)], args, passthrough=(BagError,))
 
 
 def main(args=None) -> None:

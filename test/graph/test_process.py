@@ -128,3 +128,14 @@ def test_a_node_that_gives_up_ends_all_and_the_process_names_it(ros_domain, tmp_
                        _output(host))
     assert len(named) == 1 and named[0][0] == named[0][1] and named[0][0] in ("plant", "coordinator", "player_1"), \
         _output(host)
+
+
+def test_a_recorder_that_cannot_make_its_directory_says_so_in_one_line(ros_domain, tmp_path):
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")  # a file where a parent directory should be
+    result = subprocess.run([executable("recorder"), "--out", str(blocked / "run"), "--ros-args", "--params-file",
+                             str(CONFIG)], capture_output=True, text=True, timeout=DEADLINE)
+    lines = [line for line in (result.stdout + result.stderr).splitlines() if line.strip()]
+    assert result.returncode == 2 and len(lines) == 1, lines
+    assert re.match(FATAL.format(name="recorder") + "recording: output_dir " + re.escape(str(blocked / "run")), lines[0]), \
+        lines[0]

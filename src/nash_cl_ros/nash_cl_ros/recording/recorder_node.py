@@ -70,8 +70,11 @@ class RecorderNode(Node):
                 params_text = Path(params_file).read_text()
             except OSError as exc:
                 raise BagError(f"params_file {params_file}: {exc.strerror}") from None
-        self.bag = BagWriter(output_dir, chunk_size=chunk_size, compression=compression,
-                             flush_interval_s=flush_interval, library=f"nash_cl_ros {__version__} recorder")
+        try:
+            self.bag = BagWriter(output_dir, chunk_size=chunk_size, compression=compression,
+                                 flush_interval_s=flush_interval, library=f"nash_cl_ros {__version__} recorder")
+        except OSError as exc:  # a directory that cannot be made: one line, not a traceback
+            raise BagError(f"output_dir {output_dir}: {exc.strerror}") from None
         self.output_dir = output_dir
         self.run_info = {
             "params_file": str(Path(params_file).resolve()) if params_file else "",

@@ -8,4 +8,4 @@ set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 set +u; . scripts/env.sh; set -u   # sets up on first use; ROS setup files are not nounset-clean
-exec python -m nash_cl_ros.launch_game "$@"
+exec python -m nash_cl_ros.launch "$@"

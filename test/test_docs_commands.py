@@ -158,10 +158,10 @@ def _parse_only(argv: list, monkeypatch) -> tuple[int, str]:
         monkeypatch.setattr(cli, "_run", lambda *arguments: 0)
         return _run_in_process(cli.main, argv[3:])
     if argv[0] == "scripts/run_game.sh":
-        from nash_cl_ros import launch_game
+        from nash_cl_ros.launch import run_game
 
-        monkeypatch.setattr(launch_game, "run", lambda args: 0)
-        return _run_in_process(launch_game.main, argv[1:])
+        monkeypatch.setattr(run_game, "run", lambda args: 0)
+        return _run_in_process(run_game.main, argv[1:])
     if argv[0].startswith("scripts/") and argv[0].endswith(".sh"):
         code, output = _run_process(["bash", *argv, "--help"])
         if code == 0 and "usage:" not in output.lower():

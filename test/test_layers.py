@@ -22,7 +22,7 @@ LAYERS = {
     "recording": 2,
     "sweep": 2,
     "bench": 3,
-    "launch_game": 3,
+    "launch": 3,
     "cli": 4,
     "__main__": 5,
     "__init__": 5,
@@ -161,7 +161,7 @@ def test_every_core_module_is_in_a_sub_package():
 
 def test_every_module_is_in_a_layer_folder():
     top_level = sorted(p.name for p in PACKAGE.glob("*.py"))
-    assert top_level == ["__init__.py", "__main__.py", "launch_game.py"]
+    assert top_level == ["__init__.py", "__main__.py"]
     for folder in (p for p in PACKAGE.iterdir() if p.is_dir() and p.name != "__pycache__"):
         assert folder.name in LAYERS, folder
         docstring = ast.get_docstring(ast.parse((folder / "__init__.py").read_text()))

@@ -11,16 +11,16 @@ import subprocess
 import time
 from pathlib import Path
 
+from nash_cl_ros.graph.supervisor import ChildProcess, installed_executable
+
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "two_player.yaml"
 NAMESPACE = "/nash_cl"
 DEADLINE = 60.0  # s, for any single wait (a loaded 2-core machine starts Python slowly)
+STOP_WAIT_S = 15.0  # s a node may take to exit after each stop signal
 
 
-def executable(name: str) -> str:
-    from ament_index_python.packages import get_package_prefix
-
-    return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
+executable = installed_executable  # the installed node executable ``name`` (graph.supervisor's lookup)
 
 
 def ros_args(config=CONFIG, params=()) -> list[str]:
@@ -51,14 +51,11 @@ def datagrams_queued_at_most(pid: int) -> int:
     return max(buffers) // MIN_DATAGRAM_TRUESIZE
 
 
-class NodeProcess:
-    """One node as its own process; output kept for the assertion messages."""
+class NodeProcess(ChildProcess):
+    """One node as its own process (graph.supervisor); output kept for the assertion messages."""
 
     def __init__(self, exe: str, args: list[str], log_dir: Path, name: str):
-        self.name = name
-        self.log_path = log_dir / f"{name}-{time.monotonic_ns()}.log"
-        self._log = open(self.log_path, "wb")
-        self.process = subprocess.Popen([executable(exe), *args], stdout=self._log, stderr=subprocess.STDOUT)
+        super().__init__(name, [executable(exe), *args], log_dir / f"{name}-{time.monotonic_ns()}.log")
 
     @classmethod
     def player(cls, index: int, log_dir: Path, config=CONFIG, params=()):
@@ -75,30 +72,17 @@ class NodeProcess:
                 pass
         return policies
 
-    def output(self) -> str:
-        """What the process wrote so far (complete once it has exited: a node's log lines
-        may sit in its stream buffer until then)."""
-        if not self._log.closed:
-            self._log.flush()
-        return self.log_path.read_text(errors="replace")
-
     def wait(self, timeout: float = DEADLINE) -> int:
-        try:
-            return self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
+        """The exit code; a node that does not exit within ``timeout`` is stopped and fails the test."""
+        code = super().wait(timeout)
+        if code is None:
             self.stop()  # leave no node behind
-            raise AssertionError(f"{self.name} did not exit within {timeout} s; output:\n{self.output()}") from None
+            raise AssertionError(f"{self.name} did not exit within {timeout} s; output:\n{self.output()}")
+        return code
 
     def stop(self, sig=signal.SIGINT) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(sig)
-            try:
-                self.process.wait(15)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-        code = self.process.wait()
-        self._log.close()
-        return code
+        """``sig``, then SIGTERM and SIGKILL, each after 15 s."""
+        return super().stop(timeout=STOP_WAIT_S, first=sig)
 
 
 class Probe:

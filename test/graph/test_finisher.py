@@ -75,43 +75,30 @@ def test_in_lockstep_a_take_error_ends_the_node(monkeypatch):
         finisher.spin()
 
 
-SUBSCRIBER = r"""
-import rclpy, sys
-from rclpy.node import Node
-from std_msgs.msg import Float64
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-rclpy.init()
-node = Node("silent_peer")
-qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-for i in range(3):
-    node.create_subscription(Float64, f"budget_{i}", lambda m: None, qos)
-print("ready", flush=True)
-rclpy.spin(node)
-"""
-
-
 def test_one_acknowledgement_budget_for_all_publishers_when_a_peer_is_frozen(ros_context):
     """A matched reader that never acknowledges (a frozen or killed peer, still matched until its
     lease runs out) holds a node's exit for the budget once, not once per publisher."""
     import signal
-    import subprocess
     import sys
     import time
+    from pathlib import Path
 
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
+    from nash_cl_ros.graph.supervisor import ChildProcess
+
     node = Node("finishing", context=ros_context)
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     publishers = [node.create_publisher(Float64, f"budget_{i}", qos) for i in range(3)]
-    peer = subprocess.Popen([sys.executable, "-c", SUBSCRIBER], stdout=subprocess.PIPE, text=True)
+    peer = ChildProcess("silent_peer", [sys.executable, str(Path(__file__).with_name("silent_peer.py"))], pipe=True)
     try:
         deadline = time.monotonic() + 60
         while not all(p.get_subscription_count() >= 1 for p in publishers):
             assert time.monotonic() < deadline, "the peer never matched"
             time.sleep(0.05)  # polling a graph count, not waiting for a result
-        peer.send_signal(signal.SIGSTOP)
+        peer.send(signal.SIGSTOP)
         for publisher in publishers:
             publisher.publish(Float64(data=1.0))
         finisher = node_util.Finisher(node, ack_timeout=0.5, events_executor=False)
@@ -120,7 +107,6 @@ def test_one_acknowledgement_budget_for_all_publishers_when_a_peer_is_frozen(ros
         elapsed = time.monotonic() - started
         assert finisher.done and 0.45 <= elapsed < 1.2, elapsed  # one 0.5 s budget; per publisher it was 1.5 s
     finally:
-        peer.send_signal(signal.SIGCONT)
-        peer.kill()
-        peer.wait(10)
+        peer.send(signal.SIGCONT)
+        peer.stop(timeout=10, first=signal.SIGKILL)
         node.destroy_node()

@@ -1,4 +1,4 @@
-"""End to end: a short real graph run (launch_game: plant, players, coordinator, recorder as
+"""End to end: a short real graph run (the launcher: plant, players, coordinator, recorder as
 separate processes) is recorded completely, and relearn reproduces it exactly."""
 import json
 import subprocess
@@ -15,7 +15,7 @@ STEPS = 200
 def test_a_graph_run_is_recorded_completely_and_relearns_exactly(ros_domain, tmp_path):
     out = tmp_path / "run"
     proc = subprocess.run(
-        [sys.executable, "-m", "nash_cl_ros.launch_game", str(ROOT / "config" / "two_player.yaml"),
+        [sys.executable, "-m", "nash_cl_ros.launch", str(ROOT / "config" / "two_player.yaml"),
          "--duration", str(STEPS * 0.001), "--out", str(out), "--quiet", "--timeout", "120",
          "--namespace", NAMESPACE, "--json", str(tmp_path / "summary.json")],
         capture_output=True, text=True, timeout=300, cwd=tmp_path)

@@ -8,7 +8,7 @@ Layers, lowest first; a module imports only from its own layer or a lower one
 * ``graph``: the game's ROS nodes (plant, player, coordinator), topics, parameters.
 * ``robot``, ``recording`` and ``sweep``: the robot bridge; rosbag2/MCAP recordings, replay, reports;
   sweeps of many learning runs (local processes or a Dask cluster).
-* ``bench`` and ``launch_game`` (a whole game as processes, ``scripts/run_game.sh``).
+* ``bench`` and ``launch`` (a whole game as processes, ``scripts/run_game.sh``).
 * ``cli``: the ``python -m nash_cl_ros`` subcommands; ``__main__`` dispatches to them.
 """
 __version__ = "0.1.0"

@@ -7,7 +7,7 @@
    from State 0 to the last state. Each is printed as a ratio to the round trip.
 3. Realtime: the highest control rate (a ladder of rates) at which every player has under
    1 % late steps.
-4. The default game as a user runs it (``python -m nash_cl_ros.launch_game``, recorder on),
+4. The default game as a user runs it (``python -m nash_cl_ros.launch``, recorder on),
    2 s and 6 s of simulated time alternating: the command's wall time, its ``startup_s``
    (command to the first state) and ``shutdown_s`` (last state to the last node's exit), and
    the wall time per simulated second from the difference of the two durations.
@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import subprocess
 import sys
 import tempfile
@@ -27,23 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-ECHO = r"""
-import sys, rclpy
-from rclpy.node import Node
-from std_msgs.msg import Float64MultiArray
-from rclpy.qos import QoSProfile, ReliabilityPolicy
-rclpy.init()
-node = Node("bench_echo")
-qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-pub = node.create_publisher(Float64MultiArray, "bench_pong", qos)
-node.create_subscription(Float64MultiArray, "bench_ping", pub.publish, qos)
-try:
-    while rclpy.ok():
-        rclpy.spin_once(node, timeout_sec=0.5)
-except (KeyboardInterrupt, Exception):
-    pass
-"""
-
+from ..graph.supervisor import ChildProcess, installed_executable
 
 def _domain(offset: int) -> str:
     # Away from the test fixtures' 1..100 so a concurrent test run is not disturbed.
@@ -59,7 +44,7 @@ def round_trip(samples: int) -> tuple[float, float]:
     from std_msgs.msg import Float64MultiArray
 
     env = dict(os.environ, ROS_DOMAIN_ID=_domain(0), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env)
+    echo = ChildProcess("echo", [sys.executable, "-m", "nash_cl_ros.bench.echo"], env=env)
     context = Context()
     rclpy.init(context=context, domain_id=int(env["ROS_DOMAIN_ID"]))
     try:
@@ -92,8 +77,7 @@ def round_trip(samples: int) -> tuple[float, float]:
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-        echo.terminate()
-        echo.wait(10)
+        echo.stop(first=signal.SIGTERM)
     times = np.array(times) * 1e6
     return float(np.median(times)), float(np.percentile(times, 99))
 
@@ -119,22 +103,6 @@ def lq_params(num_players: int, duration: float, mode: str = "lockstep", rate: f
     return {"/**": {"ros__parameters": {"game": game, "run": run}}, **nodes}
 
 
-def _exe(name: str) -> str:
-    from ament_index_python.packages import get_package_prefix
-
-    return os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", name)
-
-
-def _cpu_seconds(pid: int) -> float | None:
-    """utime + stime of a live process (/proc/PID/stat), None once it is gone."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return None
-
-
 def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, extra=(), cpu=None) -> dict:
     """Start coordinator, players and plant; wait for them to finish; parse their logs.
 
@@ -142,43 +110,31 @@ def run_graph(params_file: Path, num_players: int, domain: str, timeout: float, 
     0.1 s while it runs (realtime_run makes the CPU per tick of them)."""
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     common = ["--ros-args", "-r", "__ns:=/bench", "--params-file", str(params_file), *extra]
-    commands = [("coordinator", [_exe("coordinator"), *common])]
-    commands += [(f"player_{i}", [_exe("player"), *common, "-r", f"__node:=player_{i}", "-p", f"player_index:={i}"])
+    commands = [("coordinator", [installed_executable("coordinator"), *common])]
+    commands += [(f"player_{i}", [installed_executable("player"), *common, "-r", f"__node:=player_{i}", "-p", f"player_index:={i}"])
                  for i in range(1, num_players + 1)]
-    commands.append(("plant", [_exe("plant"), *common]))  # waits for its default subscribers: players (+ coordinator)
-    logs = {}
-    processes = []
+    commands.append(("plant", [installed_executable("plant"), *common]))  # waits for its default subscribers: players (+ coordinator)
+    children = []
     with tempfile.TemporaryDirectory() as tmp:
-        for name, command in commands:
-            log = open(Path(tmp) / f"{name}.log", "w+")
-            processes.append((name, subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT), log))
-        deadline = time.monotonic() + timeout
         try:
+            for name, command in commands:
+                children.append(ChildProcess(name, command, Path(tmp) / f"{name}.log", env=env))
+            deadline = time.monotonic() + timeout
             if cpu is not None:
-                while time.monotonic() < deadline and any(p.poll() is None for _, p, _ in processes):
+                while time.monotonic() < deadline and any(child.poll() is None for child in children):
                     now = time.monotonic()
-                    for name, process, log in processes:
-                        used = _cpu_seconds(process.pid) if process.poll() is None else None
+                    for child in children:
+                        used = child.cpu_seconds()
                         if used is not None:
-                            cpu.setdefault(name, []).append((now, used))
-                    time.sleep(0.1)
-            for name, process, log in processes:
-                process.wait(max(1.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
+                            cpu.setdefault(child.name, []).append((now, used))
+                    time.sleep(0.1)  # the sampling period, not a wait for an event
+            for child in children:
+                if child.wait(max(1.0, deadline - time.monotonic())) is None:
+                    break
         finally:
-            for name, process, log in processes:
-                if process.poll() is None:
-                    process.terminate()
-                    try:
-                        process.wait(5)
-                    except subprocess.TimeoutExpired:
-                        process.kill()
-                        process.wait()
-                log.seek(0)
-                logs[name] = log.read()
-                log.close()
-    return logs
+            for child in children:
+                child.stop(first=signal.SIGTERM)
+        return {child.name: child.output() for child in children}
 
 
 def lockstep_cycle(num_players: int, steps: int) -> float | None:
@@ -234,7 +190,7 @@ def user_run(duration: float, domain: str) -> dict | None:
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "summary.json"
-        command = [sys.executable, "-m", "nash_cl_ros.launch_game", "--duration", f"{duration:g}", "--quiet",
+        command = [sys.executable, "-m", "nash_cl_ros.launch", "--duration", f"{duration:g}", "--quiet",
                    "--json", str(out), "--out", str(Path(tmp) / "run"), "--namespace", "/bench_user",
                    "--timeout", str(60 + 20 * duration)]
         started = time.perf_counter()

@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import struct
-import subprocess
 import sys
 import time
 
@@ -340,37 +340,6 @@ def check_codec(clock) -> None:
 MODES = ("typed", "raw", "raw, bare")
 _MODE_TAG = {"typed": "typed", "raw": "raw", "raw, bare": "bare"}
 
-ECHO = r"""
-import rclpy
-from rclpy.node import Node
-from nash_cl_ros.bench.messages import TYPES, CDR, message_class, echo_topics
-from nash_cl_ros.graph import topics
-from nash_cl_ros.graph.node_util import make_executor
-rclpy.init()
-node = Node("bench_messages_echo")
-for name in TYPES:
-    cls, codec = message_class(name), CDR(name)
-    for mode, ping, pong in echo_topics(name):
-        pub = node.create_publisher(cls, pong, topics.LOCKSTEP_QOS)
-        if mode == "typed":
-            callback = pub.publish  # take the typed message, publish it back
-        elif mode == "raw":  # what a raw node would do: decode the fields, pack the answer
-            callback = (lambda data, pub=pub, codec=codec: pub.publish(codec.pack(codec.unpack(data))))
-        else:
-            callback = pub.publish  # bytes in, the same bytes out
-        node.create_subscription(cls, ping, callback, topics.LOCKSTEP_QOS, raw=(mode != "typed"))
-        # The sink: taken (typed: converted) and dropped, so a publish there is not answered.
-        node.create_subscription(cls, ping.replace("/ping", "/sink"), lambda _: None, topics.LOCKSTEP_QOS,
-                                 raw=(mode != "typed"))
-executor = make_executor(node.context)
-executor.add_node(node)
-try:
-    while rclpy.ok():
-        executor.spin_once(timeout_sec=0.5)
-except (KeyboardInterrupt, Exception):
-    pass
-"""
-
 
 def echo_topics(name: str):
     """(mode, ping topic, pong topic) of one type."""
@@ -446,13 +415,14 @@ def part_dds(round_trips: int, burst: int, repeats: int) -> dict:
 
     from ..graph.dds import use_graph_profiles
     from ..graph.node_util import make_executor
+    from ..graph.supervisor import ChildProcess
     from .graph import _domain
 
     domain = _domain(97)
     env = dict(os.environ, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     use_graph_profiles(env)
     use_graph_profiles()  # this process too (before its rclpy.init)
-    echo = subprocess.Popen([sys.executable, "-c", ECHO], env=env)
+    echo = ChildProcess("echo", [sys.executable, "-m", "nash_cl_ros.bench.messages_echo"], env=env)
     context = Context()
     rclpy.init(context=context, domain_id=int(domain))
     executor = None
@@ -541,12 +511,7 @@ def part_dds(round_trips: int, burst: int, repeats: int) -> dict:
         if executor is not None and hasattr(executor, "shutdown"):
             executor.shutdown()
         rclpy.try_shutdown(context=context)
-        echo.terminate()
-        try:
-            echo.wait(10)
-        except subprocess.TimeoutExpired:
-            echo.kill()
-            echo.wait()
+        echo.stop(timeout=10, first=signal.SIGTERM)
 
     def ratio(series, name, mode):
         a, b = np.array(series[(name, mode)]), np.array(series[(name, "typed")])

@@ -1,6 +1,6 @@
 """bench recorder: what the recorder keeps up with, and what a recording costs on disk.
 
-1. A real graph run of the default game (launch_game, recorder included): the graph's
+1. A real graph run of the default game (the launcher, recorder included): the graph's
    publishing rate (messages per wall second while it ran), whether the recorder got every
    message (counts against the steps), bytes recorded per simulated second, and the lockstep
    cycle time with and without the recorder (does recording slow the loop?).
@@ -57,7 +57,7 @@ def graph_run(duration: float, workdir: Path, record: bool = True) -> dict:
     out = workdir / ("graph" if record else "graph_no_record")
     env = {**os.environ, "ROS_DOMAIN_ID": _domain(), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     summary_file = workdir / f"{out.name}.json"
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros.launch_game", CONFIG, "--duration", str(duration),
+    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros.launch", CONFIG, "--duration", str(duration),
                            "--out", str(out), "--quiet", "--namespace", f"/bench_rec{os.getpid()}",
                            "--json", str(summary_file)] + ([] if record else ["--no-record"]),
                           capture_output=True, text=True, env=env, timeout=600 + 60 * duration, cwd=workdir)

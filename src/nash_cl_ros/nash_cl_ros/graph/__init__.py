@@ -3,7 +3,8 @@
 Here live one module per node (``plant_node``, ``player_node``, ``coordinator_node``), the topic
 contract and its QoS profiles (``topics``), the declaration and validation of ROS parameters
 (``params``), small node helpers (``node_util``: message conversion, executors, scheduling,
-the stop flag) and the bounded teardown (``teardown``). A player's path from state to control:
+the stop flag), the bounded teardown (``teardown``) and the one supervisor of node processes
+(``supervisor``: start, stop with bounded waits, stack dumps, CPU seconds, the executable lookup). A player's path from state to control:
 ``player_node.PlayerNode`` takes ``State`` → ``core.runs.agents.PlayerAgent.control`` (eq. Vu) →
 ``Control``; its learning step is ``PlayerAgent.update`` (``core.learning.learner``).
 

@@ -1,0 +1,150 @@
+"""What a run came to, said once: DIVERGED, FAILED (unfinished) or the per-player table
+(``outcome``); the table's and --json's content (``_summary``), what the nodes refused
+(``rejection_report``) and the warnings beside a finished run's table (``_warnings``).
+"""
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+
+from ..core.results.summary import format_table, summarize, unsettled_warning, write_json
+from ..core.runs.divergence import Divergence
+from ..graph.message_checks import merge_counts
+from .plan import Plan
+from .watch import Monitor, Watched
+
+
+def outcome(plan: Plan, watched: Watched, marks: dict, command_wall: float) -> int:
+    """What the run came to, said once: DIVERGED, FAILED (unfinished) or the result table;
+    --json in every case. Returns the exit code."""
+    args, run_settings = plan.args, plan.config.run
+    monitor, failed, interrupted = watched.monitor, watched.failed, watched.interrupted
+    if plan.record:
+        print(f"run_game: recorded to {plan.out_dir}")
+    diagnostics = [f if f is not None else d for f, d in zip(monitor.final, monitor.diagnostics)]
+    state = monitor.state
+    diverged = None if monitor.diverged is None else Divergence(
+        monitor.diverged.time, f"{monitor.diverged.node}: {monitor.diverged.what}", monitor.diverged.value, monitor.diverged.bound)
+    if any(d is None for d in diagnostics) or state is None:
+        if diverged is not None:  # it diverged before every player had reported a learning state
+            print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr)
+            if args.json:
+                write_json({"diverged": diverged.as_dict(), "players": None}, args.json)
+        else:
+            print("run_game: no result (the graph did not run)", file=sys.stderr)
+        return 130 if interrupted else 1
+    summary = _summary(plan, monitor, diagnostics, diverged, marks, command_wall)
+    if diverged is not None:
+        # An outcome, not a result: the one line, then what there is under a heading that says so.
+        print(f"run_game: DIVERGED: {diverged.line()}", file=sys.stderr, flush=True)
+        print(f"DIVERGED at t = {diverged.time:.6g} s: each player's last learning state before the run stopped "
+              "(not a result)")
+        print(format_table(summary), flush=True)
+        if args.json:
+            write_json(summary, args.json)
+        return 130 if interrupted else 1
+    if failed or interrupted:  # an unfinished run: no table of it; --json says finished false
+        why = "interrupted" if interrupted else ", ".join(
+            "timed out" if child is None else f"{child.name} exited with code {watched.codes.get(child.name)}" for child in failed)
+        print(f"run_game: FAILED: the run did not finish ({why}) at t = {state.time:.6g} s of {run_settings.duration:g} s; "
+              "its last learning states are in --json, not a result", file=sys.stderr)
+        if args.json:
+            write_json({**summary, "finished": False}, args.json)
+        return 130 if interrupted else 1
+    print(format_table(summary))
+    _warnings(summary, diagnostics, run_settings)
+    if args.json:
+        write_json(summary, args.json)
+    return 1 if any(code not in (0, None) for name, code in watched.codes.items()
+                    if name != "recorder" and name not in watched.lingering) else 0
+
+
+def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, command_wall: float) -> dict:
+    """The table's and --json's content (the schema of simulate --json, plus the graph's own)."""
+    config, state, N, p = plan.config, monitor.state, plan.config.game.num_players, plan.config.game.basis_size
+    critic = np.array([np.asarray(d.critic_weights) for d in diagnostics]).reshape(N, p)
+    actor = np.array([np.asarray(d.actor_weights) for d in diagnostics]).reshape(N, p)
+    # Wall time on the plant's clock (header stamps) from the first state this launcher saw
+    # to the last, scaled to all steps (it samples the state, it does not take every one).
+    last_stamp = state.header.stamp.sec + 1e-9 * state.header.stamp.nanosec
+    first_step, first_stamp = monitor.first_state
+    wall = (last_stamp - first_stamp) * state.step / (state.step - first_step) if state.step > first_step else 0.0
+    # Start-up: the command to State 0 (its stamp, from the first state seen and the step
+    # rate); shut-down: the last state to the last node process's exit (recorder included).
+    first_state_stamp = first_stamp - (wall / state.step * first_step if state.step else 0.0)
+    startup_s = first_state_stamp - command_wall
+    shutdown_s = marks["all_exited"] - last_stamp
+    if os.environ.get("NASH_CL_TIMELINE"):
+        events = {"command": command_wall, **marks, "first_state": first_state_stamp, "last_state": last_stamp}
+        if monitor.finished_wall is not None:
+            events["finished_seen"] = monitor.finished_time
+        print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
+              file=sys.stderr)
+    return summarize(
+        config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
+        cx=[d.cx for d in diagnostics],
+        theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
+        diverged=diverged, settle_rate=[d.settle_rate for d in diagnostics],
+        settled=[d.settled if d.final else None for d in diagnostics],
+        extra={
+            "mode": config.run.mode,
+            "integrator": "euler",
+            "namespace": plan.namespace,
+            "recording": plan.out_dir if plan.record else None,
+            "finished": monitor.finished_wall is not None,
+            "learning_steps": [int(d.step) for d in diagnostics],
+            "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
+            "late_steps": [int(d.late_steps) for d in diagnostics],
+            "lost_messages": [int(d.lost_messages) for d in diagnostics],
+            "startup_s": round(startup_s, 3),
+            "shutdown_s": round(shutdown_s, 3),
+            **rejection_report(monitor, diagnostics),
+        },
+    )
+
+
+def _warnings(summary: dict, diagnostics, run_settings) -> None:
+    """What a finished run's table needs said beside it: unsettled players, rows that are not
+    final, an identifier that did not identify, realtime late steps."""
+    warning = unsettled_warning(summary)
+    if warning:
+        print(f"run_game: warning: {warning}", file=sys.stderr)
+    not_final = [i + 1 for i, d in enumerate(diagnostics) if not d.final]
+    if not_final:
+        print(f"run_game: warning: no final diagnostics of player(s) {not_final}: their rows are their last "
+              "checkpoints, from before the end of the run", file=sys.stderr)
+    for i, d in enumerate(diagnostics):
+        if len(d.theta_hat) and not d.identifier_identified:
+            print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
+                  f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
+    if run_settings.mode == "realtime":
+        ticks = run_settings.learning_every  # control ticks per learning step (run.learning_rate)
+        print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step * ticks}" for i, d in enumerate(diagnostics))
+              + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
+        worst = max((d.late_steps / (d.step * ticks) for d in diagnostics if d.step), default=0.0)
+        if worst > 0.1:
+            print(f"run_game: warning: {100 * worst:.0f} % of a player's steps were late; this machine does not "
+                  f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate "
+                  f"(bench graph prints the highest rate it sustains)", file=sys.stderr)
+
+
+def rejection_report(monitor: Monitor, diagnostics) -> dict:
+    """What the nodes refused (graph.message_checks), by node and reason, and the publishers
+    they reported beside their sources: from the plant's last state, the coordinator's
+    status and each player's final diagnostics."""
+    by_node = {}
+    if monitor.state is not None:
+        by_node["plant"] = merge_counts((monitor.state.rejected_reasons, monitor.state.rejected_counts))
+    if monitor.status is not None:
+        by_node["coordinator"] = merge_counts((monitor.status.rejected_reasons, monitor.status.rejected_counts))
+    conflicts = list(monitor.status.source_conflicts) if monitor.status is not None else []
+    for i, d in enumerate(diagnostics):
+        by_node[f"player_{i + 1}"] = merge_counts((d.rejected_reasons, d.rejected_counts))
+        conflicts += [c for c in d.source_conflicts if c not in conflicts]
+    if monitor.refused_states or monitor.refused_status:
+        by_node["run_game"] = {stream: count for stream, count in
+                               (("state", monitor.refused_states), ("status", monitor.refused_status)) if count}
+    total = merge_counts(*[(list(c), list(c.values())) for c in by_node.values()])
+    return {"rejected": by_node, "rejected_total": total, "source_conflicts": conflicts}

@@ -1,0 +1,127 @@
+"""The plan of a run: its settings checked before any process starts, and one command per node
+started here (``make_plan``); ``--nodes`` and ``--robot`` choose which.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import datetime
+import importlib.util
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..core.config.sections import load_params_file
+from ..core.errors import ConfigError
+from ..core.runs.step_limit import check_graph_learning_step
+from ..graph.dds import use_discovery
+from ..graph.run_options import RunOptions
+from ..graph.supervisor import executable
+
+# Nodes that serve the game rather than play it: they run until the launcher stops them,
+# after the game's own nodes have exited (the recorder last).
+SERVICE_NODES = ("recorder", "mujoco_robot", "robot_bridge")
+
+
+def _run_options(args) -> RunOptions:
+    return RunOptions(**{name: getattr(args, name) for name in RunOptions.__dataclass_fields__ if name != "ros_args"})
+
+
+def local_nodes(text, num_players: int, robot: bool = False) -> set:
+    """--nodes LIST -> the node names to start here; ConfigError on a name the game has not."""
+    known = ["plant", "coordinator", "recorder"] + [f"player_{i}" for i in range(1, num_players + 1)]
+    if robot:
+        known = ["mujoco_robot", "robot_bridge"] + known[1:]
+    if text is None:
+        return set(known)
+    chosen = set()
+    for name in (part.strip() for part in text.split(",") if part.strip()):
+        if name == "players":
+            chosen.update(k for k in known if k.startswith("player_"))
+        elif name in known:
+            chosen.add(name)
+        else:
+            raise ConfigError("--nodes", f"no node {name!r} in this game; the nodes are {', '.join(known)} (or players)")
+    return chosen
+
+
+def robot_nodes(config_path: str, options: RunOptions) -> list:
+    """The simulated robot and the bridge, in place of the plant (``--robot``): the robot in the
+    root namespace like a ros2_control robot, the bridge in the graph's; both configured by the
+    params file (its ``mujoco_robot`` and ``robot_bridge`` sections) and the run options."""
+    robot_options = dataclasses.replace(options, namespace="/")
+    return [
+        ("robot_bridge", executable("robot_bridge") + ["--ros-args", "--params-file", config_path, "--"] + options.to_argv()),
+        ("mujoco_robot", executable("mujoco_robot") + ["--ros-args", "--params-file", config_path, "--"] + robot_options.to_argv()),
+    ]
+
+
+@dataclass
+class Plan:
+    """What to start: the run's settings and one command per node started here."""
+
+    args: argparse.Namespace
+    config: object  # core.config.sections.GameConfig
+    game: object  # core.games.game.Game
+    options: RunOptions
+    namespace: str
+    record: bool
+    out_dir: str
+    log_dir: Path
+    nodes: list  # (name, command) in start order: consumers first, the plant (or robot) last
+    discovery: str
+
+
+def make_plan(args) -> Plan | int:
+    """The run's settings, checked before any process starts, and every node's command; an exit
+    code (2) with one line on a bad input."""
+    options = _run_options(args)
+    options.record = args.record is not False  # the launcher records unless --no-record
+    config_path = os.path.abspath(args.config)
+    try:
+        config = load_params_file(config_path, options.run_overrides())  # fail fast, before any process
+        game = config.game.build()
+        step_warning = check_graph_learning_step(config, game)  # a learning step the laws cannot take
+        here = local_nodes(args.nodes, config.game.num_players, getattr(args, "robot", False))
+    except ConfigError as exc:
+        print(f"run_game: error: {exc}", file=sys.stderr)
+        return 2
+    if step_warning:
+        print(f"run_game: warning: {step_warning}", file=sys.stderr)
+    namespace = options.namespace = options.resolved_namespace()
+    record = options.record and "recorder" in here
+    if record and importlib.util.find_spec("nash_cl_ros.recording.recorder_node") is None:
+        print("run_game: warning: no recorder (nash_cl_ros.recording.recorder_node) installed; not recording", file=sys.stderr)
+        record = False
+    stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    out_dir = os.path.abspath(args.out or os.path.join("runs", stamp))
+    if record and os.path.exists(out_dir) and os.listdir(out_dir):
+        print(f"run_game: error: --out {out_dir} exists and is not empty", file=sys.stderr)
+        return 2
+    log_dir = Path("log") / "graph" / f"{stamp}-{os.getpid()}"
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+    # Every node is given the params file and the same run options as this launcher had
+    # (graph/run_options.py), so that it runs exactly what a node script with those words runs.
+    # The plant also waits for this launcher's own subscription of `state` (one extra), so
+    # that it is surely matched before the run can end.
+    if not record:
+        options.record = options.record and "recorder" not in here  # a recorder elsewhere still counts
+    shared = ["--ros-args", "--params-file", config_path, "--"] + options.to_argv()
+    nodes = []
+    if record:
+        Path(out_dir).parent.mkdir(parents=True, exist_ok=True)
+        nodes.append(("recorder", executable("recorder") + shared + ["--out", out_dir]))
+    for i in range(1, config.game.num_players + 1):
+        nodes.append((f"player_{i}", executable("player") + shared
+                       + ["--ros-args", "-r", f"__node:=player_{i}", "-p", f"player_index:={i}", "--"]))
+    nodes.append(("coordinator", executable("coordinator") + shared))
+    plant_options = dataclasses.replace(options, extra_subscribers=options.extra_subscribers + 1)
+    nodes.append(("plant", executable("plant") + ["--ros-args", "--params-file", config_path, "--"] + plant_options.to_argv()))
+    if getattr(args, "robot", False):
+        nodes = nodes[:-1] + robot_nodes(config_path, options)
+    nodes = [(name, command) for name, command in nodes if name in here]
+    discovery = use_discovery(options.hosts)  # the nodes inherit it
+    return Plan(args, config, game, options, namespace, record, out_dir, log_dir, nodes, discovery)
+

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import signal
 import subprocess
 import sys
 import tempfile
@@ -91,15 +90,15 @@ def saturation(steps: int, workdir: Path, rate: float = 0.0, **recorder_params) 
     config = load_params_file(CONFIG)
     burst = [(topic, serialize_message(msg)) for topic, msg in lockstep_messages(config, steps)]
     out = workdir / ("saturation" + "".join(f"_{v}" for v in (rate, *recorder_params.values())))
-    log = open(workdir / f"{out.name}.log", "w")
-    from ament_index_python.packages import get_package_prefix
+    from ..graph.supervisor import ChildProcess, installed_executable
 
-    recorder = subprocess.Popen(
-        [os.path.join(get_package_prefix("nash_cl_ros"), "lib", "nash_cl_ros", "recorder"), "--ros-args",
+    recorder = ChildProcess(
+        "recorder",
+        [installed_executable("recorder"), "--ros-args",
          "-r", f"__ns:={namespace}", "-p", f"output_dir:={out}", "-p", f"params_file:={os.path.abspath(CONFIG)}",
          *[a for k, v in recorder_params.items() for a in ("-p", f"{k}:={v}")]],
-        env={**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"},
-        stdout=log, stderr=subprocess.STDOUT)
+        workdir / f"{out.name}.log",
+        env={**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
     context = Context()
     rclpy.init(context=context, domain_id=domain)
     try:
@@ -124,10 +123,7 @@ def saturation(steps: int, workdir: Path, rate: float = 0.0, **recorder_params) 
         node.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-        if recorder.poll() is None:
-            recorder.send_signal(signal.SIGINT)
-        recorder.wait(120)
-        log.close()
+        recorder.stop(timeout=120)
     stats = _recording_stats(out)
     stats.update(published=len(burst), publish_rate=len(burst) / publish_s)
     return stats

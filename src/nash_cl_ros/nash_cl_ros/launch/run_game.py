@@ -40,7 +40,6 @@ def add_arguments(parser) -> None:
                              "sections of those names) in place of the plant: scripts/run_robot.sh")
 
 
-
 def run(args) -> int:
     """The whole run: plan it, start and watch it, say what it came to."""
     command_wall = process_start_time()

@@ -30,6 +30,7 @@ import yaml
 
 from ..graph.supervisor import ChildProcess, installed_executable
 
+
 def _domain(offset: int) -> str:
     # Away from the test fixtures' 1..100 so a concurrent test run is not disturbed.
     return str(150 + (os.getpid() + offset) % 80)

@@ -18,59 +18,54 @@ from ..games.basis import PolynomialBasis
 from ..errors import ConfigError
 from ..games.game import Game
 from ..learning.learner import LearnerGains
-from ..games.models import make_model, matrix_param
-from .values import (
-    MAX_DEGREE, MAX_INPUT_DIM, MAX_PLAYERS, MAX_POINTS, MAX_STATE_DIM, MAX_STEPS, read_choice, read_count,
-    read_flag, read_integer, read_integers, read_number, read_section, read_value, read_vector,
-)
-from ..learning.settling import SETTLE_TOLERANCE
+from ..games.models import make_model
+from .schema import EXCITATION, EXTRAPOLATION, GAME, GAME_PLAYER, IDENTIFIER, LEARNER, PROBING, RUN
+from .values import MAX_STEPS, read_numbers, read_section
 
-INTEGRATORS = ("euler", "rk4")
-MODES = ("lockstep", "realtime")
-EXTRAPOLATION_KINDS = ("grid", "random", "list", "none")
-PAIR_FORMS = ("integral", "derivative")
-STEP_CHECKS = ("refuse", "warn", "off")  # core.runs.step_limit
-QUADRATURES = ("rectangle", "trapezoid")
-STACK_MODES = ("select", "accumulate")
-EXCITATION_MODES = ("auto", "on", "off")
+
+def _required(values: dict, key: str, prefix: str, why: str):
+    if values[key] is None:
+        raise ConfigError(f"{prefix}.{key}", f"is required {why}")
+    return values[key]
 
 
 @dataclass(frozen=True)
 class ExtrapolationSpec:
     """Where player i evaluates its Bellman error besides the trajectory (Assumption 1)."""
 
-    kind: str = "none"
+    kind: str = EXTRAPOLATION.default("kind")
     low: tuple = ()
     high: tuple = ()
     counts: tuple = ()
     num_points: int = 0
-    seed: int = 0
+    seed: int = EXTRAPOLATION.default("seed")
     points: tuple = ()
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str) -> "ExtrapolationSpec":
-        kind = read_choice(params, "kind", f"{prefix}.kind", EXTRAPOLATION_KINDS, "none")
+        values = EXTRAPOLATION.read(params, prefix)
+        kind = values["kind"]
         if kind == "none":
             return cls()
         if kind == "list":
-            points = read_vector(params, "points", f"{prefix}.points", required=True)
-            if points.size == 0 or points.size % state_dim:
-                raise ConfigError(f"{prefix}.points", f"must hold M x {state_dim} values (row-major), got {points.size}")
-            return cls(kind=kind, points=tuple(points))
-        low = read_vector(params, "low", f"{prefix}.low", length=state_dim, required=True)
-        high = read_vector(params, "high", f"{prefix}.high", length=state_dim, required=True)
-        if np.any(high <= low):
-            raise ConfigError(f"{prefix}.high", f"must exceed {prefix}.low in every coordinate, got {high.tolist()} vs {low.tolist()}")
+            points = _required(values, "points", prefix, "for kind list")
+            if not points or len(points) % state_dim:
+                raise ConfigError(f"{prefix}.points", f"must hold M x {state_dim} values (row-major), got {len(points)}")
+            return cls(kind=kind, points=points)
+        why = f"for kind {kind}"
+        low = read_numbers(_required(values, "low", prefix, why), f"{prefix}.low", state_dim)
+        high = read_numbers(_required(values, "high", prefix, why), f"{prefix}.high", state_dim)
+        if np.any(np.asarray(high) <= np.asarray(low)):
+            raise ConfigError(f"{prefix}.high", f"must exceed {prefix}.low in every coordinate, got {list(high)} vs {list(low)}")
         if kind == "grid":
-            counts = read_integers(params, "counts", f"{prefix}.counts", required=True, high=MAX_POINTS)
+            counts = _required(values, "counts", prefix, why)
             if len(counts) == 1:
                 counts = counts * state_dim
             if len(counts) != state_dim:
                 raise ConfigError(f"{prefix}.counts", f"must have 1 or {state_dim} values, got {len(counts)}")
-            return cls(kind=kind, low=tuple(low), high=tuple(high), counts=counts)
-        num_points = read_integers(params, "num_points", f"{prefix}.num_points", required=True, high=MAX_POINTS)[0]
-        seed = read_integer(params, "seed", f"{prefix}.seed", default=0)
-        return cls(kind=kind, low=tuple(low), high=tuple(high), num_points=num_points, seed=seed)
+            return cls(kind=kind, low=low, high=high, counts=counts)
+        num_points = _required(values, "num_points", prefix, why)
+        return cls(kind=kind, low=low, high=high, num_points=num_points, seed=values["seed"])
 
     def build(self, state_dim: int) -> np.ndarray:
         if self.kind == "none":
@@ -89,16 +84,13 @@ class ProbingSettings:
     """Exploration signal a * sum_k sin(w_k t) added to the applied control for t < duration
     (duration 0: always), as the PE-based baseline of Vamvoudakis & Lewis needs."""
 
-    amplitude: float = 0.0
-    frequencies: tuple = (1.0,)
-    duration: float = 0.0
+    amplitude: float = PROBING.default("amplitude")
+    frequencies: tuple = PROBING.default("frequencies")
+    duration: float = PROBING.default("duration")
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "ProbingSettings":
-        amplitude = read_number(params, "amplitude", f"{prefix}.amplitude", default=0.0, nonnegative=True)
-        frequencies = read_vector(params, "frequencies", f"{prefix}.frequencies", default=[1.0])
-        duration = read_number(params, "duration", f"{prefix}.duration", default=0.0, nonnegative=True)
-        return cls(amplitude, tuple(frequencies), duration)
+        return cls(**PROBING.read(params, prefix))
 
     def signal(self, t: float, size: int) -> np.ndarray:
         if self.amplitude == 0.0 or (self.duration > 0.0 and t >= self.duration):
@@ -112,81 +104,51 @@ class ExcitationSettings:
     amplitude / sqrt(K) * sum_k sin(w_k s_k t + phi_k), for at most ``duration`` seconds.
     mode on: from t = 0; auto: only while the stack is ill-conditioned (core.learning.identifier); off."""
 
-    mode: str = "auto"
-    amplitude: float = 1.0
-    frequencies: tuple = (1.0, 2.3, 4.1, 6.7, 9.3)
-    duration: float = 2.0
-    threshold: float = 1e-4  # lambda_min / lambda_max of the stack that counts as identified
-    seed: int = 0
+    mode: str = EXCITATION.default("mode")
+    amplitude: float = EXCITATION.default("amplitude")
+    frequencies: tuple = EXCITATION.default("frequencies")
+    duration: float = EXCITATION.default("duration")
+    threshold: float = EXCITATION.default("threshold")  # lambda_min / lambda_max of the stack that counts as identified
+    seed: int = EXCITATION.default("seed")
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "ExcitationSettings":
-        frequencies = read_vector(params, "frequencies", f"{prefix}.frequencies", default=list(cls.frequencies))
-        if frequencies.size == 0 or np.any(frequencies <= 0):
-            raise ConfigError(f"{prefix}.frequencies", f"must be positive numbers, got {frequencies.tolist()}")
-        threshold = read_number(params, "threshold", f"{prefix}.threshold", default=cls.threshold, positive=True)
-        if threshold >= 1.0:
-            raise ConfigError(f"{prefix}.threshold", f"must be below 1 (a ratio lambda_min / lambda_max), got {threshold}")
-        return cls(
-            mode=read_choice(params, "mode", f"{prefix}.mode", EXCITATION_MODES, cls.mode),
-            amplitude=read_number(params, "amplitude", f"{prefix}.amplitude", default=cls.amplitude, nonnegative=True),
-            frequencies=tuple(frequencies),
-            duration=read_number(params, "duration", f"{prefix}.duration", default=cls.duration, nonnegative=True),
-            threshold=threshold,
-            seed=read_integer(params, "seed", f"{prefix}.seed", default=0),
-        )
+        values = EXCITATION.read(params, prefix)
+        if not values["frequencies"]:
+            raise ConfigError(f"{prefix}.frequencies", "must be positive numbers, got []")
+        return cls(**values)
 
 
 @dataclass(frozen=True)
 class IdentifierSettings:
     """One player's concurrent-learning identifier of f(x) = Y(x) theta (core.learning.identifier)."""
 
-    enabled: bool = False
+    enabled: bool = IDENTIFIER.default("enabled")
     theta_initial: tuple = ()  # () = zeros
-    gain: float = 0.0  # k_theta; 0 = auto (normalised by the stack's lambda_max)
-    step_fraction: float = 0.5  # auto: h k lambda_max(Gamma S)
+    gain: float = IDENTIFIER.default("gain")  # k_theta; 0 = auto (normalised by the stack's lambda_max)
+    step_fraction: float = IDENTIFIER.default("step_fraction")  # auto: h k lambda_max(Gamma S)
     gamma: tuple = ()  # Gamma_theta: () = identity, q values = its diagonal, q*q = the matrix
-    instantaneous_gain: float = 0.0
-    stack_size: int = 30
-    window: int = 50  # steps per pair
-    pair_form: str = "integral"
-    quadrature: str = "rectangle"  # integral pairs: sum_l Y(x_l) (Euler plant) or the trapezoid rule (continuous time)
-    window_stride: int = 0  # integral pairs: a new pair every this many steps (sliding windows); 0 = window (disjoint)
-    stack: str = "select"  # select: M pairs kept by lambda_min; accumulate: the sums over every pair (least squares)
-    derivative_window: int = 11  # Savitzky-Golay frame (odd), derivative form
-    derivative_order: int = 3
+    instantaneous_gain: float = IDENTIFIER.default("instantaneous_gain")
+    stack_size: int = IDENTIFIER.default("stack_size")
+    window: int = IDENTIFIER.default("window")  # steps per pair
+    pair_form: str = IDENTIFIER.default("pair_form")
+    quadrature: str = IDENTIFIER.default("quadrature")  # integral pairs: sum_l Y(x_l) (Euler plant) or the trapezoid rule
+    window_stride: int = IDENTIFIER.default("window_stride")  # integral pairs: 0 = window (disjoint)
+    stack: str = IDENTIFIER.default("stack")  # select: M pairs kept by lambda_min; accumulate: the sums over every pair
+    derivative_window: int = IDENTIFIER.default("derivative_window")  # Savitzky-Golay frame (odd), derivative form
+    derivative_order: int = IDENTIFIER.default("derivative_order")
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "IdentifierSettings":
         if not isinstance(params, dict):
             raise ConfigError(prefix, f"must be a mapping of identifier settings, got {params!r}")
-        step_fraction = read_number(params, "step_fraction", f"{prefix}.step_fraction", default=cls.step_fraction, positive=True)
-        if step_fraction >= 2.0:
-            raise ConfigError(f"{prefix}.step_fraction", f"must be below 2 (explicit Euler is unstable beyond), got {step_fraction}")
-        form = read_choice(params, "pair_form", f"{prefix}.pair_form", PAIR_FORMS, cls.pair_form)
-        frame = read_count(params, "derivative_window", f"{prefix}.derivative_window", cls.derivative_window)
-        order = read_integer(params, "derivative_order", f"{prefix}.derivative_order", default=cls.derivative_order, high=MAX_POINTS)
-        if frame % 2 == 0 or order >= frame or order < 1:
-            raise ConfigError(f"{prefix}.derivative_window", f"must be odd and above derivative_order ({order} >= 1), got {frame}")
+        values = IDENTIFIER.read(params, prefix)
+        frame, order = values["derivative_window"], values["derivative_order"]
+        if frame % 2 == 0 or order >= frame:
+            raise ConfigError(f"{prefix}.derivative_window", f"must be odd and above derivative_order ({order}), got {frame}")
         excitation = read_section(params, "excitation", f"{prefix}.excitation")
-        return cls(
-            enabled=read_flag(params, "enabled", f"{prefix}.enabled", False),
-            theta_initial=tuple(read_vector(params, "theta_initial", f"{prefix}.theta_initial", default=[])),
-            gain=read_number(params, "gain", f"{prefix}.gain", default=0.0, nonnegative=True),
-            step_fraction=step_fraction,
-            gamma=tuple(read_vector(params, "gamma", f"{prefix}.gamma", default=[])),
-            instantaneous_gain=read_number(params, "instantaneous_gain", f"{prefix}.instantaneous_gain", default=0.0, nonnegative=True),
-            stack_size=read_count(params, "stack_size", f"{prefix}.stack_size", cls.stack_size),
-            window=read_count(params, "window", f"{prefix}.window", cls.window),
-            pair_form=form,
-            quadrature=read_choice(params, "quadrature", f"{prefix}.quadrature", QUADRATURES, cls.quadrature),
-            window_stride=read_integer(params, "window_stride", f"{prefix}.window_stride", default=0, high=MAX_POINTS),
-            stack=read_choice(params, "stack", f"{prefix}.stack", STACK_MODES, cls.stack),
-            derivative_window=frame,
-            derivative_order=order,
-            excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),
-        )
+        return cls(**values, excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"))
 
 
 @dataclass(frozen=True)
@@ -203,63 +165,42 @@ class PlayerSettings:
 
     @classmethod
     def from_params(cls, params: dict, basis_size: int, state_dim: int, prefix: str) -> "PlayerSettings":
-        gains = LearnerGains(
-            eta_c1=read_number(params, "eta_c1", f"{prefix}.eta_c1", required=True, positive=True),
-            eta_c2=read_number(params, "eta_c2", f"{prefix}.eta_c2", required=True, nonnegative=True),
-            eta_a1=read_number(params, "eta_a1", f"{prefix}.eta_a1", required=True, positive=True),
-            eta_a2=read_number(params, "eta_a2", f"{prefix}.eta_a2", required=True, nonnegative=True),
-            beta=read_number(params, "beta", f"{prefix}.beta", required=True, nonnegative=True),
-            nu=read_number(params, "nu", f"{prefix}.nu", required=True, positive=True),
-            gamma_max=read_number(params, "gamma_max", f"{prefix}.gamma_max", required=True, positive=True),
-        )
-        gamma_initial = read_number(params, "gamma_initial", f"{prefix}.gamma_initial", required=True, positive=True)
-        if gamma_initial > gains.gamma_max:
-            raise ConfigError(f"{prefix}.gamma_initial", f"must not exceed gamma_max ({gains.gamma_max}), got {gamma_initial}")
-        critic = read_vector(params, "critic_initial", f"{prefix}.critic_initial", length=basis_size, required=True)
-        actor = read_vector(params, "actor_initial", f"{prefix}.actor_initial", length=basis_size, required=True)
+        values = LEARNER.read(params, prefix)
+        gains = LearnerGains(**{key.name: values[key.name] for key in LEARNER.keys if key.live})
+        if values["gamma_initial"] > gains.gamma_max:
+            raise ConfigError(f"{prefix}.gamma_initial", f"must not exceed gamma_max ({gains.gamma_max}), got {values['gamma_initial']}")
+        critic = read_numbers(values["critic_initial"], f"{prefix}.critic_initial", basis_size)
+        actor = read_numbers(values["actor_initial"], f"{prefix}.actor_initial", basis_size)
         extrapolation = ExtrapolationSpec.from_params(read_section(params, "extrapolation", f"{prefix}.extrapolation"), state_dim, f"{prefix}.extrapolation")
         probing = ProbingSettings.from_params(read_section(params, "probing", f"{prefix}.probing"), f"{prefix}.probing")
         identifier = IdentifierSettings.from_params(read_section(params, "identifier", f"{prefix}.identifier"), f"{prefix}.identifier")
-        return cls(gains, gamma_initial, tuple(critic), tuple(actor), extrapolation, probing, identifier)
+        return cls(gains, values["gamma_initial"], critic, actor, extrapolation, probing, identifier)
 
 
 @dataclass(frozen=True)
 class RunSettings:
     time_step: float
     duration: float
-    integrator: str
-    mode: str
-    initial_state: tuple
-    record_every: int = 1
-    control_rate: Optional[float] = None  # realtime mode, Hz; None means 1 / time_step
-    learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None: the control rate
-    measurement_noise: float = 0.0  # standard deviation added to the published state
-    noise_seed: int = 0
-    state_bound: float = 0.0  # |x|_inf beyond which the run has diverged; 0: from the game (core.runs.divergence)
-    weight_bound: float = 0.0  # |W_c|, |W_a| beyond which the run has diverged; 0: from the game
-    settle_tolerance: float = SETTLE_TOLERANCE  # 1/s, see core.learning.settling
-    step_check: str = "refuse"  # a learning step above the estimated stable one (core.runs.step_limit): refuse, warn, off
+    integrator: str = RUN.default("integrator")
+    mode: str = RUN.default("mode")
+    initial_state: tuple = ()
+    record_every: int = RUN.default("record_every")
+    control_rate: Optional[float] = None  # realtime mode, Hz; None (0 in a file) means 1 / time_step
+    learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None (0): the control rate
+    measurement_noise: float = RUN.default("measurement_noise")  # standard deviation added to the published state
+    noise_seed: int = RUN.default("noise_seed")
+    state_bound: float = RUN.default("state_bound")  # 0: from the game (core.runs.divergence)
+    weight_bound: float = RUN.default("weight_bound")  # 0: from the game
+    settle_tolerance: float = RUN.default("settle_tolerance")  # 1/s, see core.learning.settling
+    step_check: str = RUN.default("step_check")  # core.runs.step_limit
 
     @classmethod
     def from_params(cls, params: dict, state_dim: int, prefix: str = "run") -> "RunSettings":
-        rate = params.get("control_rate")
-        learning = params.get("learning_rate")
-        settings = cls(
-            time_step=read_number(params, "time_step", f"{prefix}.time_step", required=True, positive=True),
-            duration=read_number(params, "duration", f"{prefix}.duration", required=True, positive=True),
-            integrator=read_choice(params, "integrator", f"{prefix}.integrator", INTEGRATORS, "euler"),
-            mode=read_choice(params, "mode", f"{prefix}.mode", MODES, "lockstep"),
-            initial_state=tuple(read_vector(params, "initial_state", f"{prefix}.initial_state", length=state_dim, required=True)),
-            record_every=read_integers(params, "record_every", f"{prefix}.record_every", default=1)[0],
-            control_rate=None if rate in (None, 0, 0.0) else read_number(params, "control_rate", f"{prefix}.control_rate", positive=True),
-            measurement_noise=read_number(params, "measurement_noise", f"{prefix}.measurement_noise", default=0.0, nonnegative=True),
-            noise_seed=read_integer(params, "noise_seed", f"{prefix}.noise_seed", default=0),
-            learning_rate=None if learning in (None, 0, 0.0) else read_number(params, "learning_rate", f"{prefix}.learning_rate", positive=True),
-            state_bound=read_number(params, "state_bound", f"{prefix}.state_bound", default=0.0, nonnegative=True),
-            weight_bound=read_number(params, "weight_bound", f"{prefix}.weight_bound", default=0.0, nonnegative=True),
-            settle_tolerance=read_number(params, "settle_tolerance", f"{prefix}.settle_tolerance", default=SETTLE_TOLERANCE, positive=True),
-            step_check=read_choice(params, "step_check", f"{prefix}.step_check", STEP_CHECKS, "refuse"),
-        )
+        values = RUN.read(params, prefix)
+        values["initial_state"] = read_numbers(values["initial_state"], f"{prefix}.initial_state", state_dim)
+        for rate in ("control_rate", "learning_rate"):
+            values[rate] = values[rate] or None  # 0: the default rate
+        settings = cls(**values)
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate
             if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
@@ -302,35 +243,38 @@ class GameSpec:
 
     @classmethod
     def from_params(cls, params: dict, prefix: str = "game") -> "GameSpec":
-        model = str(read_value(params, "model", f"{prefix}.model", required=True))
-        state_dim = read_integers(params, "state_dim", f"{prefix}.state_dim", required=True, high=MAX_STATE_DIM)[0]
-        input_dims = read_integers(params, "input_dims", f"{prefix}.input_dims", required=True, high=MAX_INPUT_DIM)
-        num_players = read_integers(params, "num_players", f"{prefix}.num_players", default=len(input_dims), high=MAX_PLAYERS)[0]
+        values = GAME.read(params, prefix)
+        state_dim, input_dims = values["state_dim"], values["input_dims"]
+        num_players = values["num_players"] or len(input_dims)
         if num_players != len(input_dims):
             raise ConfigError(f"{prefix}.input_dims", f"must have one entry per player ({num_players}), got {len(input_dims)}")
-        degrees = read_integers(params, "basis_degrees", f"{prefix}.basis_degrees", default=(2,), high=MAX_DEGREE)
-        basis_size = PolynomialBasis(state_dim, degrees).size
+        basis_size = PolynomialBasis(state_dim, values["basis_degrees"]).size
         state_costs, input_costs, ideal = [], [], []
         for i in range(num_players):
             name = f"{prefix}.player_{i + 1}"
             section = params.get(f"player_{i + 1}")
             if not isinstance(section, dict):
                 raise ConfigError(name, "is required (Q, R of this player)")
-            state_costs.append(matrix_param(section, "Q", f"{name}.Q", state_dim, state_dim))
-            r = read_vector(section, "R", f"{name}.R", length=sum(m * m for m in input_dims), required=True)
+            known = section.get("ideal_weights")
+            player = GAME_PLAYER.read({k: v for k, v in section.items() if k != "ideal_weights" or known not in (None, [])}, name)
+            q = read_numbers(player["Q"], f"{name}.Q")
+            if len(q) != state_dim * state_dim:
+                raise ConfigError(f"{name}.Q", f"needs {state_dim}x{state_dim} = {state_dim * state_dim} values (row-major), got {len(q)}")
+            state_costs.append(np.reshape(q, (state_dim, state_dim)))
+            r = np.asarray(read_numbers(player["R"], f"{name}.R", sum(m * m for m in input_dims)))
             blocks, offset = [], 0
             for m in input_dims:
                 blocks.append(r[offset : offset + m * m].reshape(m, m))
                 offset += m * m
             input_costs.append(tuple(blocks))
-            known = section.get("ideal_weights")
-            ideal.append(None if known in (None, []) else tuple(read_vector(section, "ideal_weights", f"{name}.ideal_weights", length=basis_size)))
+            weights = player["ideal_weights"]
+            ideal.append(None if weights is None else read_numbers(weights, f"{name}.ideal_weights", basis_size))
         return cls(
-            name=str(params.get("name", "game")),
-            model=model,
+            name=values["name"],
+            model=values["model"],
             state_dim=state_dim,
             input_dims=input_dims,
-            basis_degrees=degrees,
+            basis_degrees=values["basis_degrees"],
             state_costs=tuple(state_costs),
             input_costs=tuple(input_costs),
             ideal_weights=tuple(ideal),

@@ -45,7 +45,7 @@ def test_the_shipped_configs_load():
         (lambda s, n: n["player_1"]["learner"]["extrapolation"].update(kind="spiral"), "player_1.learner.extrapolation.kind", "grid"),
         (lambda s, n: n["player_1"]["learner"]["extrapolation"].update(high=[-3.0, 2.0]), "player_1.learner.extrapolation.high", "exceed"),
         (lambda s, n: n.pop("player_2"), "player_2.learner", "is required"),
-        (lambda s, n: n["player_1"]["learner"].update(eta_a1="fast"), "player_1.learner.eta_a1", "a number"),
+        (lambda s, n: n["player_1"]["learner"].update(eta_a1="fast"), "player_1.learner.eta_a1", "a finite number"),
     ],
 )
 def test_bad_values_name_the_parameter(edit, parameter, message):

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .core.config.params_file import normalised_copy
 from .core.config.sections import load_params_file
 from .core.runs.divergence import Divergence
 from .core.errors import ConfigError
@@ -401,6 +402,7 @@ def make_plan(args) -> Plan | int:
         return 2
     log_dir = Path("log") / "graph" / f"{stamp}-{os.getpid()}"
     log_dir.mkdir(parents=True, exist_ok=True)
+    config_path = normalised_copy(config_path, log_dir)  # what rcl reads as simulate does: [1, -0.5] -> [1.0, -0.5]
 
     # Every node is given the params file and the same run options as this launcher had
     # (graph/run_options.py), so that it runs exactly what a node script with those words runs.

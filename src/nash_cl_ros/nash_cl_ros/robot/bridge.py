@@ -30,6 +30,10 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from ..core.config.schema import RUN
+from ..core.config.values import (
+    MAX_INPUT_DIM, MAX_PLAYERS, bounds_problem, read_choice, read_integer, read_integers, read_number, read_text,
+)
 from ..core.errors import ConfigError
 
 __all__ = [
@@ -239,19 +243,14 @@ class FieldMap:
 
 
 def _text(values: dict, name: str) -> str:
-    value = values.get(name)
-    if not isinstance(value, str) or not value.strip():
-        raise ConfigError(name, f"must be a non-empty string, got {value!r}")
-    return value.strip()
+    return read_text(values.get(name), name, nonempty=True)
 
 
 def _number(values: dict, name: str, minimum: float, strict: bool) -> float:
-    value = values.get(name)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(name, f"must be a finite number, got {value!r}")
-    if value < minimum or (strict and value == minimum):
+    value = read_number(values.get(name), name)
+    if bounds_problem(value, minimum, open_low=strict):
         raise ConfigError(name, f"must be {'>' if strict else '>='} {minimum:g}, got {value!r}")
-    return float(value)
+    return value
 
 
 @dataclass(frozen=True)
@@ -286,26 +285,28 @@ class BridgeConfig:
             num_players, source = values.get("game.num_players"), "game.num_players"
         if num_players is None:
             raise ConfigError("num_players", "is not set (set it, or game.num_players in the params file's /** section)")
-        if isinstance(num_players, bool) or not isinstance(num_players, int) or num_players < 1:
-            raise ConfigError(source, f"must be a positive integer, got {num_players!r}")
+        num_players = read_integer(num_players, source, 1, MAX_PLAYERS)
         dims = values.get("input_dims")
         source = "input_dims"
         if dims is None:
             dims, source = values.get("game.input_dims"), "game.input_dims"
         if dims is None:
             raise ConfigError("input_dims", "is not set (set it, or game.input_dims in the params file's /** section)")
-        dims = tuple(dims)
-        if len(dims) != num_players or not all(isinstance(m, int) and m >= 1 for m in dims):
-            raise ConfigError(source, f"must be {num_players} positive integers (one m_i per player), got {list(dims)}")
+        try:
+            dims = read_integers(dims, source, 1, MAX_INPUT_DIM)
+        except ConfigError:
+            dims = None
+        if dims is None or len(dims) != num_players:
+            given = values.get(source)
+            raise ConfigError(source, f"must be {num_players} positive integers (one m_i per player), got "
+                                      f"{list(given) if isinstance(given, (list, tuple)) else given!r}")
 
         state_type = message_type(_text(values, "state_type"), "state_type")
         state_map = FieldMap(state_type, values.get("state_fields") or (), "state_fields")
         state_dim = values.get("game.state_dim")
         if state_dim is not None and len(state_map) != state_dim:
             raise ConfigError("state_fields", f"must have game.state_dim = {state_dim} entries, got {len(state_map)}")
-        reliability = _text(values, "state_reliability")
-        if reliability not in RELIABILITIES:
-            raise ConfigError("state_reliability", f"must be one of {', '.join(RELIABILITIES)}, got {reliability!r}")
+        reliability = read_choice(_text(values, "state_reliability"), "state_reliability", RELIABILITIES)
         command_type = message_type(_text(values, "command_type"), "command_type")
         command_map = FieldMap(command_type, values.get("command_fields") or (), "command_fields", writable=True)
         if len(command_map) != sum(dims):
@@ -332,19 +333,14 @@ class BridgeConfig:
 
 
 def _state_time(values: dict, state_type) -> str:
-    value = values.get("state_time") or "receipt"
-    if value not in STATE_TIMES:
-        raise ConfigError("state_time", f"must be one of {', '.join(STATE_TIMES)}, got {value!r}")
+    value = read_choice(values.get("state_time") or "receipt", "state_time", STATE_TIMES)
     if value == "header" and state_type.get_fields_and_field_types().get("header") != "std_msgs/Header":
         raise ConfigError("state_time", f"header: {message_type_name(state_type)} has no header")
     return value
 
 
 def _mode(values: dict) -> str:
-    value = values.get("run.mode") or "lockstep"
-    if value not in ("lockstep", "realtime"):
-        raise ConfigError("run.mode", f"must be lockstep or realtime, got {value!r}")
-    return value
+    return RUN["mode"].read(values.get("run.mode") or RUN.default("mode"), "run.mode")
 
 
 @dataclass(frozen=True)

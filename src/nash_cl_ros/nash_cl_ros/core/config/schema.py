@@ -64,7 +64,7 @@ class Key:
         if self.kind == "numbers":
             return read_numbers(value, name, None, self.low, self.high, self.open_low, self.open_high)
         if self.kind == "integer":
-            return read_integer(value, name, int(self.low or 0), int(self.high or INT_LIMIT))
+            return read_integer(value, name, -INT_LIMIT - 1 if self.low is None else int(self.low), int(self.high or INT_LIMIT))
         if self.kind == "integers":
             return read_integers(value, name, int(1 if self.low is None else self.low), int(self.high or INT_LIMIT))
         if self.kind == "flag":

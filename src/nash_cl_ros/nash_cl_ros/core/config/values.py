@@ -14,7 +14,7 @@ from ..errors import ConfigError
 
 __all__ = [
     "INT_LIMIT", "MAX_DEGREE", "MAX_INPUT_DIM", "MAX_PLAYERS", "MAX_POINTS", "MAX_STATE_DIM", "MAX_STEPS",
-    "read_choice", "read_flag", "read_integer", "read_integers", "read_number", "read_numbers",
+    "bounds_problem", "read_choice", "read_flag", "read_integer", "read_integers", "read_number", "read_numbers",
     "read_section", "read_text",
 ]
 
@@ -56,7 +56,7 @@ def bounds_problem(value: float, low=None, high=None, open_low=False, open_high=
 def read_number(value, name, low=None, high=None, open_low=False, open_high=False) -> float:
     """A finite real number within the bounds."""
     if not _is_number(value):
-        raise ConfigError(name, f"must be a number, got {value!r}")
+        raise ConfigError(name, f"must be a finite number, got {value!r}")
     value = _float(value)
     if not np.isfinite(value):
         raise ConfigError(name, f"must be finite, got {value}")

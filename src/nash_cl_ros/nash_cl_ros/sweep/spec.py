@@ -9,7 +9,8 @@ A parameter is named by its place in the params file:
 The runs are the product of the ``--set`` lists, the ``--samples`` draws of the ``--sample``
 ranges (all sampled parameters drawn together), the seeds and the initial states. Each run's
 config is the params file with those values written in, parsed by ``GameConfig.from_sections``
-exactly as ``simulate`` parses it, so a run is what ``simulate`` would do with that file.
+exactly as ``simulate`` parses it (each value read once, by the schema's reader of its key), so a
+run is what ``simulate`` would do with that file; a key the schema does not have is refused.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
+from ..core.config.schema import find_key
 from ..core.config.sections import GameConfig, read_params_file
 from ..core.errors import ConfigError
 
@@ -81,6 +83,8 @@ def _check_key(key: str, option: str) -> None:
     if not valid or any(not p for p in parts):
         raise ConfigError(option, f"{key!r} is not a sweepable parameter: name it run.KEY, learner.KEY (every player) "
                                   "or player_N.learner.KEY (one player)")
+    if find_key(key.split(".", 1)[1] if parts[0].startswith("player_") else key) is None:
+        raise ConfigError(option, f"{key!r}: no such parameter (the keys are in docs/configuration.md)")
 
 
 def parse_set(text: str, option: str = "--set") -> tuple[str, list]:
@@ -165,17 +169,13 @@ class Run:
     config: GameConfig
 
 
-def _box(shared: dict, nodes: dict, num_players: int, initial_state) -> tuple[np.ndarray, np.ndarray]:
+def _box(base: GameConfig) -> tuple[np.ndarray, np.ndarray]:
     """The players' extrapolation boxes together (the region the learner is asked to know),
     else +-|x(0)|_inf in every coordinate."""
-    lows, highs = [], []
-    for i in range(num_players):
-        spec = ((nodes.get(f"player_{i + 1}") or {}).get("learner") or {}).get("extrapolation") or {}
-        if "low" in spec and "high" in spec:
-            lows.append(np.asarray(spec["low"], float))
-            highs.append(np.asarray(spec["high"], float))
-    if lows:
-        return np.min(lows, axis=0), np.max(highs, axis=0)
+    boxes = [(p.extrapolation.low, p.extrapolation.high) for p in base.players if p.extrapolation.low]
+    if boxes:
+        return np.min([low for low, _ in boxes], axis=0), np.max([high for _, high in boxes], axis=0)
+    initial_state = base.run.initial_state
     scale = max(float(np.max(np.abs(initial_state))), 1e-3)
     return -scale * np.ones(len(initial_state)), scale * np.ones(len(initial_state))
 
@@ -203,7 +203,7 @@ def expand(spec: SweepSpec) -> list[Run]:
         kind = spec.initial_states[0]
         if kind == "random":
             count, box = spec.initial_states[1], spec.initial_states[2]
-            low, high = (np.full(n, box[0]), np.full(n, box[1])) if box else _box(shared, nodes, N, base.run.initial_state)
+            low, high = (np.full(n, box[0]), np.full(n, box[1])) if box else _box(base)
             states = np.random.default_rng(spec.sample_seed + 1).uniform(low, high, size=(count, n))
         else:
             states = np.asarray(spec.initial_states[1], float)

@@ -13,6 +13,7 @@ Kinds: ``number`` (a finite real), ``numbers`` (a flat list of them), ``integer`
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Optional
 
@@ -23,7 +24,7 @@ from .values import (
 )
 from ..errors import ConfigError
 
-__all__ = ["Key", "Section", "REQUIRED", "SECTIONS", "docs_table", "find_key", "section_of"]
+__all__ = ["Key", "Section", "REQUIRED", "SECTIONS", "docs_table", "find_key", "section_of", "with_tables"]
 
 KINDS = ("number", "numbers", "integer", "integers", "flag", "text", "choice")
 REQUIRED = "required"  # the default of a key a params file must set
@@ -253,26 +254,37 @@ def find_key(path: str) -> Optional[Key]:
     return next((key for key in section.keys if key.name == name), None)
 
 
+_SUPERSCRIPTS = str.maketrans("0123456789", "⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def _number_text(value) -> str:
+    """1000000 as 10⁶, the rest as %g."""
+    if value >= 1e5 and math.log10(value).is_integer():
+        return "10" + str(int(math.log10(value))).translate(_SUPERSCRIPTS)
+    return f"{value:g}"
+
+
 def _bounds_text(key: Key) -> str:
     low, high = key.low, key.high
     if key.kind in ("integer", "integers"):
         low = 1 if low is None and key.kind == "integers" else low
         if high is None or high == INT_LIMIT:
-            return f"≥ {low:g}" if low is not None else ""
-        return f"{low:g} … {high:g}"
+            return f"≥ {_number_text(low)}" if low is not None else ""
+        return f"{_number_text(low)} … {_number_text(high)}"
     if low is not None and high is not None:
-        return f"in {'(' if key.open_low else '['}{low:g}, {high:g}{')' if key.open_high else ']'}"
+        return (f"in {'(' if key.open_low else '['}{_number_text(low)}, "
+                f"{_number_text(high)}{')' if key.open_high else ']'}")
     if low is not None:
-        return f"{'>' if key.open_low else '≥'} {low:g}"
+        return f"{'>' if key.open_low else '≥'} {_number_text(low)}"
     if high is not None:
-        return f"{'<' if key.open_high else '≤'} {high:g}"
+        return f"{'<' if key.open_high else '≤'} {_number_text(high)}"
     return ""
 
 
 def _accepts(key: Key) -> str:
     what = {"integer": "integer", "integers": "integers", "flag": "true or false"}.get(key.kind, "")
-    if key.kind == "choice":
-        what = ", ".join(f"`{c}`" for c in key.choices)
+    if key.kind == "choice" and not all(choice in key.meaning for choice in key.choices):
+        what = "one of " + ", ".join(f"`{c}`" for c in key.choices)
     bounds = _bounds_text(key)
     prefix = " ".join(part for part in (what, bounds) if part)
     return f"{prefix}: {key.meaning}" if prefix else key.meaning
@@ -299,3 +311,22 @@ def docs_table(section: Section) -> str:
         accepts = _accepts(key).replace("|", "\\|")
         lines.append(f"| `{key.name}` | {_shown_default(key)} | {accepts} |")
     return "\n".join(lines)
+
+
+TABLE_MARKER = "<!-- schema table: {} -->"
+
+
+def with_tables(text: str) -> str:
+    """A page with the table after each ``<!-- schema table: PATH -->`` line made anew from the
+    schema (docs/configuration.md; its test checks the committed page equals this)."""
+    out, lines, i = [], text.split("\n"), 0
+    markers = {TABLE_MARKER.format(section.path): section for section in SECTIONS}
+    while i < len(lines):
+        out.append(lines[i])
+        section = markers.get(lines[i].strip())
+        i += 1
+        if section is not None:
+            while i < len(lines) and lines[i].startswith("|"):
+                i += 1
+            out.extend(docs_table(section).split("\n"))
+    return "\n".join(out)

@@ -12,6 +12,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..core.config.params_file import normalised_copy
 from ..core.config.sections import load_params_file
 from ..core.errors import ConfigError
 from ..core.runs.step_limit import check_graph_learning_step
@@ -101,6 +102,7 @@ def make_plan(args) -> Plan | int:
         return 2
     log_dir = Path("log") / "graph" / f"{stamp}-{os.getpid()}"
     log_dir.mkdir(parents=True, exist_ok=True)
+    config_path = normalised_copy(config_path, log_dir)  # what rcl reads as simulate does: [1, -0.5] -> [1.0, -0.5]
 
     # Every node is given the params file and the same run options as this launcher had
     # (graph/run_options.py), so that it runs exactly what a node script with those words runs.

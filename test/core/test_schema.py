@@ -146,8 +146,8 @@ def test_every_dataclass_field_is_a_schema_key_with_the_schema_default(cls, sect
         key = section[field.name]
         if field.default is dataclasses.MISSING:
             assert key.default == REQUIRED, field.name
-        elif field.name in ("control_rate", "learning_rate"):
-            assert field.default is None and key.default == 0.0  # 0 in a file: the default rate, None here
+        elif field.name in ("control_rate", "learning_rate", "sample_period"):
+            assert field.default is None and key.default == 0.0  # 0 in a file: the default rate (period), None here
         elif key.default not in (REQUIRED, None):
             assert field.default == key.default, field.name
     names = {f.name for f in dataclasses.fields(cls)}

@@ -58,3 +58,12 @@ Divergence[] diverged
 # begins), and whether it stays below run.settle_tolerance x max(1, |W_c|): a settled player.
 float64 settle_rate
 bool settled
+# Realtime: seconds of samples the player's last learning pass started behind the newest
+# (its buffer's backlog: no sample is dropped), and the latency from a state's header stamp
+# to the publication of this player's control for it (s; mean, 99th percentile from a
+# histogram of 0.1 ms bins, maximum) over latency_count controls since its start.
+float64 learning_lag
+float64 latency_mean
+float64 latency_p99
+float64 latency_max
+uint64 latency_count

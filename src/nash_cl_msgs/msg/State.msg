@@ -16,3 +16,9 @@ float64[] applied_controls
 # rejected_counts[k] messages for reason rejected_reasons[k], since its start (empty if none).
 string[] rejected_reasons
 uint64[] rejected_counts
+# Realtime: samples this state's source (the plant, or the robot side) took while still
+# holding a command for a sample older than the one before (the controls of sample k had not
+# arrived before sample k + 1): late_samples of them in all, late_by_player[i] for player i + 1
+# (empty in lockstep and until the first sample with every player's control).
+uint64 late_samples
+uint64[] late_by_player

@@ -37,7 +37,8 @@ ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian (XCDR1: 8-byte values a
 # is std_msgs/Header: stamp.sec (int32), stamp.nanosec (uint32), frame_id (string).
 LAYOUTS = {
     "State": (("header", "header"), ("step", "u64"), ("time", "f64"), ("x", "f64[]"),
-              ("applied_controls", "f64[]"), ("rejected_reasons", "str[]"), ("rejected_counts", "u64[]")),
+              ("applied_controls", "f64[]"), ("rejected_reasons", "str[]"), ("rejected_counts", "u64[]"),
+              ("late_samples", "u64"), ("late_by_player", "u64[]")),
     "Control": (("header", "header"), ("player", "u32"), ("step", "u64"), ("u", "f64[]")),
     "ActorWeights": (("header", "header"), ("player", "u32"), ("step", "u64"), ("actor_weights", "f64[]")),
     "ActorWeightsBundle": (("header", "header"), ("step", "u64"), ("num_players", "u32"), ("basis_size", "u32"),
@@ -171,7 +172,7 @@ def sample_values(name: str, step: int = 7) -> dict:
     values = {"sec": 1765000000, "nanosec": 123456789, "frame_id": FRAME_ID, "step": step}
     if name == "State":
         values.update(time=step * 0.001, x=np.array([1.0, -1.0]), applied_controls=np.array([0.25, -0.5]),
-                      rejected_reasons=(), rejected_counts=())
+                      rejected_reasons=(), rejected_counts=(), late_samples=0, late_by_player=np.zeros(0, dtype=np.uint64))
     elif name == "Control":
         values.update(player=1, u=np.array([0.125]))
     elif name == "ActorWeights":

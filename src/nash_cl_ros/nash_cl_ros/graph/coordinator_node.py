@@ -3,8 +3,8 @@
 lockstep: publishes Bundle k as soon as ActorWeights k of all N players are in; the run is
 finished when the last bundle is out and every player's diagnostics of step num_steps have
 arrived (with one player, also the plant's State num_steps: only then does it take the
-state, see topics.coordinator_takes_state). realtime: a timer at run.control_rate publishes
-the latest weights of each player (``present``, ``source_steps`` say what each row is); the
+state, see topics.coordinator_takes_state). realtime: a timer at run.learning_rate publishes
+the latest weights of each player, when one of them changed (``present``, ``source_steps`` say what each row is); the
 run is finished run.duration seconds of ROS time after the first state, and the coordinator
 exits once every present player's final diagnostics (sent on "finished") are in, or
 ``final_timeout`` seconds later with a warning naming the player.
@@ -96,8 +96,9 @@ class CoordinatorNode(Node):
         self.create_timer(0.05, self._check_final)
         self.peer_wait = PeerWait(self, self._awaited, self.peer_timeout, lambda: self.finisher.finish(PEER_TIMEOUT_EXIT),
                                   self.peer_report, self.peer_report)
+        self.changed = False  # realtime: a player's weights changed since the last bundle
         if self.realtime:
-            self.create_timer(run.learning_every / run.rate, self._on_tick)  # one bundle per learning update
+            self.create_timer(run.learning_every / run.rate, self._on_tick)  # at most one bundle per learning update
         players = {f"player_{i + 1}" for i in range(self.N)}
         self.guard.watch(topics.ACTOR_WEIGHTS, players)
         self.guard.watch(topics.DIAGNOSTICS, players)
@@ -141,6 +142,7 @@ class CoordinatorNode(Node):
         if msg.step >= self.latest_step[i]:
             self.latest[i] = np.frombuffer(msg.actor_weights, dtype=float)
             self.latest_step[i] = msg.step
+            self.changed = True
         if self.realtime or msg.step < self.next_bundle:
             return
         entry = self.pending.get(msg.step)
@@ -170,11 +172,14 @@ class CoordinatorNode(Node):
         self.bundle_pub.publish(msg)
 
     def _on_tick(self):
-        # realtime: the latest weights of everyone, whatever their age.
+        # realtime: the latest weights of everyone, whatever their age, when one has changed
+        # (an unchanged bundle would cost every player a delivery for nothing).
         if not any(self.present) or self.state in ("finished", "diverged"):
             return
-        self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
-        self.next_bundle += 1
+        if self.changed:
+            self.changed = False
+            self._publish_bundle(self.next_bundle, doubles(self.latest), self.latest_step)
+            self.next_bundle += 1
         if self.started_ns is not None and self._now() - self.started_ns >= self.duration_ns:
             self._finish()
 

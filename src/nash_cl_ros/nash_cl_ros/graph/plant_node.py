@@ -3,7 +3,11 @@
 lockstep: publishes State k, advances to k+1 only once Control k of every player has
 arrived (explicit Euler, core.runs.agents.PlantAgent), so the run is deterministic.
 realtime: a timer at run.control_rate advances with the latest control of each player
-(zero for one never heard from).
+(zero for one never heard from). A sample is late for player i when the plant takes it still
+holding that player's control for a state older than the one before (the control of state k
+had not arrived before state k + 1): counted in State.late_by_player, and in late_samples
+when any player was late. /clock is published in lockstep, in realtime only with
+``publish_clock`` (no node of the graph reads it there).
 
 The plant holds back State 0 until ``expected_subscribers`` subscriptions of ``state`` are
 matched (from the game: players, the coordinator where it takes the state, the recorder with
@@ -25,6 +29,7 @@ from ..core.runs.agents import PlantAgent
 from ..core.runs.divergence import DivergedError, RunBounds
 from . import message_checks as checks
 from .input_guard import InputGuard
+from .latency import LateSamples
 from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
 from .messages import doubles, now_ns, stamp, subscribe_with_info
 from .process import run_node
@@ -79,7 +84,11 @@ class PlantNode(Node):
         self.finisher = Finisher(self, lockstep=not self.realtime, on_take_error=(lambda: None) if self.realtime else None)
         self.clock = self.get_clock()
         self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(self.realtime))
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS)
+        publish_clock = declare_node_parameter(
+            self, "publish_clock", not self.realtime,
+            "Publish /clock with the simulated time (default: in lockstep only).", read_only=True)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS) if publish_clock else None
+        self.late = LateSamples(self.num_players)
         self.state_msg = State()
         self.state_msg.header.frame_id = self.frame_id
         self.clock_msg = Clock()
@@ -140,10 +149,14 @@ class PlantNode(Node):
         msg.applied_controls = doubles(self.plant.applied)
         if self.guard.rejections.counts:
             self.guard.fill(msg, conflicts=False)
+        if self.realtime:
+            msg.late_samples = self.late.total
+            msg.late_by_player = self.late.by_player
         self.state_pub.publish(msg)
-        seconds = int(t)
-        self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = seconds, int(round((t - seconds) * 1e9)) % 1000000000
-        self.clock_pub.publish(self.clock_msg)
+        if self.clock_pub is not None:
+            seconds = int(t)
+            self.clock_msg.clock.sec, self.clock_msg.clock.nanosec = seconds, int(round((t - seconds) * 1e9)) % 1000000000
+            self.clock_pub.publish(self.clock_msg)
 
     def _on_control(self, msg: Control, info=None):
         # Checked before use: player number, size, finite values (a non-finite control is
@@ -190,6 +203,7 @@ class PlantNode(Node):
 
     def _on_tick(self):
         if self.diverged is None:
+            self.late.take(self.plant.step, self.control_steps)
             self._advance()
 
     def _advance(self):
@@ -235,7 +249,8 @@ class PlantNode(Node):
         self.get_logger().info(
             f"finished at step {self.plant.step}, x = {np.round(self.plant.state, 6).tolist()}; "
             f"refused controls {self.guard.rejections.counts or 'none'}; "
-            f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
+            + (f"late samples {self.late.total}/{self.late.taken} (by player {self.late.by_player}); " if self.realtime else "")
+            + f"{wall:.3f} s wall, {1e6 * wall / max(self.plant.step, 1):.1f} us/step"
         )
         self.finisher.finish(0, [self.state_pub])
 

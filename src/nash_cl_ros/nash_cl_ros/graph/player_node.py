@@ -7,8 +7,14 @@ learns about the others from the coordinator's bundle of actor weights.
 lockstep: on State k it publishes Control k (which needs only its own W_ai); on State k and
 Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and
 LearningDiagnostics every run.record_every steps and at the last), so every player uses the
-weights of step k of all the others. realtime: a timer at run.control_rate uses the latest state and bundle;
-missing or repeated inputs are counted (late_steps, lost_messages), never fatal. A player
+weights of step k of all the others. realtime: every state is answered at once with the
+control from the latest actor weights (no control timer, nothing republished without a new
+state) and kept in the agent's buffer of samples; a learning timer at run.learning_rate
+(default: the control rate) integrates the laws at run.time_step over every buffered sample
+with the latest bundle held (core.runs.agents.PlayerAgent.learn), publishes the actor weights
+and, at the record rate, the diagnostics with the learning's lag and the latency from a
+state's stamp to its control's publication. Missing inputs are counted (lost_messages), never
+fatal. A player
 started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
 game is already running, resumes from it (a restarted player rejoining).
 
@@ -34,6 +40,7 @@ from ..core.errors import ConfigError
 from ..core.learning.identifier import identifier_warnings
 from . import message_checks as checks
 from .input_guard import InputGuard
+from .latency import LatencyMeter
 from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
 from .messages import divergence_msg, doubles, now_ns, fill_diagnostics, stamp, subscribe_with_info
 from .process import run_node
@@ -58,7 +65,8 @@ class PlayerNode(Node):
         self.peer_timeout, self.peer_report = declare_peer_wait(self)
         game = self.config.game
         self.agent = PlayerAgent(self.config, index - 1)
-        step_warning = check_graph_learning_step(self.config, self.agent.game, [index - 1])  # ConfigError: refused
+        # Realtime learns over the buffered samples at run.time_step at any learning rate.
+        step_warning = check_graph_learning_step(self.config, self.agent.game, [index - 1], buffered=True)  # ConfigError: refused
         if step_warning:
             self.get_logger().warning(step_warning)
         self.num_players, self.basis_size = game.num_players, game.basis_size
@@ -95,19 +103,20 @@ class PlayerNode(Node):
         self.control_step = -1  # the step of the last control sent
         self.game_state = None  # the coordinator's newest GameStatus.state
         self.count_pending = False  # started from the initial weights into a running game (see _continue_count)
-        # Realtime: the update every learn_every-th tick (run.learning_rate); lockstep: every step.
-        self.learn_every = run.learning_every if self.realtime else 1
 
         if self.realtime:
             self.joined = False
             self.checkpoint = None
             self.latest_state = None
             self.latest_bundle = None
-            self.late_ns = int(1.5e9 / run.rate)
-            # The update (and the weights it sends) every learn_every-th tick integrates over the
-            # ticks since the last one; a bundle comes once per update.
-            self.bundle_late_ns = self.late_ns * self.learn_every
-            self.ticks = 0
+            # A control later than one control period after its state's stamp is a late step of
+            # this player's own (the deadline itself is the plant's or robot side's next sample).
+            self.late_ns = int(1e9 / run.rate)
+            self.latency = LatencyMeter()
+            self.learning_lag = 0.0
+            self.next_record = self.record_every  # learning step of the next diagnostics
+            self.controls_sent = 0
+            self.first_sample = True  # the learning's clock starts at the first sample taken
             # Latest value: a reader that was cut off or is slow gets the newest, not a backlog.
             self.create_subscription(State, topics.STATE, functools.partial(self._on_latest, "state"),
                                      topics.realtime_reader_qos())
@@ -118,7 +127,8 @@ class PlayerNode(Node):
             self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
             self.join_deadline = None  # set when the coordinator's checkpoint topic is discovered
             self._join_timer = self.create_timer(0.05, self._try_join)
-            self.create_timer(1.0 / run.rate, self._on_tick)
+            learning_rate = run.learning_rate or run.rate
+            self.create_timer(1.0 / learning_rate, self._on_learning_tick)
         else:
             # Lockstep loses nothing: each stream is its writer's unbroken sequence (InputGuard.from_source).
             subscribe_with_info(self, State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
@@ -225,9 +235,10 @@ class PlayerNode(Node):
         self.control_step = k
         if not np.isfinite(u).all():  # never sent: the plant would refuse it anyway
             self.guard.reject(checks.NON_FINITE, "control (own)", f"step {k}: the policy gave {u.tolist()}")
-            return
+            return False
         msg.u = doubles(u)
         self.control_pub.publish(msg)
+        return True
 
     def _update(self, k: int, x, bundle):
         step = k + 1
@@ -255,6 +266,9 @@ class PlayerNode(Node):
         fill_diagnostics(msg, diag)
         msg.late_steps = self.late_steps
         msg.lost_messages = self.lost_messages
+        if self.realtime:
+            msg.learning_lag = self.learning_lag
+            msg.latency_mean, msg.latency_p99, msg.latency_max, msg.latency_count = self.latency.summary()
         self.guard.fill(msg)
         self.diag_pub.publish(msg)
 
@@ -277,10 +291,11 @@ class PlayerNode(Node):
             return
         stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
         if state:
-            self.latest_state = (msg.step, np.array(msg.x), msg.time)
-            if self.joined:  # every state is one step of the identifier's data, whenever the tick comes
-                self.agent.observe(msg.step, self.latest_state[1], np.array(msg.applied_controls), msg.time)
+            x = np.array(msg.x)
+            self.latest_state = (msg.step, x, msg.time)
             self.latest_state_ns = stamp_ns
+            if self.joined and not self.count_pending and not self.finisher.done:
+                self._answer(msg, x, stamp_ns)
         else:
             self.latest_bundle = (msg.step, np.array(msg.actor_weights).reshape(self.num_players, self.basis_size))
             self.latest_bundle_ns = stamp_ns
@@ -351,37 +366,57 @@ class PlayerNode(Node):
     def _on_lost(self):
         self.lost_messages += 1
 
-    def _on_tick(self):
+    def _answer(self, msg: State, x, stamp_ns: int):
+        """A new state: its control from the latest actor weights, published at once, and the
+        sample kept for the next learning pass. The sample's learning step is its time over
+        run.time_step (a plant's states: its step; a robot's: as many steps as its period
+        holds, so the laws sub-step between samples as in lockstep)."""
+        learning_step = int(round(msg.time / self.h))
+        if self.first_sample:  # joined a running game or rejoined: no catching up over what it missed
+            self.agent.continue_from(learning_step)
+            self.first_sample = False
+        self.agent.observe(msg.step, x, np.array(msg.applied_controls), msg.time, learning_step=learning_step)
+        if self._publish_control(msg.step, x, msg.time):
+            latency = now_ns(self.clock) - stamp_ns
+            self.latency.add(latency * 1e-9)
+            if latency > self.late_ns:
+                self.late_steps += 1
+            self.controls_sent += 1
+
+    def _on_learning_tick(self):
         # Created with the node, not in a callback (entities made inside a callback change the
-        # executor's wait set under it); idle until joined.
-        if not self.joined or self.count_pending or self.latest_state is None or self.latest_bundle is None \
-                or self.finisher.done:
-            return  # nothing to act on yet (not a step), or the run is over
-        state_step, x, t = self.latest_state
-        bundle_step, bundle = self.latest_bundle
-        # Late: an input older than 1.5 control periods (the plant and the coordinator each
-        # publish once a period, so a fresh one is at most one period plus delivery old).
-        now = now_ns(self.clock)
-        if now - self.latest_state_ns > self.late_ns or now - self.latest_bundle_ns > self.bundle_late_ns:
-            self.late_steps += 1
-            if now - self.latest_state_ns > self.peer_report * 1e9:  # the state's source went silent
-                self.get_logger().warning(
-                    f"waiting for a new state on {self.resolve_topic_name(topics.STATE)} (none for "
-                    f"{(now - self.latest_state_ns) * 1e-9:.0f} s: the plant or robot_bridge is silent); acting on step "
-                    f"{state_step}", throttle_duration_sec=self.peer_report)
-        self._publish_control(state_step, x, t)
-        self.ticks += 1
-        if self.ticks % self.learn_every:
-            return  # control only: the next update integrates over this tick too
-        publish = (self.agent.step + 1) % self.record_every == 0
+        # executor's wait set under it); idle until joined and a bundle is held.
+        if not self.joined or self.count_pending or self.latest_bundle is None or self.finisher.done:
+            return
+        if not len(self.agent.samples):
+            self._warn_if_silent()
+            return
+        publish = self.agent.step + 1 >= self.next_record  # this pass may reach the record step
         try:
-            diag = self.agent.update(x, bundle, self.h * self.learn_every, diagnostics=publish, time=t)
+            learning_pass = self.agent.learn(self.latest_bundle[1], diagnostics=publish)
         except DivergedError as exc:
             self._diverged(exc.divergence)
             return
+        if not learning_pass.substeps:
+            return
+        self.learning_lag = learning_pass.lag_s
+        warning = learning_pass.warning
+        if warning:
+            self.get_logger().warning(warning, throttle_duration_sec=5.0)
         self._publish_weights()
-        if publish:
-            self._publish_diagnostics(diag)
+        if learning_pass.diagnostics is not None and self.agent.step >= self.next_record:
+            self.next_record = (self.agent.step // self.record_every + 1) * self.record_every
+            self._publish_diagnostics(learning_pass.diagnostics)
+
+    def _warn_if_silent(self):
+        if self.latest_state is None:
+            return
+        silent_ns = now_ns(self.clock) - self.latest_state_ns
+        if silent_ns > self.peer_report * 1e9:  # the state's source went silent
+            self.get_logger().warning(
+                f"waiting for a new state on {self.resolve_topic_name(topics.STATE)} (none for "
+                f"{silent_ns * 1e-9:.0f} s: the plant or robot_bridge is silent); the last was step "
+                f"{self.latest_state[0]}", throttle_duration_sec=self.peer_report)
 
     # -- both -----------------------------------------------------------------------------
     def _diverged(self, divergence):
@@ -421,11 +456,24 @@ class PlayerNode(Node):
         if msg.state == "finished":
             if self.realtime and not self.finisher.done and self.joined and self.latest_state is not None \
                     and self.latest_bundle is not None:
-                # The result of the run: the learning state as it is now (the coordinator waits for it).
+                # The result of the run: the learning state as it is now, over every sample
+                # taken (the coordinator waits for it).
+                try:
+                    self.agent.learn(self.latest_bundle[1], diagnostics=False)
+                except DivergedError as exc:
+                    self._diverged(exc.divergence)
+                    return
                 self._publish_diagnostics(self.agent.diagnostics(self.latest_state[1], self.latest_bundle[1]), final=True)
             if not self.finisher.done:
-                self.get_logger().info(f"finished after {self.agent.step} learning steps; late {self.late_steps}/{self.agent.step * self.learn_every} ticks, "
-                                       f"lost messages {self.lost_messages}")
+                if self.realtime:
+                    mean, p99, worst, count = self.latency.summary()
+                    self.get_logger().info(
+                        f"finished after {self.agent.step} learning steps; {count} controls, latency mean {1e3 * mean:.3f} "
+                        f"ms, p99 {1e3 * p99:.3f} ms, max {1e3 * worst:.3f} ms, {self.late_steps} later than a control "
+                        f"period; learning lag {self.learning_lag:.3g} s; lost messages {self.lost_messages}")
+                else:
+                    self.get_logger().info(f"finished after {self.agent.step} learning steps; "
+                                           f"lost messages {self.lost_messages}")
                 if self.agent.identifier is not None:
                     status = self.agent.identifier.status()
                     for line in identifier_warnings([None] * (self.index - 1) + [status]):

@@ -163,7 +163,11 @@ def spin(nodes, stop: StopRequest = STOP, executor=None) -> int:
         return next(((n, f) for n, f in zip(nodes, finishers) if f is not None and f.done and f.code), None)
 
     def all_done():
-        return all(f is not None and f.done for f in finishers)
+        # The game's nodes (those with a finisher) all done; a node without one (a robot, a
+        # bridge hosted beside them) serves them and stops with them. Alone, it runs until the
+        # stop request.
+        present = [f for f in finishers if f is not None]
+        return bool(present) and all(f.done for f in present)
 
     try:
         # A spin_once loop, not spin_until_future_complete: the EventsExecutor of Jazzy does
@@ -307,13 +311,13 @@ def run_node(factory, args=None, name: str = "nash_cl", extra=None, rewrite_argv
     _exit(run_in_process([(name, factory)], argv, discovery, errors))
 
 
-def _hosted_nodes(words, parser) -> list:
+def _hosted_nodes(words, parser, kinds=HOSTED) -> list:
     """``plant coordinator player:1`` -> [("plant", None), ("coordinator", None), ("player", 1)]."""
     nodes = []
     for word in words:
         kind, _, index = word.partition(":")
-        if kind not in HOSTED or (kind == "player") != bool(index):
-            parser.error(f"node {word!r}: must be plant, coordinator or player:I")
+        if kind not in kinds or (kind == "player") != bool(index):
+            parser.error(f"node {word!r}: must be {', '.join(k for k in kinds if k != 'player')} or player:I")
         if index and not (index.isdigit() and int(index) >= 1):
             parser.error(f"node {word!r}: I must be a player number 1, 2, ...")
         entry = (kind, int(index) if index else None)
@@ -323,13 +327,17 @@ def _hosted_nodes(words, parser) -> list:
     return nodes
 
 
-def main(args=None) -> int:
-    """Several game nodes in one process (see the module's docstring for the arguments)."""
-    from .coordinator_node import CoordinatorNode
-    from .plant_node import PlantNode
-    from .player_node import PlayerNode
+def main(args=None, classes=None, root_namespace=(), prog="host") -> int:
+    """Several game nodes in one process (see the module's docstring for the arguments).
+    ``classes``: kind -> node class (or factory taking the node's keywords, and the process's
+    argv first), for an entry that hosts more kinds (launch.host: the robot and the bridge);
+    kinds in ``root_namespace`` are put in the root namespace (a robot, like a ros2_control one)."""
+    if classes is None:
+        from .coordinator_node import CoordinatorNode
+        from .plant_node import PlantNode
+        from .player_node import PlayerNode
 
-    classes = {"plant": PlantNode, "coordinator": CoordinatorNode, "player": PlayerNode}
+        classes = {"plant": PlantNode, "coordinator": CoordinatorNode, "player": PlayerNode}
     chosen = []
 
     def nodes_argument(parser):
@@ -337,15 +345,17 @@ def main(args=None) -> int:
         parser.add_argument("nodes", nargs="+", metavar="NODE", help="plant, coordinator or player:I, each at most once")
         chosen.append(parser)
 
-    argv, options, discovery = _start(args, "host", nodes_argument)
-    hosted = _hosted_nodes(options.extras.nodes, chosen[0])
-    if not check_params_files(argv, "host"):
+    argv, options, discovery = _start(args, prog, nodes_argument)
+    hosted = _hosted_nodes(options.extras.nodes, chosen[0], tuple(classes))
+    if not check_params_files(argv, prog):
         _exit(2)
 
     def factory(kind, index):
         name = kind if index is None else f"player_{index}"
         own = ["-p", f"player_index:={index}"] if index is not None else []
-        cli_args = ["--ros-args", *options.namespace_args(), *options.ros_args, *options.parameter_args(kind), *own]
+        namespace = ["-r", "__ns:=/"] if kind in root_namespace else options.namespace_args()
+        # The namespace first: rcl applies the first matching remap.
+        cli_args = ["--ros-args", *namespace, *options.ros_args, *options.parameter_args(kind), *own]
         return name, lambda: classes[kind](node_name=name, cli_args=cli_args, use_global_arguments=False)
 
     _exit(run_in_process([factory(kind, index) for kind, index in hosted], argv, discovery))

@@ -5,6 +5,8 @@ and the watch loop), ``progress`` (the progress line, for a terminal and for a p
 ``outcome`` (DIVERGED, FAILED or the table; the summary and the warnings). Every node process
 is started and stopped by ``graph.supervisor``.
 
-May import: ``core`` and ``graph`` (and names ``recording``'s recorder node, to see whether it is
+``host`` is a machine's nodes in one process (``--one-process``), the robot's and the bridge's too.
+
+May import: ``core``, ``graph`` and ``robot`` (the node classes ``host`` hosts) (and names ``recording``'s recorder node, to see whether it is
 installed). Never ``cli`` or ``bench``.
 """

@@ -98,6 +98,7 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
             "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],
+            **realtime_report(config, state, diagnostics),
             "startup_s": round(startup_s, 3),
             "shutdown_s": round(shutdown_s, 3),
             **rejection_report(monitor, diagnostics),
@@ -120,14 +121,35 @@ def _warnings(summary: dict, diagnostics, run_settings) -> None:
             print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
                   f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
     if run_settings.mode == "realtime":
-        ticks = run_settings.learning_every  # control ticks per learning step (run.learning_rate)
-        print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step * ticks}" for i, d in enumerate(diagnostics))
+        late = summary["late_samples"]
+        print(f"late samples {late['total']}/{late['samples']} ({100 * late['fraction']:.2f} %; by player "
+              + ", ".join(f"P{i + 1} {n}" for i, n in enumerate(late["by_player"])) + "); latency "
+              + ", ".join(f"P{i + 1} mean {1e3 * x['mean']:.3f} p99 {1e3 * x['p99']:.3f} max {1e3 * x['max']:.3f} ms"
+                          for i, x in enumerate(summary["latency"]))
+              + "; learning lag " + ", ".join(f"P{i + 1} {lag:.3g} s" for i, lag in enumerate(summary["learning_lag"]))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
-        worst = max((d.late_steps / (d.step * ticks) for d in diagnostics if d.step), default=0.0)
-        if worst > 0.1:
-            print(f"run_game: warning: {100 * worst:.0f} % of a player's steps were late; this machine does not "
-                  f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate "
-                  f"(bench graph prints the highest rate it sustains)", file=sys.stderr)
+        if late["fraction"] > 0.1:
+            print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late; this machine does not "
+                  f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate, or --one-process "
+                  f"(bench realtime prints the late fraction by rate)", file=sys.stderr)
+
+
+def realtime_report(config, state, diagnostics) -> dict:
+    """Realtime: the late samples where the deadline is (the plant's or robot side's count in the
+    newest state), each player's latency from a state's stamp to its control and its
+    learning lag; empty in lockstep."""
+    if config.run.mode != "realtime":
+        return {}
+    samples = int(state.step)
+    total = int(state.late_samples)
+    by_player = [int(n) for n in state.late_by_player] or [0] * len(diagnostics)
+    return {
+        "late_samples": {"total": total, "samples": samples, "fraction": total / samples if samples else 0.0,
+                         "by_player": by_player},
+        "latency": [{"mean": d.latency_mean, "p99": d.latency_p99, "max": d.latency_max, "count": int(d.latency_count)}
+                    for d in diagnostics],
+        "learning_lag": [float(d.learning_lag) for d in diagnostics],
+    }
 
 
 def rejection_report(monitor: Monitor, diagnostics) -> dict:

@@ -58,6 +58,21 @@ def robot_nodes(config_path: str, options: RunOptions) -> list:
     ]
 
 
+ONE_PROCESS = "host"  # the name of the process that hosts a machine's nodes with --one-process
+
+
+def one_process(nodes: list, config_path: str, options: RunOptions) -> list:
+    """The nodes started here, the recorder apart, as one process (launch.host): each still its
+    own node with its own name, namespace and parameters, all on one executor."""
+    hosted = [name for name, _ in nodes if name != "recorder"]
+    if len(hosted) < 2:
+        return nodes
+    kinds = [f"player:{name.split('_')[1]}" if name.startswith("player_") else name for name in hosted]
+    command = [sys.executable, "-m", "nash_cl_ros.launch.host", *kinds,
+               "--ros-args", "--params-file", config_path, "--"] + options.to_argv()
+    return [(name, cmd) for name, cmd in nodes if name == "recorder"] + [(ONE_PROCESS, command)]
+
+
 @dataclass
 class Plan:
     """What to start: the run's settings and one command per node started here."""
@@ -83,7 +98,8 @@ def make_plan(args) -> Plan | int:
     try:
         config = load_params_file(config_path, options.run_overrides())  # fail fast, before any process
         game = config.game.build()
-        step_warning = check_graph_learning_step(config, game)  # a learning step the laws cannot take
+        # a learning step the laws cannot take (the players learn over their buffered samples at run.time_step)
+        step_warning = check_graph_learning_step(config, game, buffered=True)
         here = local_nodes(args.nodes, config.game.num_players, getattr(args, "robot", False))
     except ConfigError as exc:
         print(f"run_game: error: {exc}", file=sys.stderr)
@@ -124,6 +140,8 @@ def make_plan(args) -> Plan | int:
     if getattr(args, "robot", False):
         nodes = nodes[:-1] + robot_nodes(config_path, options)
     nodes = [(name, command) for name, command in nodes if name in here]
+    if getattr(args, "one_process", False):
+        nodes = one_process(nodes, config_path, plant_options)
     discovery = use_discovery(options.hosts)  # the nodes inherit it
     return Plan(args, config, game, options, namespace, record, out_dir, log_dir, nodes, discovery)
 

@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", metavar="FILE", help="write the summary as JSON (the schema of simulate --json)")
     parser.add_argument("--timeout", type=float, help="give up after this many wall seconds (default: none)")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
+    parser.add_argument("--one-process", action="store_true",
+                        help="the nodes started here (those of --nodes) in one process, each still its own node, all on "
+                             "one EventsExecutor; the recorder apart")
     parser.add_argument("--robot", action="store_true",
                         help="play on the simulated robot (mujoco_robot and robot_bridge, configured by the params file's "
                              "sections of those names) in place of the plant: scripts/run_robot.sh")

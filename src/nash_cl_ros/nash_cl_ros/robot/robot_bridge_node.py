@@ -6,7 +6,10 @@ players --Control on `control`--> bridge --<command_type on command_topic>--> ro
 Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock since the first
 sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
 zero while its control is missing or older than control_timeout (steady clock), and the
-command is zeroed when the bridge stops. See docs/robots.md and ``nash_cl_ros.robot.bridge``.
+command is zeroed when the bridge stops. Realtime: a robot sample k + 1 that comes while a
+player's newest control is still for a state before k is late for that player (its control of
+sample k did not arrive in time), counted per player and in all in every State
+(late_by_player, late_samples). See docs/robots.md and ``nash_cl_ros.robot.bridge``.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from nash_cl_msgs.msg import Control, State
 
 from ..graph import topics
+from ..graph.latency import LateSamples
 from ..graph.params import declare_node_parameter
 from ..graph.process import run_node
 from .bridge import BridgeConfig, ControlMixer, MissingEntry, message_type_name
@@ -88,6 +92,9 @@ class RobotBridge(Node):
         self.states_published = 0
         self._last_command = np.zeros(0)  # none yet: State.applied_controls stays empty
         self.states_rejected = 0
+        self.late = LateSamples(config.num_players)
+        self.state_msg = State()  # reused: the hot path fills fields
+        self.state_msg.header.frame_id = config.game_name
         self.commands_published = 0
         self._first_time = None
         self._first_stamp_ns = None
@@ -158,10 +165,13 @@ class RobotBridge(Node):
         if self.robot_silent:
             self.robot_silent = False
             self.get_logger().info(f"robot state again on {self.resolve_topic_name(self.config.state_topic)}")
-        out = State(step=self.states_published, time=t, x=x.tolist(),
-                    applied_controls=self._last_command.tolist())  # what the robot was last told: the players' identifiers learn from it
-        out.header.stamp = now.to_msg()
-        out.header.frame_id = self.config.game_name
+        out = self.state_msg
+        out.step, out.time, out.x = self.states_published, t, x.tolist()
+        out.applied_controls = self._last_command.tolist()  # what the robot was last told: the players' identifiers learn from it
+        out.header.stamp.sec, out.header.stamp.nanosec = divmod(now.nanoseconds, 1000000000)
+        if self.config.realtime and self.states_published:
+            self.late.take(self.states_published - 1, self.mixer.steps)
+            out.late_samples, out.late_by_player = self.late.total, self.late.by_player
         self.state_pub.publish(out)
         self.states_published += 1
 
@@ -246,7 +256,9 @@ class RobotBridge(Node):
             f"player {i + 1}: {self.mixer.received[i]} controls, {self.mixer.stale_events[i]} stale"
             + (", missing" if i + 1 in self.mixer.missing else "")
             for i in range(self.mixer.num_players))
-        return (f"states {self.states_published} published, {self.states_rejected} rejected, robot silent "
+        late = (f"late samples {self.late.total}/{self.late.taken} (by player {self.late.by_player}); "
+                if self.config.realtime else "")
+        return (f"states {self.states_published} published, {self.states_rejected} rejected, {late}robot silent "
                 f"{self.robot_silences} times; "
                 f"commands {self.commands_published}; controls rejected {self.mixer.rejected}; {players}")
 

@@ -66,20 +66,24 @@ class PlayerAgent:
         self.period = config.run.period
         self.samples = SampleBuffer()  # received, not yet learned over (learn)
 
-    def observe(self, step: int, state, applied_controls, time: float | None = None) -> None:
+    def observe(self, step: int, state, applied_controls, time: float | None = None,
+                learning_step: int | None = None) -> None:
         """Sample ``step`` (x_k at ``time``, default step * run.sample_period) arrived with the
         inputs the plant applied over the period before it (all players', concatenated): kept
         for the next ``learn``, and one period of data for the identifier at once (its stack
         decides the excitation the next control carries). A gap in the steps (a lost state) or
         a missing input restarts the identifier's window. The period lasted run.sample_period
-        unless the states' times say otherwise (a robot's states)."""
+        unless the states' times say otherwise (a robot's states). ``learning_step`` (default
+        ``step``): the sample's number for the learning, where the two counts differ (a realtime
+        robot's samples numbered by their time over run.time_step)."""
         state = np.array(state, dtype=float)
         time_k = step * self.period if time is None else float(time)
+        number = int(step if learning_step is None else learning_step)
         if self.identifier is None:
-            self.samples.append(Sample(int(step), time_k, state))
+            self.samples.append(Sample(number, time_k, state))
             return
         self._identifier_data(step, state, applied_controls, time)
-        self.samples.append(Sample(int(step), time_k, state, self.identifier.step_law()))
+        self.samples.append(Sample(number, time_k, state, self.identifier.step_law()))
 
     def _identifier_data(self, step: int, state: np.ndarray, applied_controls, time) -> None:
         last = self._last_sample

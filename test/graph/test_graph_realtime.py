@@ -116,7 +116,8 @@ def test_realtime_players_identify_the_drift_from_the_applied_inputs(ros_context
 
 def test_a_learning_rate_below_the_control_rate(ros_context, tmp_path):
     """run.learning_rate = control_rate / 5: the control law acts on every state, the players
-    learn (and exchange weights) on every fifth tick, each update integrating over five."""
+    learn over every state (each pass integrating the five or so buffered since the last one, at
+    run.time_step) and exchange weights at the learning rate."""
     params = ["run.mode:=realtime", "run.control_rate:=100.0", "run.learning_rate:=20.0", "run.duration:=600.0",
               "run.record_every:=4"]
     probe = Probe(ros_context)
@@ -128,12 +129,28 @@ def test_a_learning_rate_below_the_control_rate(ros_context, tmp_path):
         nodes["plant"] = NodeProcess("plant", ros_args(params=params + ["expected_subscribers:=3"]), tmp_path, "plant")
         probe.until(lambda: probe.last_step(1) >= 40 and probe.last_step(2) >= 40, what="both players learning",
                     processes=list(nodes.values()))
-        # The coordinator's step is the newest state's. A player ticks at most once per state
-        # and learns on every fifth tick, so the states run ahead of its learning steps by
-        # about five to one (at equal rates they would be one to one).
-        probe.until(lambda: probe.status and probe.status[-1].step >= 3 * probe.last_step(1) >= 120,
-                    what="the states at least three times as many as player 1's learning steps",
-                    processes=list(nodes.values()))
+        # Every state is learned over: the learning steps follow the states one to one (behind
+        # by at most the buffer of one learning period and the diagnostics' record period), while
+        # the bundles come at the learning rate, about one per five states.
+        from nash_cl_msgs.msg import ActorWeightsBundle, Control
+
+        bundles = probe.subscribe(ActorWeightsBundle, topics.BUNDLE, topics.MONITOR_QOS)
+        controls = probe.subscribe(Control, topics.CONTROL, topics.MONITOR_QOS)
+        probe.until(lambda: len(bundles) >= 20, what="20 bundles", processes=list(nodes.values()))
+        diag = probe.diagnostics[1][-1]
+        state_steps = [s.step for s in probe.states if s.header.stamp.sec * 10 ** 9 + s.header.stamp.nanosec
+                       <= diag.header.stamp.sec * 10 ** 9 + diag.header.stamp.nanosec]
+        assert state_steps and max(state_steps) - 20 <= diag.step <= max(state_steps) + 1, (diag.step, max(state_steps))
+        span = bundles[-1].header.stamp.sec - bundles[0].header.stamp.sec + 1e-9 * (
+            bundles[-1].header.stamp.nanosec - bundles[0].header.stamp.nanosec)
+        # (by the states' step numbers: the probe may miss some of a latest-value writer's states)
+        meanwhile = [s.step for s in probe.states if (bundles[0].header.stamp.sec, bundles[0].header.stamp.nanosec)
+                     <= (s.header.stamp.sec, s.header.stamp.nanosec)
+                     <= (bundles[-1].header.stamp.sec, bundles[-1].header.stamp.nanosec)]
+        assert span > 0 and meanwhile and max(meanwhile) - min(meanwhile) >= 3 * (len(bundles) - 1), (meanwhile, len(bundles))
+        # A control answers each state: player 1's controls carry the states' steps, none twice.
+        own = [c.step for c in controls if c.player == 1]
+        assert own and len(own) == len(set(own)), own[:50]
         initial = np.array([3.0, 3.0, 3.0])  # critic_initial of the params file
         assert np.abs(np.array(probe.diagnostics[1][-1].critic_weights) - initial).max() > 1e-3
     finally:

@@ -1,5 +1,6 @@
-"""Realtime promises of the README, over DDS with real node processes: a tick on a stale input
-counts as a late step, a gap in received steps as lost messages, and a restarted player whose
+"""Realtime promises of the README, over DDS with real node processes: a sample the plant takes
+before a player's control of the one before has come counts as late for that player, a gap in
+received steps as lost messages, and a restarted player whose
 checkpoint does not come within checkpoint_wait starts from the initial weights, with a warning.
 Synchronised on messages and process exits only."""
 import signal
@@ -27,11 +28,6 @@ def _stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def _first_after(probe, player, step, processes, what):
-    probe.until(lambda: probe.last_step(player) >= step, what=what, processes=processes)
-    return next(d for d in probe.diagnostics[player] if d.step >= step)
-
-
 def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, tmp_path, monkeypatch):
     # The nodes talk over UDP only. Over the default transports (shared memory first) player 1
     # once made no step in 60 s while the coordinator was frozen (1 run in about 10), presumably
@@ -53,23 +49,6 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
         probe.until(lambda: probe.last_step(1) >= 200 and probe.last_step(2) >= 200 and probe.states and bundles,
                     what="both players learning, states and bundles here", processes=everyone)
 
-        # late_steps: with the coordinator frozen every tick of player 1 acts on a bundle older
-        # than 1.5 control periods, so from 40 ticks after the freeze on, each step is late.
-        nodes["coordinator"].process.send_signal(signal.SIGSTOP)
-        frozen_ns = time.time_ns()
-        try:
-            seen = probe.last_step(1)
-            # Its first diagnostics published 0.1 s after the freeze (every later tick is late): the
-            # probe may still be taking ones published before, on a loaded machine.
-            probe.until(lambda: any(d.step >= seen + 60 and _stamp_ns(d) > frozen_ns + 100_000_000 for d in probe.diagnostics[1]),
-                        what="player 1 going on, coordinator frozen", processes=[nodes["player_1"], nodes["plant"]])
-            first = next(d for d in probe.diagnostics[1] if d.step >= seen + 60 and _stamp_ns(d) > frozen_ns + 100_000_000)
-            second = _first_after(probe, 1, first.step + 100, [nodes["player_1"], nodes["plant"]], "100 more steps")
-        finally:
-            nodes["coordinator"].process.send_signal(signal.SIGCONT)
-        assert second.late_steps - first.late_steps == second.step - first.step, (first, second)
-        assert second.late_steps <= second.step
-
         # lost_messages: player 1 frozen while the plant and the coordinator publish 800 steps;
         # latest-value topics keep only the newest few for it, so it sees gaps in the step
         # numbers of state and bundle: all but KEPT a topic are lost.
@@ -89,6 +68,17 @@ def test_late_steps_lost_messages_and_the_checkpoint_wait_fallback(ros_context, 
             nodes["player_1"].process.send_signal(signal.SIGCONT)
             resumed_ns = time.time_ns()
         during = [sum(1 for m in messages if stopped_ns < _stamp_ns(m) < resumed_ns) for messages in (probe.states, bundles)]
+        # Late where the deadline is: every sample the plant took while player 1 was frozen held
+        # a control of player 1 for an older state than the one before (but the first few, the
+        # freeze landing between a state and its answer), counted in the states for player 1.
+        frozen_states = sorted((m for m in probe.states if stopped_ns < _stamp_ns(m) < resumed_ns), key=lambda m: m.step)
+        first_frozen, last_frozen = frozen_states[0], frozen_states[-1]
+        late_meanwhile = last_frozen.late_by_player[0] - first_frozen.late_by_player[0]
+        span = last_frozen.step - first_frozen.step
+        assert span - KEPT <= late_meanwhile <= span, (late_meanwhile, span)
+        for state in (first_frozen, last_frozen):
+            assert len(state.late_by_player) == 2
+            assert max(state.late_by_player) <= state.late_samples <= state.step, state
         # Diagnostics published a second after the freeze ended, when player 1 has long taken what
         # was queued for it: on a loaded machine the probe may still be taking ones published before
         # SIGSTOP landed, and the first ticks after SIGCONT may run before the queued states do

@@ -174,14 +174,13 @@ def realtime_late_fraction(num_players: int, rate: float, seconds: float, cpu_pe
             if len(inside) >= 2 and inside[-1][0] > inside[0][0]:
                 (t0, c0), (t1, c1) = inside[0], inside[-1]
                 cpu_per_tick[name] = 1e6 * (c1 - c0) / (rate * (t1 - t0))
-    fractions = []
-    for i in range(1, num_players + 1):
-        match = re.findall(r"late (\d+)/(\d+)", logs[f"player_{i}"])
-        if not match:
-            return None
-        late, total = map(int, match[-1])  # late control ticks / control ticks
-        fractions.append(late / max(total, 1))
-    return max(fractions)
+    # Late where the deadline is: the plant's samples taken before every control of the one
+    # before had come.
+    match = re.findall(r"late samples (\d+)/(\d+)", logs["plant"])
+    if not match:
+        return None
+    late, total = map(int, match[-1])
+    return late / max(total, 1)
 
 
 def user_run(duration: float, domain: str) -> dict | None:

@@ -1,4 +1,4 @@
-"""bench core | graph | recorder | messages | sweep: benchmarks that print numbers (not tests)."""
+"""bench core | graph | realtime | recorder | messages | sweep: benchmarks that print numbers (not tests)."""
 from __future__ import annotations
 
 import importlib
@@ -6,6 +6,7 @@ import importlib
 BENCHMARKS = {
     "core": "nash_cl_ros.bench.core",
     "graph": "nash_cl_ros.bench.graph",
+    "realtime": "nash_cl_ros.bench.realtime",
     "recorder": "nash_cl_ros.bench.recorder",
     "messages": "nash_cl_ros.bench.messages",
     "sweep": "nash_cl_ros.bench.sweep",

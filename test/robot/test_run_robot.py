@@ -1,6 +1,6 @@
 """scripts/run_robot.sh end to end in lockstep (robot, bridge, players, coordinator, recorder as
 processes, the real MuJoCo, real DDS): two runs are bit-identical, relearn reproduces the
-recording and info reads it. A short run (0.1 s of simulated time); the 10 s run's numbers are
+recording and info reads it; the same nodes in one process (--one-process) give the same run. A short run (0.1 s of simulated time); the 10 s run's numbers are
 in docs/robots.md, and test_mujoco_game holds them."""
 import json
 import subprocess
@@ -12,10 +12,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def _run(tmp_path, name):
+def _run(tmp_path, name, *options):
     out, summary = tmp_path / name, tmp_path / f"{name}.json"
     proc = subprocess.run([str(ROOT / "scripts" / "run_robot.sh"), "--duration", "0.1", "--out", str(out),
-                           "--json", str(summary), "--quiet", "--timeout", "300"],
+                           "--json", str(summary), "--quiet", "--timeout", "300", *options],
                           capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return out, json.loads(summary.read_text()), proc.stdout
@@ -44,6 +44,12 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     assert inline.states[-1].tolist() == a["x_final"]
     for i, pa in enumerate(a["players"]):
         assert inline.critic[i].tolist() == pa["critic_weights"] and inline.theta_hat[i].tolist() == pa["theta_hat"]
+    # The robot, the bridge, the players and the coordinator in one process (the recorder apart):
+    # the same run, bit for bit.
+    third, c, _ = _run(tmp_path, "c", "--one-process")
+    assert c["x_final"] == a["x_final"]
+    for pa, pc in zip(a["players"], c["players"]):
+        assert pa["critic_weights"] == pc["critic_weights"] and pa["theta_hat"] == pc["theta_hat"]
     ra, rb = load_recording(first), load_recording(second)
     assert sorted(ra.states) == sorted(rb.states) == list(range(101))
     assert all(np.array_equal(ra.states[k][1], rb.states[k][1]) for k in ra.states)

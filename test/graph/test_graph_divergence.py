@@ -63,12 +63,19 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
 
 
 def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the_rate_that_works(ros_domain, tmp_path):
-    result, _ = _run_game(tmp_path, ROOT / "config" / "two_player.yaml", "--mode", "realtime", "--control-rate", 1000,
-                          "--learning-rate", 100, "--no-record", timeout=120)
+    # The players learn over every sample at run.time_step whatever the learning rate, so the
+    # step checked is run.time_step: 10 ms, where the default game's laws diverge.
+    import yaml
+
+    document = yaml.safe_load((ROOT / "config" / "two_player.yaml").read_text())
+    document["/**"]["ros__parameters"]["run"]["time_step"] = 0.01
+    config = tmp_path / "coarse.yaml"
+    config.write_text(yaml.safe_dump(document))
+    result, _ = _run_game(tmp_path, config, "--mode", "realtime", "--control-rate", 100, "--no-record", timeout=120)
     assert result.returncode == 2, result.stdout + result.stderr
     assert result.stderr.strip().splitlines()[-1].startswith(
-        "run_game: error: run.learning_rate: the learning laws' Euler step 10 ms is above the largest stable step")
-    assert "--learning-rate 200" in result.stderr and result.stdout == ""  # refused before any node started
+        "run_game: error: run.time_step: the learning laws' Euler step 10 ms is above the largest stable step")
+    assert result.stdout == ""  # refused before any node started
 
 
 def test_a_run_that_does_not_finish_says_so_and_prints_no_table(ros_domain, tmp_path):

@@ -39,6 +39,7 @@ from .params import _params_file_problem
 STOP = StopRequest()  # the process's one stop request (signals are per process)
 SPIN_TIMEOUT_S = 0.2  # bounds how late `done` or a stop is noticed; messages dispatch at once
 HOSTED = ("plant", "coordinator", "player")
+SERVICE_DRAIN_S = 0.3  # hosted beside the game's nodes, a robot and a bridge finish their last messages
 
 
 def _fatal(name: str, text: str) -> None:
@@ -197,6 +198,13 @@ def spin(nodes, stop: StopRequest = STOP, executor=None) -> int:
             # callback or wait: whatever that raises is the end of a stop, not a failure.
             if context.ok():
                 raise
+        if all_done() and not all(finishers) and context.ok():
+            # The game's nodes are done; the nodes that serve them (a robot, a bridge) still
+            # take what is on its way (the robot's step on the last command, the bridge's last
+            # state), as they would in processes of their own until the launcher stops them.
+            end = time.monotonic() + SERVICE_DRAIN_S
+            while time.monotonic() < end and not stop.requested:
+                executor.spin_once(timeout_sec=0.02)
         if profile:
             profiler.disable()
             profiler.dump_stats(os.path.join(profile, "+".join(node.get_name() for node in nodes) + ".prof"))

@@ -369,8 +369,8 @@ class PlayerNode(Node):
     def _answer(self, msg: State, x, stamp_ns: int):
         """A new state: its control from the latest actor weights, published at once, and the
         sample kept for the next learning pass. The sample's learning step is its time over
-        run.time_step (a plant's states: its step; a robot's: as many steps as its period
-        holds, so the laws sub-step between samples as in lockstep)."""
+        run.time_step (a plant's states: its step; a robot's: the steps since its sample
+        before, taken at its state, so the laws sub-step between samples at run.time_step)."""
         learning_step = int(round(msg.time / self.h))
         if self.first_sample:  # joined a running game or rejoined: no catching up over what it missed
             self.agent.continue_from(learning_step)

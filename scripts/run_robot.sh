@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Run a game on the simulated MuJoCo robot: the robot (mujoco_robot), the bridge, the players,
 # the coordinator and the recorder, one process each; the result table at the end.
-#   scripts/run_robot.sh [CONFIG] [RUN OPTIONS] [--out DIR] [--json FILE] [--quiet]
+#   scripts/run_robot.sh [CONFIG] [RUN OPTIONS] [--out DIR] [--one-process] [--json FILE] [--quiet]
 # CONFIG defaults to config/robot_two_link_arm.yaml (its mujoco_robot and robot_bridge sections
 # configure the robot and the bridge); the options are run_game.sh's. docs/robots.md.
 set -euo pipefail

@@ -118,6 +118,16 @@ def _spin_until(executor, condition, timeout: float) -> bool:
     return True
 
 
+def _robot_run(executor, robot: FloorRobot, seconds: float, discovery_timeout: float) -> float:
+    """Once every node is matched, the robot's ticks; the CPU seconds this process spent on them."""
+    if not _spin_until(executor, robot.matched, discovery_timeout):
+        raise RuntimeError("floor loop: the players did not start or were not discovered")
+    cpu = _cpu_seconds()
+    robot.start()
+    _spin_until(executor, lambda: robot.done, seconds * 10 + 30)
+    return _cpu_seconds() - cpu
+
+
 def run_one_process(rate: float, seconds: float, discovery_timeout: float = 30.0) -> dict:
     """The robot and both players in this process on one executor."""
     import rclpy
@@ -131,13 +141,7 @@ def run_one_process(rate: float, seconds: float, discovery_timeout: float = 30.0
         executor = _executor(context)
         for node in [robot.node] + [p.node for p in players]:
             executor.add_node(node)
-        if not _spin_until(executor, robot.matched, discovery_timeout):
-            raise RuntimeError("floor loop: the nodes did not discover each other")
-        cpu = _cpu_seconds()
-        robot.start()
-        _spin_until(executor, lambda: robot.done, seconds * 10 + 30)
-        cpu = _cpu_seconds() - cpu
-        return _result(rate, 1, robot, cpu)
+        return _result(rate, 1, robot, _robot_run(executor, robot, seconds, discovery_timeout))
     finally:
         rclpy.try_shutdown(context=context)
 
@@ -185,12 +189,7 @@ def run_three_processes(rate: float, seconds: float, discovery_timeout: float = 
         robot = FloorRobot(context, rate, int(rate * seconds))
         executor = _executor(context)
         executor.add_node(robot.node)
-        if not _spin_until(executor, robot.matched, discovery_timeout):
-            raise RuntimeError("floor loop: the players did not start or were not discovered")
-        cpu = _cpu_seconds()
-        robot.start()
-        _spin_until(executor, lambda: robot.done, seconds * 10 + 30)
-        cpu = _cpu_seconds() - cpu
+        cpu = _robot_run(executor, robot, seconds, discovery_timeout)
     finally:
         rclpy.try_shutdown(context=context)
         outputs = []

@@ -1,8 +1,11 @@
-"""Fixtures for tests that run a real ROS 2 graph.
+"""Fixtures for tests that run a real ROS 2 graph, and the ``graph`` marker they imply.
 
 rclpy is imported inside the fixtures only, so the pure-numpy tests (test/core/) run
 without ROS. Each test that uses ``ros_domain`` gets its own ROS_DOMAIN_ID and keeps
-discovery on this host; ``ros_context`` adds its own rclpy context on that domain.
+discovery on this host; ``ros_context`` adds its own rclpy context on that domain. Every test that
+starts DDS (nodes as processes, or an rclpy context here) takes one of the two, so a test using
+either is marked ``graph`` here (``scripts/test.sh --quick`` runs ``-m "not graph"``); a test that
+chooses per case (test_docs_commands.py) marks its cases itself.
 """
 import itertools
 import os
@@ -11,6 +14,14 @@ import zlib
 import pytest
 
 _RECORDING_CACHE = {}
+GRAPH_FIXTURES = {"ros_domain", "ros_context"}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.graph)
+
 
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
@@ -46,7 +57,7 @@ def recorded_run(ros_context, tmp_path_factory):
     """(bag directory, published [(topic, bytes)], params file) of one recording of a short
     lockstep run published in-process (nash_cl_ros.bench.synthetic_run) and written by the real
     ``recorder`` executable; made once per test run (the recording and CLI tests share it)."""
-    from recording_helpers import CHUNK_SIZE, STEPS, run_synthetic, short_params_file
+    from support.recording_helpers import CHUNK_SIZE, STEPS, run_synthetic, short_params_file
 
     if "run" not in _RECORDING_CACHE:
         base = tmp_path_factory.mktemp("recorded")
@@ -63,7 +74,7 @@ IDENTIFIER_STEPS = 400  # 8 integral pairs of 50 steps: theta_hat identified (q 
 @pytest.fixture
 def recorded_identifier_run(ros_context, tmp_path_factory):
     """Like ``recorded_run``, of config/two_player_unknown_drift.yaml for IDENTIFIER_STEPS steps."""
-    from recording_helpers import CHUNK_SIZE, run_synthetic, short_params_file
+    from support.recording_helpers import CHUNK_SIZE, run_synthetic, short_params_file
 
     if "identifier" not in _RECORDING_CACHE:
         base = tmp_path_factory.mktemp("recorded_identifier")

@@ -4,7 +4,7 @@ the code.
 Each block's commands run in order, as written, from the repository root:
 ``python -m nash_cl_ros ...`` in-process through ``nash_cl_ros.__main__.main`` (``replay`` and
 ``bench`` as a process: they start rclpy), ``scripts/*.sh`` as a process on the test's own
-ROS_DOMAIN_ID with localhost discovery. Every command must exit 0. Paths under ``runs/`` (and the
+ROS_DOMAIN_ID with localhost discovery (a block that starts nodes is marked ``graph``). Every command must exit 0. Paths under ``runs/`` (and the
 README picture ``docs/report.png``) are written to a temporary directory shared by all blocks, and a
 ``run_game.sh`` without ``--out`` records there too.
 
@@ -37,6 +37,8 @@ SHORT_DURATION = "0.5"
 OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 # python -m nash_cl_ros commands that start rclpy: run as a process, not inside the test's interpreter.
 AS_PROCESS = ("replay", "bench")
+# Of those, the ones that start DDS participants (``bench core`` and ``bench sweep`` do not).
+STARTS_DDS = (("replay",), ("bench", "graph"), ("bench", "recorder"), ("bench", "messages"))
 SUBPROCESS_TIMEOUT_S = 300
 # Pages whose blocks are reported as skipped, with the reason.
 PAGES_NOT_RUN: dict = {}  # page -> why none of its blocks runs (a marker per block is better)
@@ -92,6 +94,19 @@ def extract_blocks(page: Path) -> list[Block]:
 
 
 BLOCKS = [block for page in PAGES for block in extract_blocks(page)]
+
+
+def starts_dds(block: Block) -> bool:
+    """Whether checking the block starts ROS 2 nodes: a script run as a process (not for --help)
+    or a ``python -m nash_cl_ros`` command of STARTS_DDS; parsed and skipped blocks start none."""
+    if block.mode not in ("run", "short"):
+        return False
+    for argv in block.commands:
+        if argv[:3] == ("python", "-m", "nash_cl_ros") and any(argv[3:3 + len(c)] == c for c in STARTS_DDS):
+            return True
+        if argv[0].startswith("scripts/") and argv[0].endswith(".sh") and "--help" not in argv:
+            return True
+    return False
 
 
 def test_the_docs_have_commands_and_every_marker_is_well_formed():
@@ -184,10 +199,13 @@ def _run(argv: list, scratch: Path, serial: int) -> tuple[int, str]:
     raise AssertionError(f"{shlex.join(argv)}: not a project command; mark the block skip with a reason")
 
 
-@pytest.mark.parametrize("block", BLOCKS, ids=[b.name for b in BLOCKS])
-def test_documented_commands_run(block, scratch, ros_domain, monkeypatch):
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] if starts_dds(b) else [])
+                                   for b in BLOCKS])
+def test_documented_commands_run(block, scratch, monkeypatch, request):
     if block.mode == "skip":
         pytest.skip(f"{block.name}: {block.reason}")
+    if starts_dds(block):
+        request.getfixturevalue("ros_domain")  # the nodes on a domain of their own
     monkeypatch.chdir(ROOT)
     for serial, written in enumerate(block.commands):
         argv = [_rewrite(arg, scratch) for arg in written]

@@ -14,7 +14,8 @@ TYPES = ("State", "Control", "ActorWeights", "ActorWeightsBundle")
 NUMBER = r"(\d+\.\d+|nan)"
 
 
-def test_bench_messages_quick_prints_every_part_and_the_ratios_of_all_four_types():
+def test_bench_messages_quick_prints_every_part_and_the_ratios_of_all_four_types(ros_domain):
+    """Part (c) publishes through Fast DDS: on the test's own domain."""
     result = subprocess.run([sys.executable, "-m", "nash_cl_ros", "bench", "messages", "--quick"],
                             capture_output=True, text=True, cwd=ROOT, env=dict(os.environ), timeout=120)
     assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-2000:]

@@ -1,20 +1,20 @@
 """nash-gap on the command line: the table, the JSON schema, weights from a simulate --json file,
 simulate --nash-gap, one-line errors."""
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
+from types import SimpleNamespace
+
+from support.cli import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 TWO_PLAYER = ROOT / "config" / "two_player.yaml"
-ENV_PATH = str(ROOT / "src" / "nash_cl_ros")
 PLAYER_KEYS = {"player", "cost", "best_response_cost", "epsilon", "relative_epsilon", "method", "epsilon_numerical", "tolerance"}
 
 
 def _run(*args):
-    env = {**os.environ, "PYTHONPATH": ENV_PATH + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    return subprocess.run([sys.executable, "-m", "nash_cl_ros", *map(str, args)], capture_output=True, text=True, env=env, cwd=ROOT)
+    """python -m nash_cl_ros ARGS in-process (support.cli); test_cli_simulate.py runs one as a process."""
+    code, stdout, stderr = run_cli(*args, cwd=ROOT)
+    return SimpleNamespace(returncode=code, stdout=stdout, stderr=stderr)
 
 
 def _table_rows(stdout):

@@ -133,7 +133,7 @@ NODE_CASES = [  # (node, key path under the file's sections, damage): one per ki
 
 
 @pytest.mark.parametrize("node,key_path,kind", NODE_CASES, ids=lambda v: v if isinstance(v, str) else ".".join(v[2:]))
-def test_a_node_refuses_a_damaged_file_with_exit_2_and_one_fatal_line(tmp_path, node, key_path, kind):
+def test_a_node_refuses_a_damaged_file_with_exit_2_and_one_fatal_line(tmp_path, node, key_path, kind, ros_domain):
     import os
     import subprocess
 

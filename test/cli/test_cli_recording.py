@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from nash_cl_ros.recording.report import IDENTIFIER_PLOT, PLOTS
-from recording_helpers import STEPS, cli, tampered_copy
+from support.recording_helpers import STEPS, cli, tampered_copy
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -3,6 +3,9 @@ import subprocess
 import sys
 
 from pathlib import Path
+from types import SimpleNamespace
+
+from support.cli import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 TWO_PLAYER = ROOT / "config" / "two_player.yaml"
@@ -11,6 +14,12 @@ ENV_PATH = str(ROOT / "src" / "nash_cl_ros")
 
 
 def _run(*args):
+    """simulate ARGS in-process (support.cli): returncode, stdout and stderr as a process gives them."""
+    code, stdout, stderr = run_cli(*args, cwd=ROOT)
+    return SimpleNamespace(returncode=code, stdout=stdout, stderr=stderr)
+
+
+def _run_process(*args):
     import os
 
     env = {**os.environ, "PYTHONPATH": ENV_PATH + os.pathsep + os.environ.get("PYTHONPATH", "")}
@@ -34,7 +43,7 @@ def test_simulate_prints_the_table_and_writes_the_json(tmp_path):
 def test_a_bad_config_is_one_line_on_stderr(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text(TWO_PLAYER.read_text().replace("eta_a1: 10.0", "eta_a1: -10.0", 1))
-    result = _run("simulate", "--config", str(bad))
+    result = _run_process("simulate", "--config", str(bad))  # the exit code and stderr of the process itself
     assert result.returncode == 2
     assert result.stderr.strip() == "error: player_1.learner.eta_a1: must be positive, got -10.0"
 
@@ -65,7 +74,6 @@ def test_probing_excites_the_baseline_only_as_documented():
     baseline for the first half of the run; the concurrent-learning run is untouched."""
     import numpy as np
 
-    sys.path.insert(0, ENV_PATH)
     from nash_cl_ros.core.config.sections import ProbingSettings, load_params_file
     from nash_cl_ros.core.runs.simulator import Simulator
 

@@ -7,7 +7,7 @@ from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
 from nash_cl_ros.core.runs.simulator import Simulator
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 
 
 def _lockstep(config, steps):

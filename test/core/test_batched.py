@@ -1,17 +1,15 @@
 """The batched core (core/runs/batched.py) against the serial simulator, run by run."""
 import dataclasses
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from diverging_game import write_diverging_game  # noqa: E402
+from nash_cl_ros.core.runs.batched import BatchedRuns, batch_key, run_batch, run_serial
+from nash_cl_ros.core.config.sections import ProbingSettings, load_params_file
+from nash_cl_ros.core.analysis.references import ideal_weights
 
-from nash_cl_ros.core.runs.batched import BatchedRuns, batch_key, run_batch, run_serial  # noqa: E402
-from nash_cl_ros.core.config.sections import ProbingSettings, load_params_file  # noqa: E402
-from nash_cl_ros.core.analysis.references import ideal_weights  # noqa: E402
+from support.diverging_game import write_diverging_game
 
 CONFIG = Path(__file__).resolve().parents[2] / "config"
 

@@ -7,7 +7,7 @@ import pytest
 from nash_cl_ros.core.config.sections import ExtrapolationSpec, GameConfig, load_params_file, read_params_file
 from nash_cl_ros.core.errors import ConfigError
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 
 
 def _sections(path=TWO_PLAYER):

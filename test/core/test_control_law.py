@@ -18,7 +18,7 @@ from scipy.integrate import solve_ivp
 from nash_cl_ros.core.runs.agents import PlantAgent, PlayerAgent
 from nash_cl_ros.core.config.sections import load_params_file
 
-from helpers import TWO_PLAYER
+from support.paths import TWO_PLAYER
 
 W_STAR = np.array([[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]])
 ROUND_OFF = 4e-15  # relative to max(1, |u|); measured: at most 2.2e-16 (1 ulp) at these points

@@ -6,15 +6,14 @@ import sys
 import numpy as np
 import pytest
 
-from helpers import ROOT, TWO_PLAYER
+from support.diverging_game import DIVERGING_ETA_A1, LEARNING_ETA_A1, write_diverging_game
+from support.paths import ROOT, TWO_PLAYER
+
 from nash_cl_ros.core.learning import naive
 from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.runs.divergence import Divergence, RunBounds, STATE_BOUND_FACTOR
 from nash_cl_ros.core.analysis.references import ideal_weights
 from nash_cl_ros.core.runs.simulator import Simulator
-
-sys.path.insert(0, str(ROOT / "test"))
-from diverging_game import DIVERGING_ETA_A1, LEARNING_ETA_A1, write_diverging_game  # noqa: E402
 
 
 def _naive_euler_escape(config, until: float):

@@ -13,7 +13,7 @@ from nash_cl_ros.core.learning.learner import LearnerState, drift_regressor_at
 from nash_cl_ros.core.analysis.references import ideal_weights
 from nash_cl_ros.core.runs.simulator import Simulator, build_learner
 
-from helpers import ROOT, THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import ROOT, THREE_PLAYER_LQ, TWO_PLAYER
 
 UNKNOWN_DRIFT = ROOT / "config" / "two_player_unknown_drift.yaml"
 VL_THETA = np.array([1.0, -2.0, -0.5, -1.0, 0.25, 0.25])

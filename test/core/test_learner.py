@@ -8,7 +8,7 @@ from nash_cl_ros.core.errors import ConfigError
 from nash_cl_ros.core.learning.learner import LearnerGains, LearnerState
 from nash_cl_ros.core.runs.assemble import build_learner
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 
 
 def _random_state(rng, N, p, scale=1.0):

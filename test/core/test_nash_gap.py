@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 from nash_cl_ros.core.games.basis import PolynomialBasis
 from nash_cl_ros.core.analysis.best_response import ShootingSettings, _ShootingBatch, riccati_best_response
 from nash_cl_ros.core.config.sections import load_params_file

@@ -15,7 +15,7 @@ from nash_cl_ros.core.analysis.references import (
     solve_coupled_riccati,
 )
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 
 
 def test_one_player_riccati_equals_scipys_care():

@@ -8,7 +8,7 @@ from nash_cl_ros.core.learning.learner import LearnerState
 from nash_cl_ros.core.analysis.references import ideal_weights
 from nash_cl_ros.core.runs.simulator import Simulator, initial_learner_state
 
-from helpers import THREE_PLAYER_LQ, TWO_PLAYER
+from support.paths import THREE_PLAYER_LQ, TWO_PLAYER
 
 W_STAR = np.array([[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]])  # Vamvoudakis & Lewis (2011)
 
@@ -97,7 +97,7 @@ def test_simulation_is_deterministic_across_processes(tmp_path):
     import subprocess
     import sys
 
-    from helpers import ROOT
+    from support.paths import ROOT
 
     config = load_params_file(TWO_PLAYER, {"duration": 0.3})
     here = Simulator(config).run()

@@ -1,6 +1,6 @@
 import pytest
 
-from helpers import TWO_PLAYER
+from support.paths import TWO_PLAYER
 from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.errors import ConfigError
 from nash_cl_ros.core.runs.simulator import Simulator

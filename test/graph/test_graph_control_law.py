@@ -11,7 +11,7 @@ import time
 import numpy as np
 import yaml
 
-from graph_nodes import CONFIG, DEADLINE, NAMESPACE, NodeProcess
+from support.graph_nodes import CONFIG, DEADLINE, NAMESPACE, NodeProcess
 
 W_STAR = np.array([[0.5, 0.0, 1.0], [0.25, 0.0, 0.5]])
 POINTS = np.array([[1.0, 1.0], [-0.7, 0.3], [0.25, -1.9], [1.9, -0.4], [-1.3, -1.1], [0.6, 2.0]])

@@ -1,5 +1,5 @@
 """A run that diverges ends as an outcome in the graph: run_game.sh (every node its own process
-over DDS) on test/diverging_game.py's game, lockstep and realtime, gives exit code 1, one
+over DDS) on test/support/diverging_game.py's game, lockstep and realtime, gives exit code 1, one
 DIVERGED line, "diverged" in --json, every node stopped with exit code 1 and a log line saying
 why, and a recording of the run up to that point that report and nash-gap refuse to read as a
 result. A learning step the laws cannot take is refused before any node starts. Waits are on
@@ -11,11 +11,8 @@ import sys
 
 import pytest
 
-from graph_nodes import ROOT
-
-sys.path.insert(0, str(ROOT / "test"))
-from diverging_game import write_diverging_game  # noqa: E402
-
+from support.diverging_game import write_diverging_game
+from support.graph_nodes import ROOT
 ONE_LINE_START = "run_game: DIVERGED: diverged at t = "
 
 
@@ -40,7 +37,7 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     assert "DIVERGED at t = " in result.stdout and "(not a result)" in result.stdout  # the heading over what it has
     diverged = json.loads(out.read_text())["diverged"]
     assert {"time", "what", "value", "bound"} <= set(diverged) and diverged["value"] > diverged["bound"]
-    assert 1.0 < diverged["time"] < 3.5, diverged  # test/diverging_game.py: t ~ 2.1-2.5 s
+    assert 1.0 < diverged["time"] < 3.5, diverged  # test/support/diverging_game.py: t ~ 2.1-2.5 s
     # Every node stopped with exit code 1 and said why (run_game fails on any other exit code).
     log_dir = ROOT / re.search(r"logs in (\S+)/$", result.stdout.splitlines()[0]).group(1)  # run_game.sh runs in ROOT
     logs = {p.name: p.read_text() for p in log_dir.glob("*.log")}

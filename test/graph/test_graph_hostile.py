@@ -13,7 +13,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, Probe
+from support.graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, Probe
 
 N = 2  # players of config/two_player.yaml
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, NodeProcess, Probe, call_service, ros_args
+from support.graph_nodes import CONFIG, DEADLINE, NAMESPACE, ROOT, NodeProcess, Probe, call_service, ros_args
 
 
 def test_ament_layout():

@@ -4,7 +4,7 @@ import re
 
 import yaml
 
-from graph_nodes import CONFIG, NodeProcess, Probe, ros_args
+from support.graph_nodes import CONFIG, NodeProcess, Probe, ros_args
 
 
 def test_a_bad_parameter_is_one_fatal_line_in_the_stated_format(ros_domain, tmp_path):

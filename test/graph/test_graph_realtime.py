@@ -10,7 +10,7 @@ from nash_cl_msgs.msg import LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
-from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
+from support.graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
 
 # A killed or frozen player's held control may let the open-loop unstable plant leave the default
 # bounds (core.runs.divergence); what is tested here is not the learning, so they are out of the way.
@@ -85,7 +85,7 @@ def test_killed_player_rejoins_from_checkpoint(ros_context, tmp_path):
 def test_realtime_players_identify_the_drift_from_the_applied_inputs(ros_context, tmp_path):
     """Realtime, every player identifying f: each State carries the inputs the plant applied,
     so a player's data are exact whenever its timer ticks; a lost state only restarts a window."""
-    from graph_nodes import ROOT
+    from support.graph_nodes import ROOT
 
     config = ROOT / "config" / "two_player_unknown_drift.yaml"
     params = ["run.mode:=realtime", "run.control_rate:=100.0", "run.duration:=600.0", "run.record_every:=20"]

@@ -10,7 +10,7 @@ from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, LearningDiagnosti
 
 from nash_cl_ros.graph import topics
 
-from graph_nodes import NAMESPACE, NodeProcess, Probe, datagrams_queued_at_most, ros_args
+from support.graph_nodes import NAMESPACE, NodeProcess, Probe, datagrams_queued_at_most, ros_args
 
 RATE = 400.0  # Hz
 KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: its depth (topics.realtime_reader_qos) and the writer's one

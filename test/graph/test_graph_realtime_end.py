@@ -8,7 +8,7 @@ from nash_cl_msgs.msg import LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
-from graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
+from support.graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
 
 # A killed or frozen player's held control may let the open-loop unstable plant leave the default
 # bounds (core.runs.divergence); what is tested here is not the learning, so they are out of the way.

@@ -1,5 +1,5 @@
 """Players on separate machines: three "hosts" (network namespaces joined by a bridge, real UDP
-between them, graph/netns.py), host A with the plant, the coordinator and the recorder, B with
+between them, support/netns.py), host A with the plant, the coordinator and the recorder, B with
 player 1, C with player 2. Every node is started with the node scripts (or run_game.sh --nodes on
 host A) and the shared run options, discovery by --hosts subnet. Skipped, with the reason, where
 namespaces cannot be made. Every process is bounded in time, the namespaces are removed whatever
@@ -17,8 +17,8 @@ import time
 import numpy as np
 import pytest
 
-from graph_nodes import CONFIG, ROOT
-from netns import Hosts, wait_exit
+from support.graph_nodes import CONFIG, ROOT
+from support.netns import Hosts, wait_exit
 
 SCRIPTS = ROOT / "scripts"
 REASON = Hosts.unavailable()

@@ -7,7 +7,7 @@ import pytest
 from nash_cl_ros.graph import dds
 from nash_cl_ros.graph.run_options import RunOptions, parse_node_argv
 
-from graph_nodes import CONFIG, ROOT, executable
+from support.graph_nodes import CONFIG, ROOT, executable
 
 
 def _params(argv):

@@ -4,7 +4,7 @@ import collections
 import yaml
 
 from nash_cl_ros.recording.report import PLOTS
-from recording_helpers import NAMESPACE, STEPS, cli, decoded
+from support.recording_helpers import NAMESPACE, STEPS, cli, decoded
 
 N = 2  # players of config/two_player.yaml
 COMMANDS = ("info", "report", "relearn")  # the commands that read a recording

@@ -4,7 +4,7 @@ import signal
 import time
 
 from nash_cl_ros.recording.bag import BagReader
-from recording_helpers import cli, decoded, run_synthetic, short_params_file
+from support.recording_helpers import cli, decoded, run_synthetic, short_params_file
 
 STEPS = 60
 
@@ -96,7 +96,7 @@ def test_a_recorder_killed_mid_chunk_keeps_every_completed_chunk(ros_context, tm
 
     from nash_cl_ros.bench.synthetic_run import SyntheticGraph, lockstep_messages
     from nash_cl_ros.core.config.sections import load_params_file
-    from recording_helpers import NAMESPACE, Recorder
+    from support.recording_helpers import NAMESPACE, Recorder
 
     steps_a, steps_b = 40, 40
     params = short_params_file(tmp_path, duration=(steps_a + steps_b) * 0.001)

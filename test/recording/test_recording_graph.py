@@ -7,7 +7,7 @@ import sys
 import yaml
 
 from nash_cl_ros.recording.bag import BagReader
-from recording_helpers import NAMESPACE, ROOT, cli
+from support.recording_helpers import NAMESPACE, ROOT, cli
 
 STEPS = 200
 

@@ -5,7 +5,7 @@ import sys
 import time
 
 from nash_cl_ros.graph.topics import GRAPH_TOPICS
-from recording_helpers import NAMESPACE, copy_recording, decoded
+from support.recording_helpers import NAMESPACE, copy_recording, decoded
 
 
 

@@ -12,7 +12,7 @@ import re
 import struct
 from pathlib import Path
 
-from recording_helpers import NAMESPACE, decoded
+from support.recording_helpers import NAMESPACE, decoded
 
 PRIMITIVE_FORMATS = {
     "bool": "?", "byte": "B", "char": "B", "int8": "b", "uint8": "B", "int16": "h", "uint16": "H",

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from standin_robot import StandinRobot
+from support.standin_robot import StandinRobot
 
 ROOT = Path(__file__).resolve().parents[2]
 GAME = ROOT / "config" / "two_player.yaml"

@@ -13,14 +13,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from diverging_game import write_diverging_game  # noqa: E402
+from support.diverging_game import write_diverging_game
 
-from nash_cl_ros import sweep  # noqa: E402
-from nash_cl_ros.__main__ import main  # noqa: E402
-from nash_cl_ros.core.runs.batched import run_serial  # noqa: E402
-from nash_cl_ros.core.analysis.references import ideal_weights  # noqa: E402
-from nash_cl_ros.sweep.spec import SweepSpec, expand, parse_initial_states  # noqa: E402
+from nash_cl_ros import sweep
+from nash_cl_ros.__main__ import main
+from nash_cl_ros.core.runs.batched import run_serial
+from nash_cl_ros.core.analysis.references import ideal_weights
+from nash_cl_ros.sweep.spec import SweepSpec, expand, parse_initial_states
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "two_player.yaml"

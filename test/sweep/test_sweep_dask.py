@@ -15,10 +15,9 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from diverging_game import write_diverging_game  # noqa: E402
+from support.diverging_game import write_diverging_game
 
-from nash_cl_ros import sweep  # noqa: E402
+from nash_cl_ros import sweep
 
 distributed = pytest.importorskip("distributed")  # a pinned dependency: skipped only in a broken environment
 START_TIMEOUT = 120  # s: a scheduler and its workers up, under load

@@ -2,12 +2,13 @@
 import os
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
+from support.cli import run_cli
+
+ROOT = Path(__file__).resolve().parents[2]
 # A namespace of this test run: another graph sharing the ROS domain cannot mix in (but /clock).
 NAMESPACE = f"/nash_cl_rec{os.getpid()}"
 STEPS = 120  # < the lockstep QoS depth (1000): nothing can be overwritten before it is taken
@@ -87,10 +88,8 @@ def run_synthetic(ros_context, out_dir: Path, steps: int, params_file: Path, sto
 
 
 def cli(*args, cwd=None):
-    """python -m nash_cl_ros ARGS as a subprocess: (returncode, stdout, stderr)."""
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
-    return proc.returncode, proc.stdout, proc.stderr
+    """python -m nash_cl_ros ARGS, in-process (support.cli): (returncode, stdout, stderr)."""
+    return run_cli(*args, cwd=cwd)
 
 
 def decoded(topic: str, payloads) -> list:

@@ -4,7 +4,7 @@ It publishes its pose as geometry_msgs/PoseStamped on ``robot/odom_pose`` at ``r
 integrates the geometry_msgs/Twist it receives on ``robot/cmd_vel``:
     d/dt position.x = linear.x,  d/dt position.y = linear.y  (velocity held between commands).
 Used in-process by the tests (``commands`` records every command with its arrival time), or
-standalone: python test/robot/standin_robot.py [--rate HZ] [--x0 X Y] [--ros-args ...]
+standalone: python test/support/standin_robot.py [--rate HZ] [--x0 X Y] [--ros-args ...]
 """
 from __future__ import annotations
 

@@ -11,7 +11,8 @@ README picture ``docs/report.png``) are written to a temporary directory shared 
 A comment line ``<!-- docs-test: MODE REASON -->`` just before a block changes how it is checked:
 ``short`` runs every command with ``--duration 0.5`` added; ``parse`` checks the arguments with the
 command's own parser without running it (``python -m nash_cl_ros`` and ``run_game.sh`` in-process,
-a node script with ``--help`` added); ``skip`` does not run the block and reports REASON.
+a node script with ``--help`` added); ``skip`` does not run the block and reports REASON. A block
+that another test already runs is ``parse``, its reason naming that test file (which must exist).
 """
 from __future__ import annotations
 
@@ -37,6 +38,8 @@ SHORT_DURATION = "0.5"
 OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 # python -m nash_cl_ros commands that start rclpy: run as a process, not inside the test's interpreter.
 AS_PROCESS = ("replay", "bench")
+# Blocks of a whole game or more, over 10 s on a quiet machine: marked slow.
+SLOW_BLOCKS = ("README.md:71", "README.md:110")
 # Of those, the ones that start DDS participants (``bench core`` and ``bench sweep`` do not).
 STARTS_DDS = (("replay",), ("bench", "graph"), ("bench", "recorder"), ("bench", "messages"))
 SUBPROCESS_TIMEOUT_S = 300
@@ -124,8 +127,31 @@ def test_the_docs_have_commands_and_every_marker_is_well_formed():
                     f"{page.name}: a docs-test marker not followed by a bash block: {line}"
 
 
+def test_the_tests_a_reason_names_exist():
+    """A block parsed because another test runs its command names that test: a renamed or removed
+    test file would leave the command unchecked."""
+    for block in BLOCKS:
+        for named in re.findall(r"test/[\w/]+\.py", block.reason):
+            assert (ROOT / named).is_file(), f"{block.name}: the reason names {named}, which does not exist"
+
+
+def run_by_a_named_test(block: Block, argv: tuple) -> bool:
+    """Whether a test file the block's reason names runs this command: it spells the script's
+    name (``"run_game.sh"``) or the command's words (``"bench", "messages"``) as its arguments."""
+    if argv[0].startswith("scripts/"):
+        words = f'"{Path(argv[0]).name}"'
+    elif argv[:3] == ("python", "-m", "nash_cl_ros"):
+        words = ", ".join(f'"{w}"' for w in argv[3:5] if not w.startswith("-"))
+    else:
+        return False
+    named = [ROOT / n for n in re.findall(r"test/[\w/]+\.py", block.reason)]
+    return any(path.is_file() and words in path.read_text() for path in named)
+
+
 def test_most_commands_really_run():
+    """Here (run, short) or, for a parsed block, in a test its reason names."""
     ran = sum(len(b.commands) for b in BLOCKS if b.mode in ("run", "short"))
+    ran += sum(run_by_a_named_test(b, argv) for b in BLOCKS if b.mode == "parse" for argv in b.commands)
     total = sum(len(b.commands) for b in BLOCKS)
     assert ran >= 0.6 * total, f"only {ran} of {total} documented commands are run"
 
@@ -138,7 +164,10 @@ def test_no_two_blocks_record_into_the_same_directory():
 
 @pytest.fixture(scope="session")
 def scratch(tmp_path_factory):
-    return tmp_path_factory.mktemp("docs_commands")
+    """The blocks' runs/ (made here: with -m "not graph" the block that records first is not run)."""
+    directory = tmp_path_factory.mktemp("docs_commands")
+    (directory / "runs").mkdir()
+    return directory
 
 
 def _rewrite(arg: str, scratch: Path) -> str:
@@ -199,7 +228,7 @@ def _run(argv: list, scratch: Path, serial: int) -> tuple[int, str]:
     raise AssertionError(f"{shlex.join(argv)}: not a project command; mark the block skip with a reason")
 
 
-@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] if starts_dds(b) else [])
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] * starts_dds(b) + [pytest.mark.slow] * (b.name in SLOW_BLOCKS))
                                    for b in BLOCKS])
 def test_documented_commands_run(block, scratch, monkeypatch, request):
     if block.mode == "skip":

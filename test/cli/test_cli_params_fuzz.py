@@ -104,6 +104,7 @@ def test_the_shipped_files_run_cleanly(tmp_path):
         assert code == 0, (path.name, err)
 
 
+@pytest.mark.slow
 def test_damaged_params_files_give_one_error_line_never_a_traceback(tmp_path):
     cases = all_cases()
     assert len(cases) >= CASES

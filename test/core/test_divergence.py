@@ -1,11 +1,10 @@
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
+from support.cli import run_cli
 from support.diverging_game import DIVERGING_ETA_A1, LEARNING_ETA_A1, write_diverging_game
 from support.paths import ROOT, TWO_PLAYER
 
@@ -38,6 +37,7 @@ def _naive_euler_escape(config, until: float):
     return None
 
 
+@pytest.mark.slow
 def test_the_diverging_game_diverges_in_an_independent_transcription_and_with_a_second_integrator(tmp_path):
     path = write_diverging_game(tmp_path / "d.yaml", DIVERGING_ETA_A1, duration=4.0)
     escape = _naive_euler_escape(load_params_file(path), 3.0)
@@ -73,11 +73,10 @@ def test_the_same_game_with_a_small_actor_gain_learns_its_coupled_riccati_soluti
 def test_simulate_command_gives_exit_1_one_line_and_the_diverged_object(tmp_path):
     path = write_diverging_game(tmp_path / "d.yaml", duration=4.0)
     out = tmp_path / "d.json"
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "simulate", "--config", str(path), "--json", str(out), "--quiet"],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 1, proc.stderr
-    assert proc.stdout == ""  # no table of a diverged run
-    lines = proc.stderr.strip().splitlines()
+    code, stdout, stderr = run_cli("simulate", "--config", path, "--json", out, "--quiet")
+    assert code == 1, stderr
+    assert stdout == ""  # no table of a diverged run
+    lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("simulate: DIVERGED: diverged at t = ") and "eta_a1" in lines[0]
     document = json.loads(out.read_text())
     assert set(document["diverged"]) == {"time", "what", "value", "bound"}
@@ -86,18 +85,16 @@ def test_simulate_command_gives_exit_1_one_line_and_the_diverged_object(tmp_path
 
 def test_a_finished_run_has_a_null_diverged_and_nash_gap_refuses_the_weights_of_a_diverged_one(tmp_path):
     good = tmp_path / "good.json"
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "simulate", "--config", str(TWO_PLAYER), "--duration", "0.2",
-                           "--json", str(good), "--quiet"], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
+    code, _, stderr = run_cli("simulate", "--config", TWO_PLAYER, "--duration", "0.2", "--json", good, "--quiet")
+    assert code == 0, stderr
     assert json.loads(good.read_text())["diverged"] is None
     bad = tmp_path / "bad.json"
     document = json.loads(good.read_text())
     document["diverged"] = Divergence(1.5, "the state |x|_inf", 1e9, 200.0).as_dict()
     bad.write_text(json.dumps(document))
-    proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "nash-gap", "--config", str(TWO_PLAYER), "--weights", str(bad)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 1 and proc.stdout == ""
-    assert proc.stderr.strip() == "nash-gap: DIVERGED: " + Divergence(1.5, "the state |x|_inf", 1e9, 200.0).line()
+    code, stdout, stderr = run_cli("nash-gap", "--config", TWO_PLAYER, "--weights", bad)
+    assert code == 1 and stdout == ""
+    assert stderr.strip() == "nash-gap: DIVERGED: " + Divergence(1.5, "the state |x|_inf", 1e9, 200.0).line()
 
 
 def test_a_time_step_the_laws_cannot_take_ends_as_a_divergence_of_the_weights_not_a_nan():

@@ -198,6 +198,7 @@ def test_default_game_with_unknown_drift_learns_theta_and_the_nash_weights(unkno
     assert identifier_warnings(trajectory.final_identifiers) == []
 
 
+@pytest.mark.slow
 def test_measurement_noise_keeps_the_critic_close(tmp_path):
     config = load_params_file(UNKNOWN_DRIFT, {"measurement_noise": 1e-3})
     simulator = Simulator(config)

@@ -168,6 +168,7 @@ def test_three_player_lq_numerical_best_response_is_the_riccati_one(three_player
     check_numerical_against_riccati(game, weights, [config.run.initial_state])
 
 
+@pytest.mark.slow
 def test_random_four_player_lq_numerical_best_response_is_the_riccati_one():
     game = random_four_player_game()
     nash = solve_coupled_riccati(game.model.A, game.model.B, game.state_costs, game.input_costs)
@@ -200,6 +201,7 @@ def test_the_two_player_equilibrium_has_no_gap(two_player):
         assert p.tolerance <= 1e-5 * p.cost
 
 
+@pytest.mark.slow
 def test_the_gap_of_player_1_grows_with_its_actor_error(two_player):
     config, game, ideal = two_player
     gaps = []
@@ -218,6 +220,7 @@ def test_the_gap_of_player_1_grows_with_its_actor_error(two_player):
         assert np.isfinite(second.epsilon) and -second.tolerance <= second.epsilon < first.epsilon
 
 
+@pytest.mark.slow
 def test_learned_weights_are_close_to_nash_and_the_initial_ones_are_not(two_player):
     config, game, _ = two_player
     learned = Simulator(config).run().final_learner.actor

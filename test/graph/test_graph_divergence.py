@@ -7,10 +7,10 @@ process exits only."""
 import json
 import re
 import subprocess
-import sys
 
 import pytest
 
+from support.cli import run_cli
 from support.diverging_game import write_diverging_game
 from support.graph_nodes import ROOT
 ONE_LINE_START = "run_game: DIVERGED: diverged at t = "
@@ -24,6 +24,7 @@ def _run_game(tmp_path, config, *args, timeout=240):
     return result, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_domain, tmp_path, mode):
     # Realtime at 200 Hz (a 5 ms step, within the laws' stable step): the same divergence at t ~ 2 s.
@@ -48,15 +49,14 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     # The recording holds the run up to that point; neither report nor nash-gap takes it for a result.
     for command in (["report", str(tmp_path / "run"), "--out", str(tmp_path / "report")],
                     ["nash-gap", "--weights", str(tmp_path / "run")]):
-        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *command], capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 1 and proc.stdout == "", proc.stdout + proc.stderr
-        assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in proc.stderr, proc.stderr
+        code, stdout, stderr = run_cli(*command)
+        assert code == 1 and stdout == "", stdout + stderr
+        assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in stderr, stderr
     assert (tmp_path / "report" / "state.png").stat().st_size > 0  # the plots show how it went
     if mode == "lockstep":  # relearn reproduces it up to the divergence, and says it diverged
-        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "relearn", str(tmp_path / "run"), "--player", "1"],
-                              capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 1 and "reproduced exactly up to the divergence" in proc.stdout, proc.stdout + proc.stderr
-        assert proc.stderr.startswith("relearn: DIVERGED (the recorded run): diverged at t = "), proc.stderr
+        code, stdout, stderr = run_cli("relearn", tmp_path / "run", "--player", "1")
+        assert code == 1 and "reproduced exactly up to the divergence" in stdout, stdout + stderr
+        assert stderr.startswith("relearn: DIVERGED (the recorded run): diverged at t = "), stderr
 
 
 def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the_rate_that_works(ros_domain, tmp_path):
@@ -69,10 +69,10 @@ def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the
 
 
 def test_a_run_that_does_not_finish_says_so_and_prints_no_table(ros_domain, tmp_path):
-    """--timeout ends a 600 s game after 20 s of wall time: one FAILED line, exit 1, no table
+    """--timeout ends a 600 s game after 5 s of wall time: one FAILED line, exit 1, no table
     on stdout, and --json with finished false."""
     result, out = _run_game(tmp_path, ROOT / "config" / "two_player.yaml", "--duration", 600, "--no-record",
-                            "--timeout", 20, timeout=180)
+                            "--timeout", 5, timeout=180)
     assert result.returncode == 1, result.stdout + result.stderr
     failed = [line for line in result.stderr.splitlines() if line.startswith("run_game: FAILED: the run did not finish")]
     assert len(failed) == 1 and "timed out" in failed[0], result.stderr

@@ -97,6 +97,7 @@ def _expect(graph, realtime: bool):
     assert any("/actor_weights: " in c and "/intruder (" in c for c in conflicts), conflicts
 
 
+@pytest.mark.slow
 def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
     duration = 3.0
     probe = Probe(ros_context)
@@ -129,6 +130,7 @@ def _equals_the_simulator(graph, duration: float) -> None:
     assert np.abs(np.asarray(graph["x_final"]) - trajectory.final_state).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_foreign_states_and_controls(ros_context, tmp_path):
     """Messages a content check cannot tell from the real ones: a GameStatus "finished" with the
     game's player count and mode, and States and Controls of the right sizes for every step

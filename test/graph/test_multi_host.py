@@ -141,6 +141,7 @@ def _progress_time(line: str):
     return float(match.group(1)) if match else None
 
 
+@pytest.mark.slow
 def test_lockstep_link_cut_stalls_resumes_and_equals_simulate(hosts, tmp_path):
     duration, cut_s = 4.0, 2.0
     words = ["--duration", str(duration), "--hosts", "subnet"]
@@ -211,6 +212,7 @@ def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
     assert max(recording.diagnostics[2]) == steps == result["learning_steps"][1]
 
 
+@pytest.mark.slow
 def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(hosts, tmp_path):
     duration, rate = 6.0, 100.0
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]

@@ -95,20 +95,20 @@ def test_a_node_alone_says_what_it_waits_for_and_gives_up(ros_domain, tmp_path):
     --record, the recorder; not the coordinator): a warning naming the subscribers it waits for and the
     discovery it uses, then exit 3 at --peer-timeout with the same words."""
     result = subprocess.run(
-        [executable("plant"), "--ros-args", "-r", "__ns:=/lonely", "--params-file", str(CONFIG), "--",
-         "--peer-timeout", "6", "--record"],
+        [executable("plant"), "--ros-args", "-r", "__ns:=/lonely", "--params-file", str(CONFIG),
+         "-p", "peer_report_period:=0.5", "--", "--peer-timeout", "2", "--record"],
         capture_output=True, text=True, timeout=60)
     out = result.stdout + result.stderr
     assert result.returncode == 3, out
     assert re.search(r"WARN.*waiting \d+ s for 3 subscribers of /lonely/state, 0 matched "
                      r"\(not seen: player_1, player_2, recorder\)", out), out
     assert "discovery LOCALHOST, ROS_DOMAIN_ID" in out and "--hosts subnet" in out, out
-    assert "gave up after 6 s (peer_timeout) waiting for 3 subscribers of /lonely/state" in out, out
+    assert "gave up after 2 s (peer_timeout) waiting for 3 subscribers of /lonely/state" in out, out
 
 
 def test_a_player_alone_names_the_plant_and_the_coordinator(ros_domain):
     result = subprocess.run(
-        [str(ROOT / "scripts" / "player.sh"), "1", str(CONFIG), "--peer-timeout", "3", "--namespace", "/alone",
+        [str(ROOT / "scripts" / "player.sh"), "1", str(CONFIG), "--peer-timeout", "2", "--namespace", "/alone",
          "-p", "peer_report_period:=0.5"],
         capture_output=True, text=True, timeout=60)
     out = result.stdout + result.stderr

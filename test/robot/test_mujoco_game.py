@@ -47,6 +47,7 @@ def _gains(game, actor):
     return K
 
 
+@pytest.mark.slow
 def test_critic_and_identified_drift_against_mujocos_linearisation(learned):
     config, game, run, lin, B, nash = learned
     assert config.players[0].identifier.enabled and not any(config.players[0].identifier.theta_initial)
@@ -57,6 +58,7 @@ def test_critic_and_identified_drift_against_mujocos_linearisation(learned):
         assert np.abs(A_hat - lin.A).max() <= 0.005 * np.abs(lin.A).max()  # measured 0.29 %, 0.32 %
 
 
+@pytest.mark.slow
 def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
     config, game, run, lin, B, nash = learned
     K = _gains(game, run.actor)

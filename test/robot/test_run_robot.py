@@ -4,10 +4,11 @@ recording and info reads it. A short run (0.1 s of simulated time); the 10 s run
 in docs/robots.md, and test_mujoco_game holds them."""
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+
+from support.cli import run_cli
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -50,7 +51,7 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     # report and nash-gap take minutes on a policy this far from Nash (numerical best responses);
     # test_mujoco_game runs the nash gap of a learned policy, docs/robots.md the tools on a 10 s run.
     for command in (["relearn", "--player", "1", str(first)], ["relearn", "--player", "2", str(first)], ["info", str(first)]):
-        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *command], capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, (command, proc.stdout + proc.stderr)
+        code, stdout, stderr = run_cli(*command)
+        assert code == 0, (command, stdout + stderr)
         if command[0] == "relearn":
-            assert "reproduced exactly" in proc.stdout, proc.stdout
+            assert "reproduced exactly" in stdout, stdout

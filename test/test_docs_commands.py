@@ -4,14 +4,15 @@ the code.
 Each block's commands run in order, as written, from the repository root:
 ``python -m nash_cl_ros ...`` in-process through ``nash_cl_ros.__main__.main`` (``replay`` and
 ``bench`` as a process: they start rclpy), ``scripts/*.sh`` as a process on the test's own
-ROS_DOMAIN_ID with localhost discovery. Every command must exit 0. Paths under ``runs/`` (and the
+ROS_DOMAIN_ID with localhost discovery (a block that starts nodes is marked ``graph``). Every command must exit 0. Paths under ``runs/`` (and the
 README picture ``docs/report.png``) are written to a temporary directory shared by all blocks, and a
 ``run_game.sh`` without ``--out`` records there too.
 
 A comment line ``<!-- docs-test: MODE REASON -->`` just before a block changes how it is checked:
 ``short`` runs every command with ``--duration 0.5`` added; ``parse`` checks the arguments with the
 command's own parser without running it (``python -m nash_cl_ros`` and ``run_game.sh`` in-process,
-a node script with ``--help`` added); ``skip`` does not run the block and reports REASON.
+a node script with ``--help`` added); ``skip`` does not run the block and reports REASON. A block
+that another test already runs is ``parse``, its reason naming that test file (which must exist).
 """
 from __future__ import annotations
 
@@ -37,6 +38,10 @@ SHORT_DURATION = "0.5"
 OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 # python -m nash_cl_ros commands that start rclpy: run as a process, not inside the test's interpreter.
 AS_PROCESS = ("replay", "bench")
+# Blocks of a whole game or more, over 10 s on a quiet machine: marked slow.
+SLOW_BLOCKS = ("README.md:71", "README.md:110")
+# Of those, the ones that start DDS participants (``bench core`` and ``bench sweep`` do not).
+STARTS_DDS = (("replay",), ("bench", "graph"), ("bench", "recorder"), ("bench", "messages"))
 SUBPROCESS_TIMEOUT_S = 300
 # Pages whose blocks are reported as skipped, with the reason.
 PAGES_NOT_RUN: dict = {}  # page -> why none of its blocks runs (a marker per block is better)
@@ -94,6 +99,19 @@ def extract_blocks(page: Path) -> list[Block]:
 BLOCKS = [block for page in PAGES for block in extract_blocks(page)]
 
 
+def starts_dds(block: Block) -> bool:
+    """Whether checking the block starts ROS 2 nodes: a script run as a process (not for --help)
+    or a ``python -m nash_cl_ros`` command of STARTS_DDS; parsed and skipped blocks start none."""
+    if block.mode not in ("run", "short"):
+        return False
+    for argv in block.commands:
+        if argv[:3] == ("python", "-m", "nash_cl_ros") and any(argv[3:3 + len(c)] == c for c in STARTS_DDS):
+            return True
+        if argv[0].startswith("scripts/") and argv[0].endswith(".sh") and "--help" not in argv:
+            return True
+    return False
+
+
 def test_the_docs_have_commands_and_every_marker_is_well_formed():
     assert len(BLOCKS) >= 15, [b.name for b in BLOCKS]
     for block in BLOCKS:
@@ -109,8 +127,31 @@ def test_the_docs_have_commands_and_every_marker_is_well_formed():
                     f"{page.name}: a docs-test marker not followed by a bash block: {line}"
 
 
+def test_the_tests_a_reason_names_exist():
+    """A block parsed because another test runs its command names that test: a renamed or removed
+    test file would leave the command unchecked."""
+    for block in BLOCKS:
+        for named in re.findall(r"test/[\w/]+\.py", block.reason):
+            assert (ROOT / named).is_file(), f"{block.name}: the reason names {named}, which does not exist"
+
+
+def run_by_a_named_test(block: Block, argv: tuple) -> bool:
+    """Whether a test file the block's reason names runs this command: it spells the script's
+    name (``"run_game.sh"``) or the command's words (``"bench", "messages"``) as its arguments."""
+    if argv[0].startswith("scripts/"):
+        words = f'"{Path(argv[0]).name}"'
+    elif argv[:3] == ("python", "-m", "nash_cl_ros"):
+        words = ", ".join(f'"{w}"' for w in argv[3:5] if not w.startswith("-"))
+    else:
+        return False
+    named = [ROOT / n for n in re.findall(r"test/[\w/]+\.py", block.reason)]
+    return any(path.is_file() and words in path.read_text() for path in named)
+
+
 def test_most_commands_really_run():
+    """Here (run, short) or, for a parsed block, in a test its reason names."""
     ran = sum(len(b.commands) for b in BLOCKS if b.mode in ("run", "short"))
+    ran += sum(run_by_a_named_test(b, argv) for b in BLOCKS if b.mode == "parse" for argv in b.commands)
     total = sum(len(b.commands) for b in BLOCKS)
     assert ran >= 0.6 * total, f"only {ran} of {total} documented commands are run"
 
@@ -123,7 +164,10 @@ def test_no_two_blocks_record_into_the_same_directory():
 
 @pytest.fixture(scope="session")
 def scratch(tmp_path_factory):
-    return tmp_path_factory.mktemp("docs_commands")
+    """The blocks' runs/ (made here: with -m "not graph" the block that records first is not run)."""
+    directory = tmp_path_factory.mktemp("docs_commands")
+    (directory / "runs").mkdir()
+    return directory
 
 
 def _rewrite(arg: str, scratch: Path) -> str:
@@ -184,10 +228,13 @@ def _run(argv: list, scratch: Path, serial: int) -> tuple[int, str]:
     raise AssertionError(f"{shlex.join(argv)}: not a project command; mark the block skip with a reason")
 
 
-@pytest.mark.parametrize("block", BLOCKS, ids=[b.name for b in BLOCKS])
-def test_documented_commands_run(block, scratch, ros_domain, monkeypatch):
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] * starts_dds(b) + [pytest.mark.slow] * (b.name in SLOW_BLOCKS))
+                                   for b in BLOCKS])
+def test_documented_commands_run(block, scratch, monkeypatch, request):
     if block.mode == "skip":
         pytest.skip(f"{block.name}: {block.reason}")
+    if starts_dds(block):
+        request.getfixturevalue("ros_domain")  # the nodes on a domain of their own
     monkeypatch.chdir(ROOT)
     for serial, written in enumerate(block.commands):
         argv = [_rewrite(arg, scratch) for arg in written]

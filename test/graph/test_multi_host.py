@@ -1,5 +1,5 @@
 """Players on separate machines: three "hosts" (network namespaces joined by a bridge, real UDP
-between them, graph/netns.py), host A with the plant, the coordinator and the recorder, B with
+between them, support/netns.py), host A with the plant, the coordinator and the recorder, B with
 player 1, C with player 2. Every node is started with the node scripts (or run_game.sh --nodes on
 host A) and the shared run options, discovery by --hosts subnet. Skipped, with the reason, where
 namespaces cannot be made. Every process is bounded in time, the namespaces are removed whatever
@@ -17,8 +17,8 @@ import time
 import numpy as np
 import pytest
 
-from graph_nodes import CONFIG, ROOT
-from netns import Hosts, wait_exit
+from support.graph_nodes import CONFIG, ROOT
+from support.netns import Hosts, wait_exit
 
 SCRIPTS = ROOT / "scripts"
 REASON = Hosts.unavailable()
@@ -141,6 +141,7 @@ def _progress_time(line: str):
     return float(match.group(1)) if match else None
 
 
+@pytest.mark.slow
 def test_lockstep_link_cut_stalls_resumes_and_equals_simulate(hosts, tmp_path):
     duration, cut_s = 4.0, 2.0
     words = ["--duration", str(duration), "--hosts", "subnet"]
@@ -211,6 +212,7 @@ def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
     assert max(recording.diagnostics[2]) == steps == result["learning_steps"][1]
 
 
+@pytest.mark.slow
 def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(hosts, tmp_path):
     duration, rate = 6.0, 100.0
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]

@@ -13,7 +13,7 @@ from nash_cl_ros.core.runs.samples import LAG_WARNING_S
 from nash_cl_ros.core.runs.simulator import Simulator
 from nash_cl_ros.core.runs.step_limit import check_graph_learning_step
 
-from helpers import TWO_PLAYER
+from support.paths import TWO_PLAYER
 from test_agents import _with_identifier
 
 

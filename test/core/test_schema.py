@@ -16,7 +16,7 @@ from nash_cl_ros.core.config.sections import (
 )
 from nash_cl_ros.core.errors import ConfigError
 
-from helpers import TWO_PLAYER
+from support.paths import TWO_PLAYER
 
 ROOT = Path(__file__).resolve().parents[2]
 

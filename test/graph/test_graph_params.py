@@ -113,7 +113,7 @@ def test_a_node_started_by_hand_on_a_mixed_list_says_in_one_line_how_to_write_it
 def test_run_game_hands_its_nodes_and_its_recording_the_normalised_copy(ros_domain, tmp_path):
     import subprocess
 
-    from graph_nodes import ROOT
+    from support.graph_nodes import ROOT
     from nash_cl_ros.recording.load import load_recording
 
     out = tmp_path / "run"

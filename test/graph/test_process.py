@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
-from graph_nodes import CONFIG, DEADLINE, NAMESPACE, Probe, executable
+from support.graph_nodes import CONFIG, DEADLINE, NAMESPACE, Probe, executable
 
 EXECUTABLES = ("plant", "player", "coordinator", "recorder", "replay", "mujoco_robot", "robot_bridge")
 FATAL = r"\[FATAL\] \[[0-9.]+\] \[{name}\]: "

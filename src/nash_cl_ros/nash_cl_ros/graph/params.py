@@ -136,6 +136,10 @@ LEARNER_SPECS = [
     Spec("identifier.excitation.duration", "double", "Longest excitation in seconds from the start.", None, 0.0, math.inf),
     Spec("identifier.excitation.threshold", "double", "Stack lambda_min / lambda_max that counts as identified.", None, 0.0, 1.0),
     Spec("identifier.excitation.seed", "integer", "Seed of the excitation's frequencies and phases.", None, 0, INT_MAX),
+    Spec("identifier.identify_inputs", "bool", "Identify the input gains g_i with f (the unknowns become theta and theta_g)."),
+    Spec("identifier.input_gains_initial", "double_array", "Initial estimate of the input gains theta_g(0) (default zeros)."),
+    Spec("identifier.input_gain_tolerance", "double", "Given g_i: the relative mismatch with the data that is warned of.",
+         None, 0.0, math.inf),
 ]
 
 

@@ -156,6 +156,12 @@ class IdentifierSettings:
     derivative_window: int = 11  # Savitzky-Golay frame (odd), derivative form
     derivative_order: int = 3
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+    # The input gains g_i: identified with f (the unknowns become [theta, theta_g]), from
+    # input_gains_initial (() = zeros); off: the given g_i are checked against the data, and a
+    # relative mismatch above input_gain_tolerance is warned of (core.learning.identifier).
+    identify_inputs: bool = False
+    input_gains_initial: tuple = ()
+    input_gain_tolerance: float = 0.1
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "IdentifierSettings":
@@ -186,6 +192,10 @@ class IdentifierSettings:
             derivative_window=frame,
             derivative_order=order,
             excitation=ExcitationSettings.from_params(excitation, f"{prefix}.excitation"),
+            identify_inputs=read_flag(params, "identify_inputs", f"{prefix}.identify_inputs", False),
+            input_gains_initial=tuple(read_vector(params, "input_gains_initial", f"{prefix}.input_gains_initial", default=[])),
+            input_gain_tolerance=read_number(params, "input_gain_tolerance", f"{prefix}.input_gain_tolerance",
+                                             default=cls.input_gain_tolerance, positive=True),
         )
 
 

@@ -65,6 +65,19 @@ class VamvoudakisLewis2011:
         g2 = math.sin(4.0 * x1 * x1) + 2.0
         return np.array((x2, x1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x1, x2, x2 * g1 * g1, x2 * g2 * g2)).reshape(2, 6)
 
+    # g_j(x) = [0; theta_j1 + theta_j2 cos(2 x1) + theta_j3 sin(4 x1^2)] (core.games.input_gains),
+    # with these true parameters: what players that identify their input gains learn.
+    input_parameters = (np.array([2.0, 1.0, 0.0]), np.array([2.0, 0.0, 1.0]))
+
+    def input_basis(self, points: np.ndarray) -> list[np.ndarray]:
+        """G_j(x) (M, 2, 1, 3), the same for both players: columns [0; 1], [0; cos 2x1], [0; sin 4x1^2]."""
+        x1 = points[:, 0]
+        basis = np.zeros((points.shape[0], 2, 1, 3))
+        basis[:, 1, 0, 0] = 1.0
+        basis[:, 1, 0, 1] = np.cos(2.0 * x1)
+        basis[:, 1, 0, 2] = np.sin(4.0 * x1 ** 2)
+        return [basis, basis]
+
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]
         zeros = np.zeros_like(x1)

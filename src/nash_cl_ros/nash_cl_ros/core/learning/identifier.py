@@ -33,6 +33,15 @@ the default) uses the stack's own regularised least-squares gain, Gamma = (S + m
 with k = step_fraction / h, recomputed whenever the stack changes: stable at any step, and the
 convergence rate does not depend on the stack's conditioning.
 
+Input gains. With ``identify_inputs`` the unknowns are [theta; theta_g], g_j(x) = G_j(x) theta_g,j
+(core.games.input_gains): the caller passes U(x, u) = [G_jr(x) u_j] beside Y(x), the pair's
+regressor is h sum_l [Y(x_l) | U(x_l, u_l)] and its target x_{k+W} - x_k, and nothing else
+changes (the stack, the law, the excitation's decision over the larger vector). Without it, a
+caller that passes U still has the given g_j checked: the sums of the joint pairs are kept
+beside the stack, and their least-squares fit of [theta; theta_g] (both free: with theta held
+at the estimate that absorbed a wrong g, the fit would lean to the given gains) is compared
+with the given theta_g once the joint data are well conditioned.
+
 Finite excitation. A player may add a seeded sum of sinusoids to its own input for a short
 initial phase (mode on), or only while the stack is ill-conditioned (mode auto: the decision
 is taken once the stack holds q pairs, so a trajectory rich enough by itself is never probed;
@@ -62,6 +71,15 @@ class IdentifierStatus:
     excitation_active: bool
     identified: bool  # full rank and lambda_min / lambda_max >= the threshold
     pairs_refused: int  # pairs an explicit gain could not take stably
+    # Input gains (core.games.input_gains), None where not identified nor checked: the estimate
+    # theta_g_hat (identify_inputs) or the data's fit of the given gains (None until the joint
+    # data are well conditioned); the given theta_g; per player, |fit - given| / |given|.
+    input_gains: np.ndarray | None = None
+    input_gains_given: np.ndarray | None = None
+    input_gain_mismatch: tuple | None = None
+    input_gains_identified: bool = False  # True: input_gains is the estimate, else the check's fit
+    input_gain_tolerance: float = 0.1
+    input_gain_hint: str = ""  # a likely cause of a mismatch (a sign, swapped players)
 
     @property
     def condition_ratio(self) -> float:
@@ -71,16 +89,42 @@ class IdentifierStatus:
 class Identifier:
     """One player's identifier of theta (q parameters) of f(x) = Y(x) theta."""
 
-    def __init__(self, settings, num_params: int, time_step: float, player: int, region_points=None):
+    def __init__(self, settings, num_params: int, time_step: float, player: int, region_points=None,
+                 input_basis=None):
+        """``input_basis`` (core.games.input_gains.InputGainBasis): the parameterisation of the
+        g_j, needed to identify them (``identify_inputs``) and to check given ones (else None)."""
         prefix = f"player_{player + 1}.learner.identifier"
         self.settings = settings
         self.prefix = prefix
-        q = self.num_params = int(num_params)
+        q = self.drift_size = int(num_params)
         self.time_step = float(time_step)
         theta = np.zeros(q) if not settings.theta_initial else np.asarray(settings.theta_initial, dtype=float)
         if theta.shape != (q,):
             raise ConfigError(f"{prefix}.theta_initial", f"must have {q} values (the model's parameters), got {theta.size}")
-        self.theta = theta.copy()
+        self.input_basis = input_basis
+        self.identify_inputs = bool(settings.identify_inputs)
+        if self.identify_inputs:
+            if input_basis is None:
+                raise ConfigError(f"{prefix}.identify_inputs", "the model's g_i are neither constant nor given a basis "
+                                                               "(input_basis(X) -> (M, n, m_i, r_i) list); give the model one")
+            r = input_basis.size
+            gains = np.zeros(r) if not settings.input_gains_initial else np.asarray(settings.input_gains_initial, dtype=float)
+            if gains.shape != (r,):
+                raise ConfigError(f"{prefix}.input_gains_initial", f"must have {r} values (the input gains' parameters, "
+                                                                   f"player 1 first), got {gains.size}")
+            if not np.all(np.isfinite(gains)):
+                raise ConfigError(f"{prefix}.input_gains_initial", "has non-finite values")
+            theta = np.concatenate([theta, gains])
+        elif settings.input_gains_initial:
+            raise ConfigError(f"{prefix}.input_gains_initial", "is used only with identify_inputs: true")
+        q = self.num_params = theta.size
+        self.estimate = theta.copy()  # [theta_hat; theta_g_hat] with identify_inputs, else theta_hat
+        # The check of given gains: the joint pairs' least-squares sums.
+        self._checking = (not self.identify_inputs and input_basis is not None and input_basis.given is not None)
+        if self._checking:
+            joint = self.drift_size + input_basis.size
+            self._check_information, self._check_target = np.zeros((joint, joint)), np.zeros(joint)
+            self._check_cache = None
         self.gamma = _gain_matrix(settings.gamma, q, f"{prefix}.gamma")
         self._gamma_root = np.linalg.cholesky(self.gamma)
         M = settings.stack_size
@@ -119,25 +163,45 @@ class Identifier:
 
     # -- the law -----------------------------------------------------------------------------
 
+    @property
+    def theta(self) -> np.ndarray:
+        """theta_hat of f(x) = Y(x) theta (q,)."""
+        return self.estimate[: self.drift_size]
+
+    @property
+    def input_gains(self) -> np.ndarray | None:
+        """theta_g_hat of the g_j (identify_inputs), else None."""
+        return self.estimate[self.drift_size:] if self.identify_inputs else None
+
     def rate(self) -> np.ndarray:
         """theta_hat' = k Gamma (b - S theta_hat): one q x q product a step."""
-        return self._law_vector - self._law_matrix @ self.theta
+        return self._law_vector - self._law_matrix @ self.estimate
 
     def advance(self, time_step: float) -> None:
         """One explicit Euler step of theta_hat (with the learner's step): theta + h (b - A theta),
         as (I - h A) theta + h b with both factors formed when the stack changes."""
         if time_step == self.time_step:
-            self.theta = self._step_matrix @ self.theta + self._step_vector
+            self.estimate = self._step_matrix @ self.estimate + self._step_vector
         else:
-            self.theta = self.theta + time_step * self.rate()
+            self.estimate = self.estimate + time_step * self.rate()
 
     # -- data ----------------------------------------------------------------------------------
 
     def observe(self, state, regressor, input_term, next_state, duration: float | None = None,
-                next_regressor=None) -> bool:
+                next_regressor=None, input_regressor=None, next_input_regressor=None) -> bool:
         """One step of data: x_k, Y(x_k) (n, q), sum_j g_j(x_k) u_jk (n,), and x_{k+1}, reached
         after ``duration`` seconds (default: the time step; a robot's states come when they come);
-        Y(x_{k+1}) for the trapezoid rule. Returns whether the stack changed."""
+        Y(x_{k+1}) for the trapezoid rule. With an input basis: U(x_k, u_k) (n, r) and, for the
+        trapezoid rule, U(x_{k+1}, u_k) (identify_inputs ignores ``input_term``, the given g's
+        effect). Returns whether the stack changed."""
+        if input_regressor is not None and (self.identify_inputs or self._checking):
+            regressor = np.hstack([regressor, input_regressor])
+            if next_regressor is not None:
+                next_regressor = np.hstack([next_regressor, input_regressor if next_input_regressor is None else next_input_regressor])
+        elif self.identify_inputs:
+            raise ValueError("identify_inputs needs U(x, u), the input regressor, with every step of data")
+        if self.identify_inputs:
+            input_term = np.zeros(np.shape(regressor)[0])  # the g_j are among the unknowns
         if self.settings.pair_form == "derivative":
             return self._observe_derivative(state, regressor, input_term, next_state)
         if self.settings.quadrature == "trapezoid":
@@ -163,8 +227,7 @@ class Identifier:
             return False
         self._window_steps = 0
         h = self.time_step
-        target = np.asarray(next_state, dtype=float) - self._window_start - h * self._sum_input
-        return self._offer(h * self._sum_regressor, target)
+        return self._pair(h * self._sum_regressor, np.asarray(next_state, dtype=float) - self._window_start, h * self._sum_input)
 
     def _observe_sliding(self, state, regressor, input_term, next_state) -> bool:
         W = self.settings.window
@@ -179,7 +242,7 @@ class Identifier:
         start = self._sliding[0][0]
         sum_regressor = np.sum([sample[1] for sample in self._sliding], axis=0)
         sum_input = np.sum([sample[2] for sample in self._sliding], axis=0)
-        return self._offer(h * sum_regressor, np.asarray(next_state, dtype=float) - start - h * sum_input)
+        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - start, h * sum_input)
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
@@ -201,7 +264,39 @@ class Identifier:
         states = np.stack([sample[0] for sample in self._samples])
         centre = self._samples[L // 2]
         derivative = self._derivative_coefficients @ states  # Savitzky-Golay x' at the centre
-        return self._offer(centre[1], derivative - centre[2])
+        return self._pair(centre[1], derivative, centre[2])
+
+    def _pair(self, regressor: np.ndarray, change: np.ndarray, input_term: np.ndarray) -> bool:
+        """A pair from the data: the regressor (n, q, or q + r with the input columns), the
+        state's change over the window (or x') and the given g's share of it."""
+        if self.identify_inputs:
+            return self._offer(regressor, change)
+        if regressor.shape[1] > self.drift_size:  # the joint pair of the given gains' check
+            self._check_information += regressor.T @ regressor
+            self._check_target += regressor.T @ change
+            self._check_cache = None
+            regressor = regressor[:, : self.drift_size]
+        return self._offer(regressor, change - input_term)
+
+    def input_gain_check(self):
+        """(the data's fit of theta_g, per player |fit - given| / |given|, a hint) once the joint
+        pairs are well conditioned (lambda_min / lambda_max >= the excitation threshold), else None."""
+        if not self._checking:
+            return None
+        if self._check_cache is None:
+            self._check_cache = (self._fit_inputs(),)
+        return self._check_cache[0]
+
+    def _fit_inputs(self):
+        information = self._check_information
+        eigenvalues = np.linalg.eigvalsh(information)
+        if eigenvalues[-1] <= 0 or eigenvalues[0] / eigenvalues[-1] < self.settings.excitation.threshold:
+            return None
+        fit = np.linalg.solve(information, self._check_target)[self.drift_size:]
+        basis = self.input_basis
+        given, fitted = basis.split(basis.given), basis.split(fit)
+        mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(g), 1e-300)) for f, g in zip(fitted, given))
+        return fit, mismatch, _mismatch_hint(fitted, given, self.settings.input_gain_tolerance)
 
     def _offer(self, regressor: np.ndarray, target: np.ndarray) -> bool:
         """Put a pair into the stack (append, or replace where it raises lambda_min most)."""
@@ -349,7 +444,26 @@ class Identifier:
         return float(self._eigenvalues[0] / top) if top > 0 else 0.0
 
     def status(self) -> IdentifierStatus:
+        gains = given = mismatch = None
+        hint = ""
+        if self.identify_inputs:
+            gains = self.input_gains.copy()
+            given = self.input_basis.given
+            if given is not None:
+                mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(g), 1e-300))
+                                 for f, g in zip(self.input_basis.split(gains), self.input_basis.split(given)))
+        elif self._checking:
+            given = self.input_basis.given
+            check = self.input_gain_check()
+            if check is not None:
+                gains, mismatch, hint = check[0].copy(), check[1], check[2]
         return IdentifierStatus(
+            input_gains=gains,
+            input_gains_given=None if given is None else np.array(given, dtype=float),
+            input_gain_mismatch=mismatch,
+            input_gains_identified=self.identify_inputs,
+            input_gain_tolerance=self.settings.input_gain_tolerance,
+            input_gain_hint=hint,
             theta=self.theta.copy(),
             lambda_min=float(max(self._eigenvalues[0], 0.0)),
             lambda_max=float(self._eigenvalues[-1]),
@@ -360,12 +474,17 @@ class Identifier:
             pairs_refused=self.pairs_refused,
         )
 
-    def restore(self, theta) -> None:
-        """Resume from a checkpoint's theta_hat (the stack starts empty again)."""
+    def restore(self, theta, input_gains=None) -> None:
+        """Resume from a checkpoint's theta_hat (and theta_g_hat; the stack starts empty again)."""
         theta = np.asarray(theta, dtype=float)
-        if theta.shape != (self.num_params,):
-            raise ConfigError("checkpoint", f"needs {self.num_params} identifier parameters, got {theta.size}")
-        self.theta = theta.copy()
+        if theta.shape != (self.drift_size,):
+            raise ConfigError("checkpoint", f"needs {self.drift_size} identifier parameters, got {theta.size}")
+        self.estimate[: self.drift_size] = theta
+        if self.identify_inputs and input_gains is not None and len(input_gains):
+            gains = np.asarray(input_gains, dtype=float)
+            if gains.shape != (self.num_params - self.drift_size,):
+                raise ConfigError("checkpoint", f"needs {self.num_params - self.drift_size} input gain parameters, got {gains.size}")
+            self.estimate[self.drift_size:] = gains
 
 
 def _gain_matrix(values, q: int, name: str) -> np.ndarray:
@@ -404,17 +523,52 @@ class ExcitationSignal:
         return self._scale * np.sin(self._frequencies * time + self._phases).sum(axis=1)
 
 
+def _mismatch_hint(fitted, given, tolerance) -> str:
+    """What a large mismatch most likely is: a reversed sign, or two players' gains swapped."""
+    def close(a, b):
+        return np.linalg.norm(a - b) <= tolerance * max(np.linalg.norm(b), 1e-300)
+
+    bad = [j for j, (f, g) in enumerate(zip(fitted, given)) if not close(f, g)]
+    if not bad:
+        return ""
+    if all(close(fitted[j], -given[j]) for j in bad):
+        return "the sign of " + ", ".join(f"g_{j + 1}" for j in bad) + " looks reversed"
+    for a in bad:
+        for b in bad:
+            if a < b and fitted[a].shape == given[b].shape and close(fitted[a], given[b]) and close(fitted[b], given[a]):
+                return f"g_{a + 1} and g_{b + 1} look swapped (the joints' or commands' order)"
+    return ""
+
+
+def input_gain_warnings(statuses) -> list[str]:
+    """One line per player whose given g_i the data contradict (mismatch above its tolerance)."""
+    lines = []
+    for i, status in enumerate(statuses or []):
+        if status is None or status.input_gains_identified or status.input_gain_mismatch is None:
+            continue
+        worst = max(status.input_gain_mismatch)
+        if worst <= status.input_gain_tolerance:
+            continue
+        each = ", ".join(f"g_{j + 1} {100 * m:.0f} %" for j, m in enumerate(status.input_gain_mismatch))
+        hint = f"; {status.input_gain_hint}" if status.input_gain_hint else ""
+        lines.append(f"player {i + 1}: the recorded response departs from the given input gains ({each} off, "
+                     f"|fit - given| / |given| by least squares on the identifier's data){hint}: check g_i (a mass, "
+                     f"a sign, the joints' order), or set identifier.identify_inputs: true")
+    return lines
+
+
 def identifier_warnings(statuses) -> list[str]:
-    """One line per player whose stack does not identify theta (None entries: players that know f)."""
+    """One line per player whose stack does not identify theta (None entries: players that know f),
+    and one per player whose given input gains the data contradict."""
     lines = []
     for i, status in enumerate(statuses or []):
         if status is None or status.identified:
             continue
-        q = status.theta.size
+        q = status.theta.size + (status.input_gains.size if status.input_gains_identified else 0)
         if status.rank < q:
             lines.append(f"player {i + 1}: the identifier's history stack is rank-deficient (rank {status.rank} of {q}, "
                          f"{status.stack_count} pairs): theta_hat is not identified by the data")
         else:
             lines.append(f"player {i + 1}: the identifier's history stack is ill-conditioned (lambda_min / lambda_max = "
                          f"{status.condition_ratio:.2e}): theta_hat rests on weakly informative data; excitation helps")
-    return lines
+    return lines + input_gain_warnings(statuses)

@@ -136,17 +136,12 @@ class Learner:
         self.cost_terms = np.zeros((P, slots, 1 + p * N * p))
         self._input_costs = game.input_cost_padded[self.players]  # R_ij of the local players, (P, N, m, m)
         self._state_costs = np.stack([game.state_costs[i] for i in self.players])
-        for k, points in enumerate(extrapolation_points):
-            m = int(self.num_points[k])
-            if m == 0:
-                continue
-            points = np.asarray(points, dtype=float).reshape(m, n)
-            self.slot_weights[k, 1 : 1 + m] = gains[k].eta_c2 / m
-            drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(game.point_terms(points), [k])
-            self.regressor[k, 1 : 1 + m, :, 0] = drift_term[:, 0]  # each is (M, 1, ...) for the one player k
-            self.regressor[k, 1 : 1 + m, :, 1:] = coupling[:, 0]
-            self.cost_terms[k, 1 : 1 + m, 0] = state_cost[:, 0]
-            self.cost_terms[k, 1 : 1 + m, 1:] = cost_coupling[:, 0]
+        self._points = [np.asarray(points, dtype=float).reshape(-1, n) if len(points) else np.zeros((0, n))
+                        for points in extrapolation_points]
+        for k, points in enumerate(self._points):
+            if len(points):
+                self.slot_weights[k, 1 : 1 + len(points)] = gains[k].eta_c2 / len(points)
+        self._write_points()
         self._saturation_cache = None
         self._omega_shape = (P, slots, p)
         self._regressor_2d = self.regressor.reshape(-1, 1 + N * p)
@@ -168,6 +163,27 @@ class Learner:
         for k, m in enumerate(self.num_points):
             self.point_mask[k, 1 : 1 + m] = True
         self._init_identified([False] * P if identified is None else list(identified), extrapolation_points)
+
+    def _write_points(self) -> None:
+        """The extrapolation points' factors of omega_i and delta_i (eq. deltaiHat), from the
+        game's f and g_j there: once, or again when the g_j the players use have changed."""
+        for k, points in enumerate(self._points):
+            m = len(points)
+            if m == 0:
+                continue
+            drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(self.game.point_terms(points), [k])
+            self.regressor[k, 1 : 1 + m, :, 0] = drift_term[:, 0]  # each is (M, 1, ...) for the one player k
+            self.regressor[k, 1 : 1 + m, :, 1:] = coupling[:, 0]
+            self.cost_terms[k, 1 : 1 + m, 0] = state_cost[:, 0]
+            self.cost_terms[k, 1 : 1 + m, 1:] = cost_coupling[:, 0]
+
+    def input_gains_changed(self) -> None:
+        """The game's model now has other g_j (the players' estimate g_hat_j): the points'
+        factors that depend on them (G_j, G_ij of eq. deltaiHat) are formed anew, all points of
+        a player in one call, and an identified player's drift column is rewritten after them."""
+        self._write_points()
+        if len(self.identified):
+            self._theta_key = None
 
     def _init_identified(self, identified, extrapolation_points) -> None:
         """sigma_i'(x) Y(x) (p, q) at every slot of the identified players: fixed at the points,

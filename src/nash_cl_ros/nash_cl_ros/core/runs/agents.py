@@ -16,7 +16,13 @@ from ..games.game import Game
 from ..learning.identifier import ExcitationSignal, IdentifierStatus
 from ..learning.learner import LearnerState, drift_regressor_at
 from ..learning.settling import SettleMeter
-from .assemble import MeasurementNoise, build_identifier, build_learner, initial_learner_state
+from .assemble import (MeasurementNoise, build_identifier, build_learner, estimated_game, identifies_inputs,
+                       initial_learner_state, input_basis_of)
+
+
+# A change of g_hat below this, relative to max(1, |theta_g_hat|), is not worth forming the
+# points' terms anew: once identified, the estimate moves only in its last bits.
+INPUT_GAIN_RESOLUTION = 1e-12
 
 
 @dataclass
@@ -43,12 +49,18 @@ class PlayerAgent:
         self.config = config
         self.player = player
         self.game = game if game is not None else config.game.build()
+        # With identify_inputs the player's game has g_hat_j (core.games.input_gains), kept equal
+        # to its identifier's estimate; the basis also lets the identifier check given g_j.
+        self._input_basis = input_basis_of(config, self.game, [player])
+        self._identify_inputs = identifies_inputs(config, [player])
+        if self._identify_inputs:
+            self.game = estimated_game(config, self.game, self._input_basis, player)
         self.learner = build_learner(config, self.game, [player])
         self.learning = initial_learner_state(config, [player])
         self.probing = config.players[player].probing
         self.step = 0
         self._terms = (None, None)  # (state bytes, point terms): control and update of a step share them
-        self.identifier = build_identifier(config, self.game, player, self.learner)
+        self.identifier = build_identifier(config, self.game, player, self.learner, self._input_basis)
         if self.identifier is not None:
             settings = config.players[player].identifier.excitation
             self._excitation = ExcitationSignal(settings, player, self.game.input_dims[player])
@@ -75,8 +87,13 @@ class PlayerAgent:
                 h = self.identifier.time_step
                 duration = None if abs(elapsed - h) <= 1e-9 * h else elapsed  # the plant's own step: exactly h
             if duration is None or duration > 0:
-                self.identifier.observe(last[1], last[2], self.game.input_effect(last[3], padded), state, duration,
-                                        self._drift_regressor(state))
+                inputs = next_inputs = None
+                if self._input_basis is not None:  # U(x_k, u_k) and, for the trapezoid rule, U(x_k+1, u_k)
+                    inputs = self._input_basis.regressor(last[1], padded)
+                    next_inputs = inputs if self._input_basis.constant else self._input_basis.regressor(state, padded)
+                effect = None if self._identify_inputs else self.game.input_effect(last[3], padded)
+                self.identifier.observe(last[1], last[2], effect, state, duration, self._drift_regressor(state),
+                                        inputs, next_inputs)
             else:
                 self.identifier.reset_window()
         elif last is not None:
@@ -115,6 +132,17 @@ class PlayerAgent:
         all_actor[self.player] = self.actor_weights  # own row: always the exact local weights
         return all_actor
 
+    def _sync_input_gains(self) -> None:
+        """g_hat_j of this player's game = its identifier's estimate (the policy, the Bellman
+        errors and the points' terms use it); the points' terms are formed anew when it moved."""
+        if not self._identify_inputs:
+            return
+        gains, model = self.identifier.input_gains, self.game.model
+        if np.abs(gains - model.theta_g).max(initial=0.0) > INPUT_GAIN_RESOLUTION * max(1.0, np.abs(gains).max(initial=0.0)):
+            model.set_input_gains(gains)
+            self.learner.input_gains_changed()
+            self._terms = (None, None)
+
     def _point_terms(self, state: np.ndarray):
         key = state.tobytes()
         if self._terms[0] != key:
@@ -127,6 +155,7 @@ class PlayerAgent:
         u_i needs only this player's own W_ai, not the others' (so a node can send it as
         soon as x_k arrives, before the bundle of step k).
         """
+        self._sync_input_gains()
         terms = self._point_terms(np.asarray(state, dtype=float))
         i = self.player
         u = (self.actor_weights @ terms.policy_gain[0, i])[: self.game.input_dims[i]]
@@ -175,6 +204,7 @@ class PlayerAgent:
         return self._diagnostics(evaluation, cx, rank, self.learner.extrapolation_rms(evaluation))
 
     def _evaluate(self, state: np.ndarray, all_actor):
+        self._sync_input_gains()
         theta = regressor = None
         if self.identifier is not None:
             theta, regressor = self.identifier.theta, self._drift_regressor(state)

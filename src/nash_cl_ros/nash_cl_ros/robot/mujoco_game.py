@@ -28,6 +28,7 @@ class RobotRun:
     states: np.ndarray  # (K + 1, n)
     applied: np.ndarray  # (K + 1, sum m): applied over the step before (row 0: zeros)
     critic_history: np.ndarray  # (K // record_every + 1, N, p)
+    statuses: list | None = None  # per player, its identifier's final IdentifierStatus (None: it knows f)
 
 
 def stamp_time(t: float) -> int:
@@ -73,4 +74,5 @@ def play_lockstep(config: GameConfig, robot: RobotSettings, steps: int, command_
         critic=np.array([p.learning.critic[0] for p in players]),
         actor=np.array([p.learning.actor[0] for p in players]),
         theta_hat=[None if p.identifier is None else p.identifier.theta.copy() for p in players],
-        states=np.array(states), applied=np.array(applieds), critic_history=np.array(history))
+        states=np.array(states), applied=np.array(applieds), critic_history=np.array(history),
+        statuses=[None if p.identifier is None else p.identifier.status() for p in players])

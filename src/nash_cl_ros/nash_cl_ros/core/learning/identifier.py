@@ -73,7 +73,7 @@ class IdentifierStatus:
     pairs_refused: int  # pairs an explicit gain could not take stably
     # Input gains (core.games.input_gains), None where not identified nor checked: the estimate
     # theta_g_hat (identify_inputs) or the data's fit of the given gains (None until the joint
-    # data are well conditioned); the given theta_g; per player, |fit - given| / |given|.
+    # data are well conditioned); the given theta_g; per player, |fit - given| / |fit|.
     input_gains: np.ndarray | None = None
     input_gains_given: np.ndarray | None = None
     input_gain_mismatch: tuple | None = None
@@ -279,7 +279,7 @@ class Identifier:
         return self._offer(regressor, change - input_term)
 
     def input_gain_check(self):
-        """(the data's fit of theta_g, per player |fit - given| / |given|, a hint) once the joint
+        """(the data's fit of theta_g, per player |given - fit| / |fit|, a hint) once the joint
         pairs are well conditioned (lambda_min / lambda_max >= the excitation threshold), else None."""
         if not self._checking:
             return None
@@ -295,7 +295,7 @@ class Identifier:
         fit = np.linalg.solve(information, self._check_target)[self.drift_size:]
         basis = self.input_basis
         given, fitted = basis.split(basis.given), basis.split(fit)
-        mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(g), 1e-300)) for f, g in zip(fitted, given))
+        mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(f), 1e-300)) for f, g in zip(fitted, given))
         return fit, mismatch, _mismatch_hint(fitted, given, self.settings.input_gain_tolerance)
 
     def _offer(self, regressor: np.ndarray, target: np.ndarray) -> bool:
@@ -430,6 +430,19 @@ class Identifier:
 
     # -- reporting --------------------------------------------------------------------------------
 
+    def identified(self) -> bool:
+        """Full rank and lambda_min / lambda_max at least the excitation threshold."""
+        return self._full_rank() and self.status_ratio() >= self.settings.excitation.threshold
+
+    def has_model(self, time: float) -> bool:
+        """Whether the estimate is as good as the data will make it: identified, or of full rank
+        once the excitation is over (no richer data is coming)."""
+        if self.identified():
+            return True
+        excitation = self.settings.excitation
+        over = excitation.mode == "off" or time >= excitation.duration or (self._excitation_decided and not self._probing)
+        return over and self._full_rank()
+
     def _full_rank(self) -> bool:
         return self.rank() == self.num_params
 
@@ -450,7 +463,7 @@ class Identifier:
             gains = self.input_gains.copy()
             given = self.input_basis.given
             if given is not None:
-                mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(g), 1e-300))
+                mismatch = tuple(float(np.linalg.norm(f - g) / max(np.linalg.norm(f), 1e-300))
                                  for f, g in zip(self.input_basis.split(gains), self.input_basis.split(given)))
         elif self._checking:
             given = self.input_basis.given
@@ -552,7 +565,7 @@ def input_gain_warnings(statuses) -> list[str]:
         each = ", ".join(f"g_{j + 1} {100 * m:.0f} %" for j, m in enumerate(status.input_gain_mismatch))
         hint = f"; {status.input_gain_hint}" if status.input_gain_hint else ""
         lines.append(f"player {i + 1}: the recorded response departs from the given input gains ({each} off, "
-                     f"|fit - given| / |given| by least squares on the identifier's data){hint}: check g_i (a mass, "
+                     f"|given - fit| / |fit|, fit by least squares on the identifier's data){hint}: check g_i (a mass, "
                      f"a sign, the joints' order), or set identifier.identify_inputs: true")
     return lines
 

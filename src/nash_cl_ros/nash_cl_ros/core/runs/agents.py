@@ -53,6 +53,7 @@ class PlayerAgent:
         # to its identifier's estimate; the basis also lets the identifier check given g_j.
         self._input_basis = input_basis_of(config, self.game, [player])
         self._identify_inputs = identifies_inputs(config, [player])
+        self._model_ready = False
         if self._identify_inputs:
             self.game = estimated_game(config, self.game, self._input_basis, player)
         self.learner = build_learner(config, self.game, [player])
@@ -132,6 +133,15 @@ class PlayerAgent:
         all_actor[self.player] = self.actor_weights  # own row: always the exact local weights
         return all_actor
 
+    def _learning_waits(self, time: float) -> bool:
+        """With identify_inputs the critic and actor wait until the identifier has a model: from
+        g_hat(0) = 0 the Bellman errors of the first steps describe a plant without inputs, and
+        what the critic learned of it has misled the policy (the arm then left its bounds)."""
+        if not self._identify_inputs or self._model_ready:
+            return False
+        self._model_ready = self.identifier.has_model(time)
+        return not self._model_ready
+
     def _sync_input_gains(self) -> None:
         """g_hat_j of this player's game = its identifier's estimate (the policy, the Bellman
         errors and the points' terms use it); the points' terms are formed anew when it moved."""
@@ -183,6 +193,8 @@ class PlayerAgent:
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             rms = self.learner.extrapolation_rms(evaluation)
+        if self._learning_waits(time):
+            evaluation.rate.flat[:] = 0.0
         self.learning = self.learning.axpy(time_step, evaluation.rate)
         if self.identifier is not None:
             self.identifier.advance(time_step)

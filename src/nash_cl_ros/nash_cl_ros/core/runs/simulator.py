@@ -19,7 +19,9 @@ from ..learning.identifier import ExcitationSignal, Identifier
 from ..learning.learner import Learner, LearnerState, drift_regressor_at
 from ..learning.settling import SettleMeter
 from .step_limit import check_learning_step, smaller_time_step
-from .assemble import MeasurementNoise, build_identifier, build_learner, initial_learner_state
+from .agents import INPUT_GAIN_RESOLUTION
+from .assemble import (MeasurementNoise, build_identifier, build_learner, estimated_game, identifies_inputs,
+                       initial_learner_state, input_basis_of)
 
 CHECK_EVERY = 8  # steps between checks of the run's bounds (core.runs.divergence), and at the last
 
@@ -63,11 +65,22 @@ class Simulator:
     def __init__(self, config: GameConfig):
         self.config = config
         self.game = config.game.build()
-        self.learner = build_learner(config, self.game)
         self.probing = [s.probing for s in config.players]
 
         self._probed = any(probe.amplitude > 0 for probe in self.probing)
         self.identified = [s.identifier.enabled for s in config.players]
+        # The players' game: the plant's, or with identify_inputs g_hat_j (every player identifies
+        # then, with one shared identifier: one learner holds one estimate of the g_j).
+        self.input_basis = input_basis_of(config, self.game)
+        self.identify_inputs = identifies_inputs(config, range(self.game.num_players))
+        self.player_game = self.game
+        if self.identify_inputs:
+            if len(set(s.identifier for s in config.players)) > 1:
+                raise ConfigError("identifier.identify_inputs", "simulate learns every player with one estimate of the "
+                                                                "g_i: give every player the same identifier settings "
+                                                                "(the graph runs players with their own)")
+            self.player_game = estimated_game(config, self.game, self.input_basis, 0)
+        self.learner = build_learner(config, self.player_game)
         if config.run.integrator != "euler" and (any(self.identified) or config.run.measurement_noise > 0):
             raise ConfigError("run.integrator", "the identifier and measurement noise run on the graph's explicit Euler step; use euler")
         self._identifiers()  # validates every identifier's settings now, not at the first step
@@ -163,7 +176,7 @@ class Simulator:
             if not settings.identifier.enabled:
                 identifiers.append(None)
                 continue
-            own = build_identifier(self.config, self.game, i, self.learner)  # checks this player's gain
+            own = build_identifier(self.config, self.game, i, self.learner, self.input_basis)  # checks this player's gain
             identifiers.append(by_settings.setdefault(settings.identifier, own))
         return identifiers
 
@@ -192,7 +205,9 @@ class Simulator:
         learner_state = initial_learner_state(self.config)
         N, m = game.num_players, game.max_input_dim
         samples = {key: [] for key in SAMPLED + ("theta", "lambda_min", "excitation")}
-        previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk) of the last step
+        previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk, U(x~_k, u_k)) of the last step
+        basis = self.input_basis
+        player_game, waiting = self.player_game, self.identify_inputs
         bounds, settle = RunBounds.of(self.config), SettleMeter(N, steps * h)
         diverged = None
         started = time.perf_counter()
@@ -205,8 +220,12 @@ class Simulator:
                         [e.theta for e in distinct] if distinct else None)
                 if previous is not None:
                     for identifier in distinct:
-                        identifier.observe(previous[0], previous[1], previous[2], measured)
-                terms = game.point_terms(measured[None, :])
+                        identifier.observe(previous[0], previous[1], previous[2], measured, None, None, previous[3])
+                if self.identify_inputs and np.abs(shared.input_gains - player_game.model.theta_g).max() > \
+                        INPUT_GAIN_RESOLUTION * max(1.0, np.abs(shared.input_gains).max()):
+                    player_game.model.set_input_gains(shared.input_gains)  # g_hat_j: the policy, the Bellman errors
+                    self.learner.input_gains_changed()
+                terms = player_game.point_terms(measured[None, :])
                 regressor = drift_regressor_at(game.model, measured) if identified else None
                 controls = game.policy(terms, learner_state.actor)
                 if self._probed:
@@ -230,8 +249,15 @@ class Simulator:
                         progress(t, evaluation.delta[:, 0], learner_state.critic)
                 if k == steps or diverged:
                     break
+                if waiting:  # the critic and actor wait for the identifier's first model (core.runs.agents)
+                    waiting = not shared.has_model(t)
+                    if waiting:
+                        evaluation.rate.flat[:] = 0.0
                 settle.observe(t, evaluation.rate.critic, evaluation.rate.actor)
-                if noise.sigma == 0.0:  # the players measure the true state: one g u serves both
+                if player_game is not game:  # the plant's g_j, not the players' estimate (which the identifier fits)
+                    state = state + h * game.state_derivative(game.point_terms(state[None, :]), controls)
+                    effect = None
+                elif noise.sigma == 0.0:  # the players measure the true state: one g u serves both
                     effect = game.input_effect(terms, controls)
                     state = state + h * (terms.drift[0] + effect)  # = state_derivative, term for term
                 else:
@@ -240,7 +266,8 @@ class Simulator:
                 learner_state.flat += h * evaluation.rate.flat
                 for identifier in distinct:
                     identifier.advance(h)
-                previous = (measured, regressor, effect)
+                inputs = None if basis is None or not identified else basis.regressor(measured, controls)
+                previous = (measured, regressor, effect, inputs)
                 measured = noise.measure(state)
         trajectory = _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
                                  settle, run.settle_tolerance)

@@ -40,6 +40,14 @@ uint32 identifier_stack_count
 bool identifier_excitation_active
 # Whether the stack identifies theta: full rank and lambda_min / lambda_max at least the threshold.
 bool identifier_identified
+# Input gains g_i = G_i(x) theta_g (nash_cl_ros.core.games.input_gains), player 1 first: the
+# estimate theta_g_hat the player uses (input_gains_identified, identifier.identify_inputs), else
+# the data's least-squares fit of the given g_i (empty until the joint data are well conditioned,
+# and where the model's g_i have no parameterisation); input_gain_mismatch: per player,
+# |given - fit| / |fit| (empty with identify_inputs or without a fit).
+float64[] input_gains_hat
+bool input_gains_identified
+float64[] input_gain_mismatch
 # Messages this player refused before use (nash_cl_ros.core.message_checks), by reason:
 # rejected_counts[k] messages for reason rejected_reasons[k] (wrong_size, non_finite,
 # bad_player, step_out_of_window, step_jump, duplicate_conflict, bad_stamp), since its start.

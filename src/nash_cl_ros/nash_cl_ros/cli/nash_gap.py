@@ -11,6 +11,7 @@ from ..core.config.sections import load_params_file
 from ..core.runs.divergence import Divergence, DivergedError
 from ..core.errors import ConfigError
 from ..core.analysis.best_response import ShootingSettings
+from ..core.analysis.nash_gap import policy_game
 from ..core.analysis.nash_gap import (
     STATE_SETS, NashGapSettings, check_state_set, evaluation_states, format_table, nash_gap, to_json,
 )
@@ -65,14 +66,15 @@ def _recording_weights(source: str, config):
     if rec.diverged is not None:
         raise DivergedError(rec.diverged)  # its last weights are no policy
     game = config.game.build()
-    weights = [p["actor_weights"] for p in summary(rec, config, game)["players"]]
-    return config, weights
+    players = summary(rec, config, game)["players"]
+    return config, [p["actor_weights"] for p in players], [p.get("input_gains_hat") for p in players]
 
 
 def _json_weights(source: str):
     try:
         document = json.loads(Path(source).read_text())
         weights = [p["actor_weights"] for p in document["players"]]
+        gains = [p.get("input_gains_hat") for p in document["players"]]
         diverged = document.get("diverged")
     except OSError as exc:
         raise ConfigError("--weights", f"cannot read {source}: {exc.strerror}") from None
@@ -80,23 +82,28 @@ def _json_weights(source: str):
         raise ConfigError("--weights", f"{source} is not a `simulate --json` file (players[].actor_weights)") from None
     if diverged:
         raise DivergedError(Divergence.from_dict(diverged))  # the run of that file: its weights are no policy
-    return weights
+    return weights, gains
 
 
 def load_weights(source: str, config_path, say=progress):
-    """(config, game, actor weights (N, p), description) for a --weights value."""
+    """(config, game, actor weights (N, p)) for a --weights value. Where the players identified
+    their input gains, the game's g_j are their estimates (core.analysis.nash_gap.policy_game):
+    the policies are those they applied."""
     config = None
+    gains = None
     if source not in WEIGHT_SOURCES and _is_recording(source):
-        config, weights = _recording_weights(source, load_params_file(config_path) if config_path else None)
+        config, weights, gains = _recording_weights(source, load_params_file(config_path) if config_path else None)
     else:
         config = load_params_file(config_path or DEFAULT_CONFIG)
     game = config.game.build()
     if source == "learned":
         say(f"simulating {config.run.duration:g} s of {config.game.name} for the learned weights")
-        trajectory = Simulator(config).run()
+        simulator = Simulator(config)
+        trajectory = simulator.run()
         if trajectory.diverged is not None:
             raise DivergedError(trajectory.diverged)  # no policy to measure
         weights = trajectory.final_learner.actor
+        game = simulator.player_game  # with identify_inputs: the g_hat_j the policies used
     elif source == "initial":
         weights = [p.actor_initial for p in config.players]
     elif source == "ideal":
@@ -106,7 +113,10 @@ def load_weights(source: str, config_path, say=progress):
     elif not _is_recording(source):
         if not Path(source).is_file():
             raise ConfigError("--weights", f"must be learned, initial, ideal, a `simulate --json` file or a recording, got {source!r}")
-        weights = _json_weights(source)
+        weights, gains = _json_weights(source)
+    if gains is not None and any(g is not None for g in gains):
+        game = policy_game(game, gains)
+        say("the policies use the players' identified input gains g_hat_j")
     return config, game, checked_weights(weights, game)
 
 

@@ -60,6 +60,8 @@ def run(args) -> int:
         cx=trajectory.cx[-1], extra={"integrator": config.run.integrator},
         theta_hat=None if trajectory.final_identifiers is None else [None if s is None else s.theta for s in trajectory.final_identifiers],
         diverged=trajectory.diverged, settle_rate=trajectory.settle_rate, settled=trajectory.settled,
+        input_gains_hat=None if trajectory.final_identifiers is None else [
+            s.input_gains if s is not None and s.input_gains_identified else None for s in trajectory.final_identifiers],
     )
     if trajectory.diverged is not None:  # an outcome, not a result: one line, no table
         print(f"simulate: DIVERGED: {trajectory.diverged.line()}", file=sys.stderr)
@@ -77,7 +79,8 @@ def run(args) -> int:
     if args.nash_gap:
         from . import nash_gap
 
-        print(nash_gap.format_table(nash_gap.gap_of(config, simulator.game, trajectory.final_learner.actor)))
+        # the policies the players applied: with identify_inputs, eq. Vu with their final g_hat_j
+        print(nash_gap.format_table(nash_gap.gap_of(config, simulator.player_game, trajectory.final_learner.actor)))
     return 0
 
 

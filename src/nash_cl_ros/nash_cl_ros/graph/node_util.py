@@ -56,6 +56,8 @@ def fill_diagnostics(msg, diag) -> None:
         msg.identifier_stack_count = status.stack_count
         msg.identifier_excitation_active = status.excitation_active
         msg.identifier_identified = status.identified
+        msg.input_gains_hat, msg.input_gains_identified = doubles(() if status.input_gains is None else status.input_gains), status.input_gains_identified
+        msg.input_gain_mismatch = doubles(() if status.input_gains_identified or not status.input_gain_mismatch else status.input_gain_mismatch)
 
 
 def subscribe_with_info(node, msg_type, topic: str, callback, qos):

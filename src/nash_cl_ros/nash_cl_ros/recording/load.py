@@ -121,6 +121,8 @@ def load_recording(path) -> Recording:
                 "identifier_rank": int(msg.identifier_rank),
                 "identifier_excitation_active": bool(msg.identifier_excitation_active),
                 "identifier_identified": bool(msg.identifier_identified),
+                "input_gains_hat": _array(getattr(msg, "input_gains_hat", [])),  # absent before the field
+                "input_gains_identified": bool(getattr(msg, "input_gains_identified", False)),
                 "final": bool(getattr(msg, "final", False)),  # absent in recordings before the field
             }
         else:

@@ -13,6 +13,7 @@ from .load import Recording
 
 PLOTS = ("weights", "state", "controls", "bellman_errors", "cx")
 IDENTIFIER_PLOT = "identifier"  # written where a player identified the drift
+INPUT_GAINS_PLOT = "input_gains"  # written where a player identified (or checked) its input gains
 
 
 def _pyplot():
@@ -158,6 +159,30 @@ def write_plots(rec: Recording, out_dir, config=None, game=None, ideal=None) -> 
         ax.legend()
         ax.grid(alpha=0.3, which="both")
         save(fig, IDENTIFIER_PLOT)
+
+    with_gains = [player for player in sorted(rec.diagnostics)
+                  if any(d.get("input_gains_hat", np.zeros(0)).size for d in rec.diagnostics[player].values())]
+    if with_gains:
+        given = None
+        if game is not None:
+            from ..core.results.summary import given_input_gains
+
+            given = given_input_gains(game)
+        fig, axes = plt.subplots(len(with_gains), 1, figsize=(9, 3.2 * len(with_gains)), squeeze=False)
+        for ax, player in zip(axes[:, 0], with_gains):
+            diags = {k: d for k, d in rec.diagnostics[player].items() if d["input_gains_hat"].size}
+            t, estimate = _series(diags, h, lambda d: d["input_gains_hat"])
+            identified = any(d["input_gains_identified"] for d in diags.values())
+            for j in range(estimate.shape[1]):
+                ax.plot(t, estimate[:, j], color=f"C{j % 10}", label=f"theta_g^_{j + 1}")
+                if given is not None and len(given) == estimate.shape[1]:
+                    ax.axhline(given[j], color=f"C{j % 10}", linestyle=":", linewidth=1)
+            what = "identified input gains g^ (solid)" if identified else "the data's fit of the input gains (solid)"
+            ax.set_title(f"player {player}: {what}" + (", the params file's g_i (dotted)" if given is not None else ""))
+            ax.set_xlabel("t [s]")
+            ax.legend(fontsize=7, ncol=4, loc="best")
+            ax.grid(alpha=0.3)
+        save(fig, INPUT_GAINS_PLOT)
     return written
 
 
@@ -175,7 +200,7 @@ def summary(rec: Recording, config=None, game=None) -> dict:
     players = sorted(set(rec.diagnostics) | set(rec.actor_weights))
     num = config.game.num_players if config is not None else (max(players) if players else 0)
     p = config.game.basis_size if config is not None else 0
-    critic, actor, cx, theta_hat = [], [], [], []
+    critic, actor, cx, theta_hat, gains = [], [], [], [], []
     for i in range(1, num + 1):
         diags = rec.diagnostics.get(i, {})
         weights = rec.actor_weights.get(i, {})
@@ -185,19 +210,21 @@ def summary(rec: Recording, config=None, game=None) -> dict:
             actor.append(last["actor"])
             cx.append(last["cx"])
             theta_hat.append(last["theta_hat"] if last["theta_hat"].size else None)
+            gains.append(last["input_gains_hat"] if last.get("input_gains_identified") and last["input_gains_hat"].size else None)
         else:
             size = p or (len(next(iter(weights.values()))) if weights else 0)
             critic.append(np.full(size, np.nan))
             actor.append(weights[max(weights)] if weights else np.full(size, np.nan))
             cx.append(np.nan)
             theta_hat.append(None)
+            gains.append(None)
     last_step = max(rec.states) if rec.states else 0
     t_final, x_final = rec.states[last_step] if rec.states else (0.0, np.zeros(0))
     wall = (rec.last_ns - rec.first_ns) / 1e9 if rec.first_ns is not None else 0.0
     extra = {"recording": rec.path, "complete": rec.complete, "mode": rec.mode}
     if config is not None:
         return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra, theta_hat=theta_hat,
-                         diverged=rec.diverged)
+                         diverged=rec.diverged, input_gains_hat=gains)
     return {
         "game": "(unknown: no params file in the recording)", "config": None, "t_final": float(t_final),
         "x_final": [float(v) for v in x_final], "steps": int(last_step), "wall_time_s": wall,

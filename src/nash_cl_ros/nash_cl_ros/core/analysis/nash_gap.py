@@ -69,6 +69,30 @@ class NashGap:
     converged: bool  # the shooting reached its tolerance
 
 
+def policy_game(game: Game, input_gains_hat) -> Game:
+    """The game whose eq. Vu gives the policies the players applied: where players identified
+    their input gains (``input_gains_hat[i]``, player i's theta_g_hat of every g_j, or None),
+    g_j is player j's own estimate of it (what its policy used), f and the costs the game's.
+    Unchanged when no player identified them."""
+    import dataclasses
+
+    from ..games.input_gains import EstimatedInputsModel, InputGainBasis
+
+    if input_gains_hat is None or all(g is None for g in input_gains_hat):
+        return game
+    basis = InputGainBasis.of(game.model)
+    if basis is None or basis.given is None:
+        raise ConfigError("input_gains_hat", "the game's g_i have no parameterisation to put the identified ones in")
+    blocks = basis.split(basis.given)
+    for j, estimate in enumerate(input_gains_hat):
+        if estimate is not None and len(estimate):
+            estimate = np.asarray(estimate, dtype=float)
+            if estimate.shape != (basis.size,):
+                raise ConfigError("input_gains_hat", f"player {j + 1}: needs {basis.size} values, got {estimate.size}")
+            blocks[j] = basis.split(estimate)[j]
+    return dataclasses.replace(game, model=EstimatedInputsModel(game.model, basis, np.concatenate(blocks)))
+
+
 def nash_gap(game: Game, actor_weights, states, settings: NashGapSettings = NashGapSettings(),
              progress: Optional[Callable[[str], None]] = None) -> NashGap:
     """eps_i of the actor weights (N, p) for every player, averaged over ``states`` (M, n)."""

@@ -13,17 +13,28 @@ def true_drift_parameters(game):
     return None if theta is None else np.asarray(theta, dtype=float)
 
 
+def given_input_gains(game):
+    """theta_g of the game's own g_i (core.games.input_gains) where they have a parameterisation, else None."""
+    from ..games.input_gains import InputGainBasis
+
+    basis = InputGainBasis.of(game.model)
+    return None if basis is None or basis.given is None else basis.given
+
+
 def summarize(config, game, critic, actor, final_state, t_final, steps, wall_time_s, cx=None, extra=None, theta_hat=None,
-              diverged=None, settle_rate=None, settled=None) -> dict:
+              diverged=None, settle_rate=None, settled=None, input_gains_hat=None) -> dict:
     """Learned weights against W_i* where known; errors are max-abs and relative 2-norm.
     ``theta_hat[i]``: player i's drift estimate (None where it knows f), against the plant's theta.
     ``diverged``: the run's core.runs.divergence.Divergence, or None when it finished;
     ``settle_rate[i]``, ``settled[i]``: player i's largest weight rate over the last tenth of
-    the run and whether it was below run.settle_tolerance (core.learning.settling), None where unknown."""
+    the run and whether it was below run.settle_tolerance (core.learning.settling), None where unknown.
+    ``input_gains_hat[i]``: player i's identified theta_g (identify_inputs; None where it is told
+    the g_i), against the game's own g_i."""
     from ..analysis.references import ideal_weights  # scipy: only once there is a result to compare
 
     ideal = ideal_weights(config.game, game)
     theta = true_drift_parameters(game)
+    gains = given_input_gains(game) if input_gains_hat is not None and any(g is not None for g in input_gains_hat) else None
     players = []
     for i in range(game.num_players):
         entry = {
@@ -40,6 +51,11 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
             "settled": None if settled is None or settled[i] is None or diverged is not None else bool(settled[i]),
             "settle_rate": None if settle_rate is None or settle_rate[i] is None else float(settle_rate[i]),
         }
+        identified_gains = None if input_gains_hat is None else input_gains_hat[i]
+        if identified_gains is not None and len(identified_gains):
+            entry["input_gains_hat"] = [float(v) for v in identified_gains]
+            entry["input_gains_error"] = (float(np.abs(np.asarray(identified_gains, float) - gains).max())
+                                          if gains is not None and len(identified_gains) == gains.size else None)
         estimate = None if theta_hat is None else theta_hat[i]
         if estimate is not None and len(estimate):
             entry["theta_hat"] = [float(v) for v in estimate]
@@ -61,6 +77,7 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
         "basis": game.bases[0].names(),
         "players": players,
         "theta": None if theta is None else [float(v) for v in theta],
+        "input_gains": None if gains is None else [float(v) for v in gains],
         "diverged": None if diverged is None else diverged.as_dict(),
         "settle_tolerance": float(config.run.settle_tolerance),
     }
@@ -89,6 +106,8 @@ def format_table(summary: dict) -> str:
             lines.append(f"{'':>6}  {'c_x':8} {entry['cx']:.4e}")
         if entry.get("theta_hat") is not None:
             lines.append(f"{'':>6}  {'theta^':8} {_fmt(entry['theta_hat']):<40} {err('theta_error'):>12}")
+        if entry.get("input_gains_hat") is not None:  # identified g_i against the game's own
+            lines.append(f"{'':>6}  {'g^':8} {_fmt(entry['input_gains_hat']):<40} {err('input_gains_error'):>12}")
         if entry.get("settled") is not None:
             verdict = "yes" if entry["settled"] else "NO, still learning"
             lines.append(f"{'':>6}  {'settled':8} {verdict} (max |dW/dt| over the last 10 % of the run "

@@ -8,6 +8,7 @@ critics 0.08 % and 0.82 % off the coupled-Riccati W* of the linearised game (the
 the exact g_i: 2.6 %, 5.0 %); from the 30 %-off guess the same to the last digit (the critic and
 actor wait for the identifier's model, whose least-squares law forgets its start)."""
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -91,4 +92,5 @@ def test_given_input_gains_are_checked_against_the_arms_response(tmp_path, scale
     if scale == 1.0:
         assert warnings == []
     else:
-        assert len(warnings) == 2 and all("g_1 30 %" in line and "g_2 30 %" in line for line in warnings)
+        assert len(warnings) == 2  # the size as measured: 29 % (the rectangle rule's bias on MuJoCo's motion)
+        assert all(re.search(r"g_1 (29|30|31) %.*g_2 (29|30|31) %", line) for line in warnings), warnings

@@ -587,7 +587,7 @@ def outcome(plan: Plan, watched: Watched, marks: dict, command_wall: float) -> i
             write_json({**summary, "finished": False}, args.json)
         return 130 if interrupted else 1
     print(format_table(summary))
-    _warnings(summary, diagnostics, run_settings)
+    _warnings(summary, diagnostics, run_settings, [p.identifier.input_gain_tolerance for p in plan.config.players])
     if args.json:
         write_json(summary, args.json)
     return 1 if any(code not in (0, None) for name, code in watched.codes.items()
@@ -619,6 +619,8 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
         config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
         cx=[d.cx for d in diagnostics],
         theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
+        input_gains_hat=[np.asarray(d.input_gains_hat) if d.input_gains_identified and len(d.input_gains_hat) else None
+                         for d in diagnostics],
         diverged=diverged, settle_rate=[d.settle_rate for d in diagnostics],
         settled=[d.settled if d.final else None for d in diagnostics],
         extra={
@@ -638,7 +640,7 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
     )
 
 
-def _warnings(summary: dict, diagnostics, run_settings) -> None:
+def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) -> None:
     """What a finished run's table needs said beside it: unsettled players, rows that are not
     final, an identifier that did not identify, realtime late steps."""
     warning = unsettled_warning(summary)
@@ -650,8 +652,13 @@ def _warnings(summary: dict, diagnostics, run_settings) -> None:
               "checkpoints, from before the end of the run", file=sys.stderr)
     for i, d in enumerate(diagnostics):
         if len(d.theta_hat) and not d.identifier_identified:
+            unknowns = len(d.theta_hat) + (len(d.input_gains_hat) if d.input_gains_identified else 0)
             print(f"run_game: warning: player {i + 1}'s identifier stack does not identify theta (rank {d.identifier_rank} of "
-                  f"{len(d.theta_hat)}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
+                  f"{unknowns}, lambda_min {d.identifier_lambda_min:.2e}); excitation helps", file=sys.stderr)
+        if gain_tolerances and len(d.input_gain_mismatch) and max(d.input_gain_mismatch) > gain_tolerances[i]:
+            each = ", ".join(f"g_{j + 1} {100 * m:.0f} %" for j, m in enumerate(d.input_gain_mismatch))
+            print(f"run_game: warning: player {i + 1}: the recorded response departs from the given input gains ({each} "
+                  "off): check g_i (a mass, a sign, the joints' order), or set identifier.identify_inputs: true", file=sys.stderr)
     if run_settings.mode == "realtime":
         ticks = run_settings.learning_every  # control ticks per learning step (run.learning_rate)
         print("late steps " + ", ".join(f"P{i + 1} {d.late_steps}/{d.step * ticks}" for i, d in enumerate(diagnostics))

@@ -142,3 +142,30 @@ def test_input_gain_settings_are_checked_with_the_parameter_named():
     mixed = dataclasses.replace(config, players=(config.players[0], _with_identifier(config, identify_inputs=True).players[1]))
     with pytest.raises(ConfigError, match="identify_inputs.*same for every player"):
         Simulator(mixed)
+
+
+def test_the_table_json_and_nash_gap_use_each_players_identified_gains():
+    from nash_cl_ros.core.analysis.nash_gap import policy_game
+    from nash_cl_ros.core.results.summary import format_table, summarize
+
+    model = LinearModel(np.array([[0.0, 1.0], [-1.0, -1.0]]), [B1, B2])
+    config = GameConfig.from_sections(*_linear_sections(model))
+    game = config.game.build()
+    own = [np.array([0.0, 1.1, 9.0, 9.0]), np.array([9.0, 9.0, 0.3, 2.2])]  # each player's estimate of both g_j
+    composed = policy_game(game, own)
+    np.testing.assert_allclose(composed.model.input_matrices(np.zeros((1, 2)))[0][0], [[0.0], [1.1]])  # player 1's g_1
+    np.testing.assert_allclose(composed.model.input_matrices(np.zeros((1, 2)))[1][0], [[0.3], [2.2]])  # player 2's g_2
+    assert policy_game(game, [None, None]) is game
+    p = game.basis_size
+    summary = summarize(config, game, np.zeros((2, p)), np.zeros((2, p)), np.zeros(2), 1.0, 1000, 1.0, input_gains_hat=own)
+    assert summary["input_gains"] == [0.0, 1.0, 0.3, 2.0]
+    assert summary["players"][0]["input_gains_error"] == pytest.approx(8.7)  # its 9 for g_2 against 0.3
+    assert "g^" in format_table(summary)
+
+
+def _linear_sections(model):
+    shared, nodes = lq_game_sections(2, 2, num_points=4, duration=0.1, seed=0)
+    shared["game"]["A"] = model.A.ravel().tolist()
+    for i, b in enumerate(model.B):
+        shared["game"][f"player_{i + 1}"]["B"] = b.ravel().tolist()
+    return shared, nodes

@@ -39,6 +39,7 @@ class InputGainBasis:
                 raise ConfigError("game.model", f"input_parameters has {self.given.size} values, its input_basis {sum(self.sizes)}")
         self.size = sum(self.sizes)
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
+        self._rows = np.arange(n)
 
     @classmethod
     def of(cls, model):
@@ -61,8 +62,13 @@ class InputGainBasis:
     def regressor(self, state: np.ndarray, padded_controls: np.ndarray) -> np.ndarray:
         """U(x, u) (n, r): sum_j g_j(x) u_j = U(x, u) theta_g (one block of columns per player)."""
         n = self.state_dim
-        if self.constant:  # g_j u_j = (I_n kron u_j') vec(g_j)
-            return np.hstack([np.kron(np.eye(n), padded_controls[j, :m]) for j, m in enumerate(self.input_dims)])
+        if self.constant:  # g_j u_j = (I_n kron u_j') vec(g_j): u_j' on the block diagonal (np.kron is slow)
+            blocks = []
+            for j, m in enumerate(self.input_dims):
+                block = np.zeros((n, n, m))
+                block[self._rows, self._rows] = padded_controls[j, :m]
+                blocks.append(block.reshape(n, n * m))
+            return np.hstack(blocks)
         G = self.model.input_basis(np.asarray(state, dtype=float)[None, :])
         return np.hstack([np.einsum("nmr,m->nr", Gj[0], padded_controls[j, : self.input_dims[j]]) for j, Gj in enumerate(G)])
 

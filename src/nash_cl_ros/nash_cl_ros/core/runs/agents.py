@@ -21,8 +21,9 @@ from .assemble import (MeasurementNoise, build_identifier, build_learner, estima
 
 
 # A change of g_hat below this, relative to max(1, |theta_g_hat|), is not worth forming the
-# points' terms anew: once identified, the estimate moves only in its last bits.
-INPUT_GAIN_RESOLUTION = 1e-12
+# points' terms anew (a player's 100 points cost about 0.5 ms): an estimate that keeps taking
+# new pairs moves by 1e-7 a step long after it is as accurate as its data (1e-3 on the arm).
+INPUT_GAIN_RESOLUTION = 1e-6
 
 
 @dataclass

@@ -3,7 +3,7 @@ players identify A and B_1, B_2 on the real MuJoCo arm in one process
 (robot.mujoco_game.play_lockstep), against MuJoCo's linearisation; and the shipped arm told
 input gains 30 % too small (identify_inputs off) says so.
 
-Measured (one 10 s run from g_hat(0) = 0): A 0.31 %, B_i 0.3 % off MuJoCo's linearisation,
+Measured (one 10 s run from g_hat(0) = 0): A 0.31 %, B_i 0.17 % off MuJoCo's linearisation,
 critics 0.08 % and 0.82 % off the coupled-Riccati W* of the linearised game (the shipped arm with
 the exact g_i: 2.6 %, 5.0 %); from the 30 %-off guess the same to the last digit (the critic and
 actor wait for the identifier's model, whose least-squares law forgets its start)."""
@@ -54,7 +54,7 @@ def test_a_and_every_b_from_zero_within_one_percent_and_the_critics_within_five(
     for i, status in enumerate(run.statuses):
         assert status.identified and status.input_gains_identified
         assert np.abs(status.theta.reshape(4, 4) - lin.A).max() <= 0.01 * np.abs(lin.A).max()  # measured 0.31 %
-        assert np.abs(status.input_gains - B).max() <= 0.01 * np.abs(B).max()  # measured 0.3 %
+        assert np.abs(status.input_gains - B).max() <= 0.01 * np.abs(B).max()  # measured 0.17 %
         ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
         assert np.abs(run.critic[i] - ideal).max() <= 0.05 * np.abs(ideal).max()  # measured 0.08 %, 0.82 %
 

@@ -221,6 +221,12 @@ IDENTIFIER = Section("learner.identifier", (
     Key("derivative_window", "integer", "derivative form: the Savitzky–Golay frame, odd and above "
         "derivative_order", 11, 1, MAX_POINTS),
     Key("derivative_order", "integer", "derivative form: the Savitzky–Golay polynomial order", 3, 1, MAX_POINTS),
+    Key("identify_inputs", "flag", "identify the input gains g_i with f (the unknowns become θ and θ_g); off: the "
+        "given g_i are checked against the data and a mismatch is warned of", False),
+    Key("input_gains_initial", "numbers", "the initial estimate θ̂_g(0) of the input gains (a rough guess of every "
+        "B_i, or of the g_i basis' weights)", (), shown="zeros"),
+    Key("input_gain_tolerance", "number", "given g_i: the relative mismatch with the data that is warned of", 0.1,
+        0.0, open_low=True),
 ))
 
 EXCITATION = Section("learner.identifier.excitation", (

@@ -270,7 +270,7 @@ class PlayerAgent:
             if law is None:
                 self.identifier.advance(time_step)
             else:  # = advance(h) with the stack as it stood at the sample
-                self.identifier.theta = law[0] @ self.identifier.theta + law[1]
+                self.identifier.estimate = law[0] @ self.identifier.estimate + law[1]
         return evaluation, extra
 
     def _check_learning(self, time: float) -> None:

@@ -1,5 +1,5 @@
 """A run that diverges ends as an outcome in the graph: run_game.sh (every node its own process
-over DDS) on test/diverging_game.py's game, lockstep and realtime, gives exit code 1, one
+over DDS) on test/support/diverging_game.py's game, lockstep and realtime, gives exit code 1, one
 DIVERGED line, "diverged" in --json, every node stopped with exit code 1 and a log line saying
 why, and a recording of the run up to that point that report and nash-gap refuse to read as a
 result. A learning step the laws cannot take is refused before any node starts. Waits are on
@@ -7,15 +7,12 @@ process exits only."""
 import json
 import re
 import subprocess
-import sys
 
 import pytest
 
-from graph_nodes import ROOT
-
-sys.path.insert(0, str(ROOT / "test"))
-from diverging_game import write_diverging_game  # noqa: E402
-
+from support.cli import run_cli
+from support.diverging_game import write_diverging_game
+from support.graph_nodes import ROOT
 ONE_LINE_START = "run_game: DIVERGED: diverged at t = "
 
 
@@ -27,6 +24,7 @@ def _run_game(tmp_path, config, *args, timeout=240):
     return result, out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_domain, tmp_path, mode):
     # Realtime at 200 Hz (a 5 ms step, within the laws' stable step): the same divergence at t ~ 2 s.
@@ -40,7 +38,7 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     assert "DIVERGED at t = " in result.stdout and "(not a result)" in result.stdout  # the heading over what it has
     diverged = json.loads(out.read_text())["diverged"]
     assert {"time", "what", "value", "bound"} <= set(diverged) and diverged["value"] > diverged["bound"]
-    assert 1.0 < diverged["time"] < 3.5, diverged  # test/diverging_game.py: t ~ 2.1-2.5 s
+    assert 1.0 < diverged["time"] < 3.5, diverged  # test/support/diverging_game.py: t ~ 2.1-2.5 s
     # Every node stopped with exit code 1 and said why (run_game fails on any other exit code).
     log_dir = ROOT / re.search(r"logs in (\S+)/$", result.stdout.splitlines()[0]).group(1)  # run_game.sh runs in ROOT
     logs = {p.name: p.read_text() for p in log_dir.glob("*.log")}
@@ -51,15 +49,14 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     # The recording holds the run up to that point; neither report nor nash-gap takes it for a result.
     for command in (["report", str(tmp_path / "run"), "--out", str(tmp_path / "report")],
                     ["nash-gap", "--weights", str(tmp_path / "run")]):
-        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", *command], capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 1 and proc.stdout == "", proc.stdout + proc.stderr
-        assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in proc.stderr, proc.stderr
+        code, stdout, stderr = run_cli(*command)
+        assert code == 1 and stdout == "", stdout + stderr
+        assert f"{command[0]}: DIVERGED: diverged at t = {diverged['time']:.6g} s" in stderr, stderr
     assert (tmp_path / "report" / "state.png").stat().st_size > 0  # the plots show how it went
     if mode == "lockstep":  # relearn reproduces it up to the divergence, and says it diverged
-        proc = subprocess.run([sys.executable, "-m", "nash_cl_ros", "relearn", str(tmp_path / "run"), "--player", "1"],
-                              capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 1 and "reproduced exactly up to the divergence" in proc.stdout, proc.stdout + proc.stderr
-        assert proc.stderr.startswith("relearn: DIVERGED (the recorded run): diverged at t = "), proc.stderr
+        code, stdout, stderr = run_cli("relearn", tmp_path / "run", "--player", "1")
+        assert code == 1 and "reproduced exactly up to the divergence" in stdout, stdout + stderr
+        assert stderr.startswith("relearn: DIVERGED (the recorded run): diverged at t = "), stderr
 
 
 def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the_rate_that_works(ros_domain, tmp_path):
@@ -79,10 +76,10 @@ def test_a_learning_step_the_laws_cannot_take_is_refused_before_the_run_with_the
 
 
 def test_a_run_that_does_not_finish_says_so_and_prints_no_table(ros_domain, tmp_path):
-    """--timeout ends a 600 s game after 20 s of wall time: one FAILED line, exit 1, no table
+    """--timeout ends a 600 s game after 5 s of wall time: one FAILED line, exit 1, no table
     on stdout, and --json with finished false."""
     result, out = _run_game(tmp_path, ROOT / "config" / "two_player.yaml", "--duration", 600, "--no-record",
-                            "--timeout", 20, timeout=180)
+                            "--timeout", 5, timeout=180)
     assert result.returncode == 1, result.stdout + result.stderr
     failed = [line for line in result.stderr.splitlines() if line.startswith("run_game: FAILED: the run did not finish")]
     assert len(failed) == 1 and "timed out" in failed[0], result.stderr

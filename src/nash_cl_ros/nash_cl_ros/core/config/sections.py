@@ -138,6 +138,12 @@ class IdentifierSettings:
     derivative_window: int = IDENTIFIER.default("derivative_window")  # Savitzky-Golay frame (odd), derivative form
     derivative_order: int = IDENTIFIER.default("derivative_order")
     excitation: ExcitationSettings = field(default_factory=ExcitationSettings)
+    # The input gains g_i: identified with f (the unknowns become [theta, theta_g]), from
+    # input_gains_initial (() = zeros); off: the given g_i are checked against the data, and a
+    # relative mismatch above input_gain_tolerance is warned of (core.learning.identifier).
+    identify_inputs: bool = IDENTIFIER.default("identify_inputs")
+    input_gains_initial: tuple = ()  # () = zeros
+    input_gain_tolerance: float = IDENTIFIER.default("input_gain_tolerance")
 
     @classmethod
     def from_params(cls, params: dict, prefix: str) -> "IdentifierSettings":

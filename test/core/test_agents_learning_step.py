@@ -7,7 +7,7 @@ import numpy as np
 from nash_cl_ros.core.config.sections import load_params_file
 from nash_cl_ros.core.runs.agents import PlayerAgent
 
-from helpers import TWO_PLAYER
+from support.paths import TWO_PLAYER
 
 
 def test_samples_numbered_by_time_sub_step_between_them_exactly():

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "two_player.yaml"
 sys.path.insert(0, str(ROOT / "test" / "graph"))
 
-from graph_nodes import DEADLINE, NAMESPACE, Probe  # noqa: E402
+from support.graph_nodes import DEADLINE, NAMESPACE, Probe  # noqa: E402
 
 
 def _run_game(tmp_path, name, *options, config=CONFIG):

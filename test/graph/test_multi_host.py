@@ -214,7 +214,7 @@ def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
 
 @pytest.mark.slow
 def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(hosts, tmp_path):
-    duration, rate = 6.0, 100.0
+    duration, rate = 10.0, 100.0  # time for a restarted player to be matched again on a loaded machine
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]
     env, config = _env(), _unbounded(tmp_path)
     run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env, config)

@@ -44,6 +44,7 @@ def learned():
     return config, run
 
 
+@pytest.mark.slow
 def test_a_and_every_b_from_zero_within_one_percent_and_the_critics_within_five(learned):
     config, run = learned
     settings = config.players[0].identifier
@@ -59,6 +60,7 @@ def test_a_and_every_b_from_zero_within_one_percent_and_the_critics_within_five(
         assert np.abs(run.critic[i] - ideal).max() <= 0.05 * np.abs(ideal).max()  # measured 0.08 %, 0.82 %
 
 
+@pytest.mark.slow
 def test_from_the_thirty_percent_off_guess_the_gains_are_identified_within_two_seconds():
     config = load_params_file(str(CONFIG))
     lin, B = _linearisation()

@@ -3,14 +3,14 @@
 # Extra arguments go to pytest; if one of them is a path, it replaces the default test/.
 # --quick leaves out the tests that start ROS 2 nodes or an rclpy context and the long
 # numerical runs (-m "not graph and not slow"); `-m "not graph"` runs every pure test.
-# The tests run on two pytest-xdist workers (NASH_CL_TEST_WORKERS=0: in one process).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
 
 args=()
+quick=0
 for a in "$@"; do
-    if [ "$a" = "--quick" ]; then args+=(-m "not graph and not slow"); else args+=("$a"); fi
+    if [ "$a" = "--quick" ]; then quick=1; args+=(-m "not graph and not slow"); else args+=("$a"); fi
 done
 set -- ${args[@]+"${args[@]}"}
 
@@ -23,12 +23,26 @@ rc=0
 # A temp base of our own: concurrent pytest runs would otherwise prune each other's
 # /tmp/pytest-of-$USER directories.
 basetemp="$(mktemp -d "${TMPDIR:-/tmp}/nash_cl_pytest.XXXXXX")"
-# Both cores: the graph tests in order on one worker, the pure ones spread over both
-# (test/conftest.py groups them). NASH_CL_TEST_WORKERS=0 runs everything in this process.
+# The whole suite (no path, -m or -k given) in two parts: the pure tests on both cores
+# (pytest-xdist), then the graph tests one after another with the machine to themselves, as
+# their real-time parts need. NASH_CL_TEST_WORKERS=0 runs the pure part in one process too;
+# anything else given (--quick, a path, -m, -k) is one run (--quick on both cores).
 workers="${NASH_CL_TEST_WORKERS:-2}"
 parallel=()
-[ "$workers" = 0 ] || parallel=(-n "$workers" --dist loadgroup)
-python -m pytest "${paths[@]}" -q --basetemp "$basetemp" ${parallel[@]+"${parallel[@]}"} "$@" || rc=$?
+[ "$workers" = 0 ] || parallel=(-n "$workers" --dist load)
+selecting=0
+for a in "$@"; do case "$a" in -m|-k|-m*|-k*) selecting=1 ;; esac; done
+[ ${#paths[@]} -gt 0 ] || selecting=1
+if [ "$quick" = 1 ]; then
+    python -m pytest "${paths[@]}" -q --basetemp "$basetemp" ${parallel[@]+"${parallel[@]}"} "$@" || rc=$?
+elif [ "$selecting" = 1 ]; then
+    python -m pytest "${paths[@]}" -q --basetemp "$basetemp" "$@" || rc=$?
+else
+    python -m pytest "${paths[@]}" -q --basetemp "$basetemp/pure" -m "not graph" ${parallel[@]+"${parallel[@]}"} "$@" || rc=$?
+    graph_rc=0
+    python -m pytest "${paths[@]}" -q --basetemp "$basetemp/graph" -m graph "$@" || graph_rc=$?
+    [ "$rc" -ne 0 ] && [ "$rc" -ne 5 ] || rc=$graph_rc
+fi
 rm -rf "$basetemp"
 [ "$rc" -ne 5 ] || echo "test.sh: pytest collected no tests (exit 5), counted as a failure" >&2
 exit "$rc"

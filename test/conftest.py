@@ -21,11 +21,6 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.graph)
-        if item.get_closest_marker("graph") is not None:
-            # scripts/test.sh runs the suite on two workers (pytest-xdist, --dist loadgroup): the
-            # graph tests one after another on one of them, as their timing assumes (each starts
-            # several node processes), the pure tests beside them on the other.
-            item.add_marker(pytest.mark.xdist_group("graph"))
 
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart

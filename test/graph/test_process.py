@@ -59,9 +59,14 @@ def test_hosted_nodes_play_the_simulators_lockstep_game_bit_for_bit(ros_context,
     from nash_cl_ros.core.runs.simulator import Simulator
 
     duration, steps = 0.2, 200
-    probe = Probe(ros_context)  # the plant waits for it too (--extra-subscribers 1): it sees every step
+    # The plant waits for the probe's state subscription (--extra-subscribers 1), made once the
+    # probe has matched both players' diagnostics: the players may sit in another process,
+    # which the probe can discover later than the plant's.
+    probe = Probe(ros_context, states=False)
     hosts = [_host(tmp_path, words, "--duration", str(duration), "--extra-subscribers", "1") for words in split]
     try:
+        probe.until(lambda: probe.diagnostics_subscription.get_publisher_count() == 2, what="both players' diagnostics")
+        probe.take_states()
         probe.until(lambda: all(any(d.final for d in probe.diagnostics.get(i, [])) for i in (1, 2))
                     and any(s.step == steps for s in probe.states), what="both players' final diagnostics")
         for host in hosts:

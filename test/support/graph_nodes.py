@@ -88,22 +88,33 @@ class NodeProcess(ChildProcess):
 class Probe:
     """A node of the test's own: collects status, diagnostics and state messages."""
 
-    def __init__(self, context):
+    def __init__(self, context, states: bool = True):
+        """``states`` False: no subscription of ``state`` yet (``take_states``), so that a plant
+        waiting for this probe (--extra-subscribers) holds step 0 until the test says."""
         from nash_cl_msgs.msg import GameStatus, LearningDiagnostics, State
-        from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
 
         from nash_cl_ros.graph import topics
+        from nash_cl_ros.graph.lifecycle import make_executor
 
         self.node = Node("probe", namespace=NAMESPACE, context=context)
         self.status = []
         self.diagnostics = {}
         self.states = []
         self.node.create_subscription(GameStatus, topics.STATUS, self.status.append, topics.MONITOR_QOS)
-        self.node.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
-        self.node.create_subscription(State, topics.STATE, self.states.append, topics.MONITOR_QOS)
-        self.executor = SingleThreadedExecutor(context=context)
+        self.diagnostics_subscription = self.node.create_subscription(
+            LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
+        if states:
+            self.take_states()
+        self.executor = make_executor(context)
         self.executor.add_node(self.node)
+
+    def take_states(self) -> None:
+        from nash_cl_msgs.msg import State
+
+        from nash_cl_ros.graph import topics
+
+        self.node.create_subscription(State, topics.STATE, self.states.append, topics.MONITOR_QOS)
 
     def _on_diag(self, msg):
         self.diagnostics.setdefault(msg.player, []).append(msg)

@@ -21,16 +21,34 @@ def pytest_collection_modifyitems(items):
     for item in items:
         if GRAPH_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.graph)
+    # The files with a slow test first (a stable sort keeps each file's own order): on several
+    # workers (pytest-xdist --dist loadfile) the long files start at once and the short ones
+    # fill in around them, instead of one long file running alone at the end.
+    slow_files = {item.nodeid.split("::")[0] for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow_files)
+
 
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
+# pytest-xdist workers (gw0, gw1, ...) of one run take disjoint domains: worker k of n the
+# domains 1 + k, 1 + k + n, ... up to DOMAINS, so that two of its graph tests never share one.
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+DOMAINS = 200  # Fast DDS takes ROS_DOMAIN_ID up to 232
+
+
+def _next_domain() -> int:
+    if _WORKER.startswith("gw"):
+        index, workers = int(_WORKER[2:]), int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+        return 1 + index + workers * (next(_counter) % (DOMAINS // workers))
+    return 1 + (_PID_OFFSET + next(_counter)) % 100
 
 
 @pytest.fixture
 def ros_domain(monkeypatch):
-    """A ROS_DOMAIN_ID in 1..100, distinct for each test of this run; also set in os.environ
-    (with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) for nodes started as subprocesses."""
-    domain_id = 1 + (_PID_OFFSET + next(_counter)) % 100
+    """A ROS_DOMAIN_ID distinct for each test of this run (1..100, or on pytest-xdist workers
+    1..DOMAINS shared out among them); also set in os.environ (with
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST) for nodes started as subprocesses."""
+    domain_id = _next_domain()
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain_id))
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     return domain_id

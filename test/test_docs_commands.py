@@ -39,7 +39,7 @@ OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 # python -m nash_cl_ros commands that start rclpy: run as a process, not inside the test's interpreter.
 AS_PROCESS = ("replay", "bench")
 # Blocks of a whole game or more, over 10 s on a quiet machine: marked slow.
-SLOW_BLOCKS = ("README.md:71", "README.md:110")
+SLOW_BLOCKS = ("README.md:72", "README.md:112")
 # Of those, the ones that start DDS participants (``bench core`` and ``bench sweep`` do not).
 STARTS_DDS = (("replay",), ("bench", "graph"), ("bench", "recorder"), ("bench", "messages"))
 SUBPROCESS_TIMEOUT_S = 300
@@ -125,6 +125,12 @@ def test_the_docs_have_commands_and_every_marker_is_well_formed():
             if line.startswith("<!-- docs-test"):
                 assert MARKER.match(line) and k + 1 < len(lines) and FENCE.match(lines[k + 1]), \
                     f"{page.name}: a docs-test marker not followed by a bash block: {line}"
+
+
+def test_the_slow_blocks_are_blocks():
+    """SLOW_BLOCKS names blocks by their line: an edit above one moves it."""
+    names = {block.name for block in BLOCKS}
+    assert set(SLOW_BLOCKS) <= names, sorted(set(SLOW_BLOCKS) - names)
 
 
 def test_the_tests_a_reason_names_exist():

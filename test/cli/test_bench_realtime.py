@@ -17,6 +17,7 @@ def test_cpu_per_tick_is_the_slope_over_the_middle_of_the_run():
     assert result["host"] == pytest.approx(100.0) and result["robot"] == pytest.approx(200.0)
 
 
+@pytest.mark.realtime
 def test_a_realtime_row_of_the_plant_graph_in_one_process(ros_domain):
     row = realtime.realtime_row("plant", 200, True, 1.0, 0)
     assert row["processes"] == "one" and "late" in row, row

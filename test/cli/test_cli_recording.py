@@ -29,10 +29,22 @@ def test_relearn_names_a_player_the_game_does_not_have(recorded_run):
     assert code == 2 and "Traceback" not in err and len(err.strip().splitlines()) == 1, err
 
 
-def test_report_writes_pngs_and_prints_the_summary_table(recorded_run, tmp_path):
+_DEFAULT_REPORT = {}
+
+
+@pytest.fixture
+def default_report(recorded_run):
+    """``report RUN`` with no --out (into RUN/report/), run once for the tests of its output
+    (recorded_run, made once per test run, is function-scoped: hence the cache)."""
     bag_dir, _, _ = recorded_run
-    out_dir = tmp_path / "report"
-    code, out, err = cli("report", bag_dir, "--out", out_dir)
+    if "report" not in _DEFAULT_REPORT:
+        code, out, err = cli("report", bag_dir)
+        _DEFAULT_REPORT["report"] = code, out, err, bag_dir / "report"
+    return _DEFAULT_REPORT["report"]
+
+
+def test_report_writes_pngs_and_prints_the_summary_table(default_report):
+    code, out, err, out_dir = default_report
     assert code == 0, err
     for name in PLOTS:
         data = (out_dir / f"{name}.png").read_bytes()
@@ -65,11 +77,11 @@ def test_nash_gap_reads_the_weights_of_a_recording(recorded_run, tmp_path):
     assert [p["cost"] for p in json.loads(out.read_text())["players"]] == pytest.approx(expected, rel=1e-9)
 
 
-def test_report_defaults_to_run_report(recorded_run):
-    bag_dir, _, _ = recorded_run
-    code, out, err = cli("report", bag_dir)
+def test_report_defaults_to_run_report(default_report, recorded_run):
+    code, _, err, out_dir = default_report
     assert code == 0, err
-    assert all((bag_dir / "report" / f"{name}.png").is_file() for name in PLOTS)
+    assert out_dir == recorded_run[0] / "report"
+    assert all((out_dir / f"{name}.png").is_file() for name in PLOTS)
 
 
 @pytest.mark.parametrize("player", [1, 2])
@@ -101,11 +113,10 @@ def test_report_and_info_show_theta_hat_against_theta(recorded_identifier_run, t
     assert float(lines[0].split("|theta^ - theta| = ")[1].split(",")[0]) < 1e-9
 
 
-def test_report_of_a_run_without_the_identifier_draws_no_identifier_plot(recorded_run, tmp_path):
-    bag_dir, _, _ = recorded_run
-    code, _, err = cli("report", bag_dir, "--out", tmp_path / "r")
+def test_report_of_a_run_without_the_identifier_draws_no_identifier_plot(default_report):
+    code, _, err, out_dir = default_report
     assert code == 0, err
-    assert not (tmp_path / "r" / f"{IDENTIFIER_PLOT}.png").exists()
+    assert (out_dir / "weights.png").is_file() and not (out_dir / f"{IDENTIFIER_PLOT}.png").exists()
 
 
 def _next_up(values, index):

@@ -134,6 +134,7 @@ def test_a_stop_request_ends_the_loop_and_runs_each_on_stop():
     assert stop.hurry
 
 
+@pytest.mark.realtime
 def test_one_acknowledgement_budget_for_all_publishers_when_a_peer_is_frozen(ros_context):
     """A matched reader that never acknowledges (a frozen or killed peer, still matched until its
     lease runs out) holds a node's exit for the budget once, not once per publisher."""

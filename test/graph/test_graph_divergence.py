@@ -25,7 +25,7 @@ def _run_game(tmp_path, config, *args, timeout=240):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("mode", ["lockstep", "realtime"])
+@pytest.mark.parametrize("mode", ["lockstep", pytest.param("realtime", marks=pytest.mark.realtime)])
 def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_domain, tmp_path, mode):
     # Realtime at 200 Hz (a 5 ms step, within the laws' stable step): the same divergence at t ~ 2 s.
     run = {"duration": 4.0} if mode == "lockstep" else {"duration": 4.0, "mode": "realtime", "time_step": 0.005}

@@ -38,21 +38,37 @@ def _finish(process, out, log):
     return json.loads(out.read_text())
 
 
-def _attack(context, probe, realtime: bool, process):
+class Intruders:
+    """The foreign nodes and their publishers, made before the game starts: discovering them is
+    done while the game's nodes come up, so the game need not last for a discovery under load."""
+
+    def __init__(self, context):
+        from nash_cl_msgs.msg import ActorWeights, Control, State
+        from rclpy.node import Node
+
+        from nash_cl_ros.graph import topics
+
+        self.intruder = Node("intruder", namespace=NAMESPACE, context=context)
+        self.second_plant = Node("plant_2", namespace=NAMESPACE, context=context)
+        self.state_pub = self.intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+        self.control_pub = self.intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
+        self.weights_pub = self.intruder.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
+        self.plant_pub = self.second_plant.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+
+    def destroy(self):
+        self.intruder.destroy_node()
+        self.second_plant.destroy_node()
+
+
+def _attack(probe, intruders: Intruders, realtime: bool, process):
     """Publish every hostile message once the game runs; return once each is acknowledged."""
     from nash_cl_msgs.msg import ActorWeights, Control, State
     from rclpy.duration import Duration
-    from rclpy.node import Node
-
-    from nash_cl_ros.graph import topics
 
     probe.until(lambda: probe.last_step(1) >= 20 and probe.last_step(2) >= 20, what="the game running")
-    intruder = Node("intruder", namespace=NAMESPACE, context=context)
-    second_plant = Node("plant_2", namespace=NAMESPACE, context=context)
-    state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
-    control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
-    weights_pub = intruder.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.LOCKSTEP_QOS)
-    plant_pub = second_plant.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+    intruder = intruders.intruder
+    state_pub, control_pub = intruders.state_pub, intruders.control_pub
+    weights_pub, plant_pub = intruders.weights_pub, intruders.plant_pub
     takers = N + 1 + int(realtime)  # players, this probe, the realtime coordinator
     probe.until(lambda: state_pub.get_subscription_count() >= takers and plant_pub.get_subscription_count() >= takers
                 and control_pub.get_subscription_count() >= 1 and weights_pub.get_subscription_count() >= 1,
@@ -78,7 +94,6 @@ def _attack(context, probe, realtime: bool, process):
     # Stay on the graph until the game ends, so the discovery of the second publishers is seen.
     probe.until(lambda: process.poll() is not None or any(s.state == "finished" for s in probe.status),
                 timeout=180, what="the game finishing")
-    return intruder, second_plant
 
 
 def _expect(graph, realtime: bool):
@@ -99,18 +114,17 @@ def _expect(graph, realtime: bool):
 
 @pytest.mark.slow
 def test_lockstep_game_under_attack_equals_the_simulator(ros_context, tmp_path):
-    duration = 3.0
+    duration = 1.5
     probe = Probe(ros_context)
+    intruders = Intruders(ros_context)
     process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
-    nodes = ()
     try:
-        nodes = _attack(ros_context, probe, False, process)
+        _attack(probe, intruders, False, process)
         graph = _finish(process, out, log)
     finally:
         if process.poll() is None:
             process.kill()
-        for node in nodes:
-            node.destroy_node()
+        intruders.destroy()
         probe.close()
     _expect(graph, realtime=False)
     _equals_the_simulator(graph, duration)
@@ -144,16 +158,16 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
 
     from nash_cl_ros.graph import topics
 
-    duration, ahead = 4.0, 300
+    duration, ahead = 1.5, 300
     probe = Probe(ros_context)
+    # Made before the game starts (Intruders), so that it is discovered while the game comes up.
+    intruder = Node("intruder", namespace=NAMESPACE, context=ros_context)
+    status_pub = intruder.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
+    state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
+    control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
     process, out, log = _start_game(tmp_path, "lockstep", "--duration", duration)
-    intruder = None
     try:
         probe.until(lambda: probe.last_step(1) >= 20 and probe.last_step(2) >= 20, what="the game running")
-        intruder = Node("intruder", namespace=NAMESPACE, context=ros_context)
-        status_pub = intruder.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
-        state_pub = intruder.create_publisher(State, topics.STATE, topics.LOCKSTEP_QOS)
-        control_pub = intruder.create_publisher(Control, topics.CONTROL, topics.LOCKSTEP_QOS)
         # status: the players, the plant, run_game's watch and this probe (a volatile status is
         # lost on a reader not matched yet: under load run_game's was once late)
         probe.until(lambda: status_pub.get_subscription_count() >= N + 3 and state_pub.get_subscription_count() >= N + 1
@@ -176,8 +190,7 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
     finally:
         if process.poll() is None:
             process.kill()
-        if intruder is not None:
-            intruder.destroy_node()
+        intruder.destroy_node()
         probe.close()
     rejected = graph["rejected"]
     # Every foreign state and the status refused, nearly all before any other check; one that
@@ -195,21 +208,21 @@ def test_lockstep_game_believes_neither_a_foreign_finished_nor_well_formed_forei
 REALTIME = ("--mode", "realtime", "--control-rate", 200, "--duration", 6.0)
 
 
+@pytest.mark.realtime
 def test_realtime_game_under_attack_ends_near_the_undisturbed_run(ros_context, tmp_path):
     process, out, log = _start_game(tmp_path, "undisturbed", *REALTIME)
     quiet = _finish(process, out, log)
     assert quiet["rejected_total"] == {} and quiet["source_conflicts"] == [], quiet["rejected"]
     probe = Probe(ros_context)
+    intruders = Intruders(ros_context)
     process, out, log = _start_game(tmp_path, "attacked", *REALTIME)
-    nodes = ()
     try:
-        nodes = _attack(ros_context, probe, True, process)
+        _attack(probe, intruders, True, process)
         graph = _finish(process, out, log)
     finally:
         if process.poll() is None:
             process.kill()
-        for node in nodes:
-            node.destroy_node()
+        intruders.destroy()
         probe.close()
     _expect(graph, realtime=True)
     # Not the attack's state: far from x = [5, 5], near the undisturbed run.

@@ -6,11 +6,14 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from nash_cl_msgs.msg import LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
 from support.graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
+
+pytestmark = pytest.mark.realtime  # wall-clock timing: run alone (scripts/test.sh)
 
 # A killed or frozen player's held control may let the open-loop unstable plant leave the default
 # bounds (core.runs.divergence); what is tested here is not the learning, so they are out of the way.

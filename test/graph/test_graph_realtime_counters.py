@@ -7,20 +7,25 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from nash_cl_msgs.msg import ActorWeights, ActorWeightsBundle, LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
 from support.graph_nodes import NAMESPACE, NodeProcess, Probe, datagrams_queued_at_most, ros_args
 
+pytestmark = pytest.mark.realtime  # wall-clock timing: run alone (scripts/test.sh)
+
 RATE = 400.0  # Hz
 KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: its depth (topics.realtime_reader_qos) and the writer's one
-# The test starves the players of bundles, then player 1 of everything for 2 s: the plant holds
-# its last control meanwhile, and the open-loop unstable plant may leave the default state bound
-# (seen under load: |x| = 2.6e3 at t = 3.2 s, and the run rightly ended as diverged). What is
-# counted here does not depend on x, so the bounds are out of the way.
+# The test starves the players of bundles, then player 1 of everything for 2 s or more: the
+# plant holds its last control meanwhile, and from the params file's x(0) the open-loop unstable
+# plant grew (|x| = 2.6e3 at t = 3.2 s, and under two busy loops past what the learning laws can
+# take: the critic overflowed and player 1 rightly ended as diverged). What is counted here does
+# not depend on x, so the game starts at its equilibrium x = 0 and stays there (u(0) = 0); the
+# players learn at their extrapolation points, and the bounds are out of the way.
 REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20",
-            "run.state_bound:=1e300", "run.weight_bound:=1e300"]
+            "run.initial_state:=[0.0, 0.0]", "run.state_bound:=1e300", "run.weight_bound:=1e300"]
 INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
 
 

@@ -4,11 +4,14 @@ coordinator's last checkpoints; a player that cannot send them is waited for fin
 only, and named. Synchronised on messages (their stamps) and process exits only."""
 import signal
 
+import pytest
 from nash_cl_msgs.msg import LearningDiagnostics
 
 from nash_cl_ros.graph import topics
 
 from support.graph_nodes import DEADLINE, NodeProcess, Probe, ros_args
+
+pytestmark = pytest.mark.realtime  # wall-clock timing: run alone (scripts/test.sh)
 
 # A killed or frozen player's held control may let the open-loop unstable plant leave the default
 # bounds (core.runs.divergence); what is tested here is not the learning, so they are out of the way.

@@ -181,6 +181,7 @@ def _stamp(msg) -> float:
     return msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
 
 
+@pytest.mark.realtime
 def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
     duration, rate, cut_s = 4.0, 100.0, 1.0
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]
@@ -213,6 +214,7 @@ def test_realtime_link_cut_is_lost_messages_not_a_backlog(hosts, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_realtime_player_killed_and_restarted_rejoins_and_all_exit_promptly(hosts, tmp_path):
     duration, rate = 10.0, 100.0  # time for a restarted player to be matched again on a loaded machine
     words = ["--duration", str(duration), "--mode", "realtime", "--control-rate", str(rate), "--hosts", "subnet"]

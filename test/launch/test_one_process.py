@@ -6,16 +6,15 @@ import json
 import re
 import signal
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
+
+from support.graph_nodes import DEADLINE, NAMESPACE, Probe
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "two_player.yaml"
-sys.path.insert(0, str(ROOT / "test" / "graph"))
-
-from support.graph_nodes import DEADLINE, NAMESPACE, Probe  # noqa: E402
 
 
 def _run_game(tmp_path, name, *options, config=CONFIG):
@@ -44,6 +43,7 @@ def test_one_process_plays_the_lockstep_game_as_separate_processes_and_simulate(
     assert "late_samples" not in a  # lockstep: nothing is late
 
 
+@pytest.mark.realtime
 def test_a_realtime_run_in_one_process_reports_late_samples_latency_and_lag(ros_domain, tmp_path):
     proc, summary = _run_game(tmp_path, "rt", "--mode", "realtime", "--control-rate", "200", "--duration", "1",
                               "--one-process")

@@ -121,6 +121,7 @@ def test_lockstep_robot_through_the_bridge_equals_mujoco(ros_context, tmp_path):
         robot.log_path.read_text()
 
 
+@pytest.mark.realtime
 def test_realtime_timeouts_and_a_killed_robot(ros_context, tmp_path):
     """Realtime: the bridge publishes state latest-value (REALTIME_QOS); players that fall silent
     get their command zeroed by the bridge (control_timeout) and the robot zeroes a command it

@@ -133,6 +133,7 @@ def _params(tmp_path, **overrides):
     return ["--params-file", str(GAME), "--params-file", str(path)]
 
 
+@pytest.mark.realtime
 def test_state_and_commands_at_rate(graph, bridges, tmp_path):
     bridge = bridges(*_params(tmp_path, command_rate=20.0, control_timeout=0.5))
     g = graph
@@ -186,6 +187,7 @@ def test_state_and_commands_at_rate(graph, bridges, tmp_path):
     assert "controls rejected 0" in out and "Traceback" not in out, out
 
 
+@pytest.mark.realtime
 def test_commands_per_complete_set(graph, bridges, tmp_path):
     bridge = bridges(*_params(tmp_path, command_rate=0.0, control_timeout=1.0))
     g = graph

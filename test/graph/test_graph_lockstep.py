@@ -96,6 +96,53 @@ def test_lockstep_run_equals_simulator(ros_domain, tmp_path, game, noise):
         assert key in graph
 
 
+def _with_sample_period(config: Path, tmp_path, sample_period: float) -> Path:
+    import yaml
+
+    document = yaml.safe_load(config.read_text())
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = sample_period
+    path = tmp_path / f"{config.stem}_sampled.yaml"
+    path.write_text(yaml.safe_dump(document, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("game", ["two_player", "two_player_unknown_drift"])
+def test_lockstep_run_with_a_sample_period_equals_simulator(ros_domain, tmp_path, game):
+    """run.sample_period 5 x run.time_step, the game's nodes in one process over DDS: the plant
+    holds Control k over five Euler steps, each player learns over sample k in five steps with
+    Bundle k held; the result is simulate's with the same sample period (to the last bit or two,
+    as at one step a sample), and --json counts the Euler steps as simulate does."""
+    from nash_cl_ros.core.config.sections import load_params_file
+    from nash_cl_ros.core.runs.simulator import Simulator
+
+    config = _with_sample_period(ROOT / "config" / f"{game}.yaml", tmp_path, 0.005)
+    duration = 0.3
+    out = tmp_path / "result.json"
+    result = subprocess.run(
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--duration", str(duration), "--no-record",
+         "--one-process", "--json", str(out), "--timeout", "150"],
+        cwd=ROOT, capture_output=True, text=True, timeout=180,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "60 samples of 0.005 s" in result.stdout, result.stdout
+    graph = json.loads(out.read_text())
+    settings = load_params_file(config, {"duration": duration, "integrator": "euler"})
+    trajectory = Simulator(settings).run()
+    assert (graph["steps"], graph["samples"], graph["learning_steps"]) == (trajectory.steps, 60, [300, 300])
+    assert graph["t_final"] == pytest.approx(duration, abs=1e-12)
+    tolerance = 1e-14 if trajectory.final_identifiers is None else 1e-9
+    assert _relative(graph["x_final"], trajectory.final_state) < tolerance
+    for i, player in enumerate(graph["players"]):
+        assert _relative(player["critic_weights"], trajectory.final_learner.critic[i]) < tolerance
+        assert _relative(player["actor_weights"], trajectory.final_learner.actor[i]) < tolerance
+        assert player["settle_rate"] == pytest.approx(trajectory.settle_rate[i], rel=1e-6)
+        if trajectory.final_identifiers is not None:
+            assert _relative(player["theta_hat"], trajectory.final_identifiers[i].theta) < tolerance
+    # the sample period made a difference: a sample every step learns something else
+    every_step = Simulator(load_params_file(ROOT / "config" / f"{game}.yaml", {"duration": duration})).run()
+    assert _relative(graph["players"][0]["critic_weights"], every_step.final_learner.critic[0]) > 1e3 * tolerance
+
+
 def test_startup_reports_missing_player_then_runs(ros_context, tmp_path):
     """The coordinator reports a player that is not there; the plant holds step 0 until every
     expected subscriber is matched; once the player comes, the run goes to the end."""

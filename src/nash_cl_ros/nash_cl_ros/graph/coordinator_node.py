@@ -51,7 +51,7 @@ class CoordinatorNode(Node):
         self.mode = run.mode
         self.realtime = run.mode == "realtime"
         self.h = run.time_step
-        self.num_steps = run.num_steps
+        self.num_steps = run.num_samples  # the exchange's steps are samples (run.sample_period)
         self.duration_ns = int(run.duration * 1e9)
         self.state = "waiting"
         self.step = 0  # newest plant step seen (lockstep without the state: newest bundle)

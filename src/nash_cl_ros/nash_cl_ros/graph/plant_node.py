@@ -1,9 +1,12 @@
 """plant: simulates x' = f(x) + sum_i g_i(x) u_i and publishes the state and /clock.
 
 lockstep: publishes State k, advances to k+1 only once Control k of every player has
-arrived (explicit Euler, core.runs.agents.PlantAgent), so the run is deterministic.
-realtime: a timer at run.control_rate advances with the latest control of each player
-(zero for one never heard from). A sample is late for player i when the plant takes it still
+arrived (explicit Euler, core.runs.agents.PlantAgent), so the run is deterministic. k counts
+samples: with run.sample_period S x run.time_step the plant holds Control k over the period
+and takes S Euler steps of run.time_step, run.num_samples samples in all.
+realtime: a timer at run.control_rate (default 1 / run.sample_period: a sample per tick)
+advances one sample period with the latest control of each player (zero for one never heard
+from). A sample is late for player i when the plant takes it still
 holding that player's control for a state older than the one before (the control of state k
 had not arrived before state k + 1): counted in State.late_by_player, and in late_samples
 when any player was late. /clock is published in lockstep, in realtime only with
@@ -68,9 +71,9 @@ class PlantNode(Node):
         self.frame_id = game.name
         run = self.config.run
         self.plant = PlantAgent(game.build(), run.initial_state, run.time_step, run.measurement_noise, run.noise_seed,
-                                RunBounds.of(self.config))
+                                RunBounds.of(self.config), substeps=run.substeps)
         self.input_dims = game.input_dims
-        self.num_steps = self.config.run.num_steps
+        self.num_steps = run.num_samples  # the plant's steps are samples (run.sample_period)
         self.finish_requested = False
         self.controls = [None] * self.num_players
         self.received = 0
@@ -109,7 +112,8 @@ class PlantNode(Node):
         self.guard.watch(topics.STATUS, {"coordinator"}, single=True)
         warn_unused_overrides(self)
         self.get_logger().info(
-            f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.time_step} s; "
+            f"{self.config.run.mode} plant of {game.name}: {self.num_steps} steps of {self.config.run.period} s"
+            + (f" ({run.substeps} Euler steps of {run.time_step:g} s each)" if run.substeps > 1 else "") + "; "
             f"waiting for {self.expected_subscribers} subscribers of {self.state_pub.topic_name}"
         )
 

@@ -7,7 +7,9 @@ learns about the others from the coordinator's bundle of actor weights.
 lockstep: on State k it publishes Control k (which needs only its own W_ai); on State k and
 Bundle k it runs one Euler step of the update laws and publishes its ActorWeights k+1 (and
 LearningDiagnostics every run.record_every steps and at the last), so every player uses the
-weights of step k of all the others. realtime: every state is answered at once with the
+weights of step k of all the others. k counts samples: with run.sample_period S x
+run.time_step the step of sample k is S Euler steps of run.time_step at x_k with Bundle k held
+(PlayerAgent.observe + learn), and record_every counts samples. realtime: every state is answered at once with the
 control from the latest actor weights (no control timer, nothing republished without a new
 state) and kept in the agent's buffer of samples; a learning timer at run.learning_rate
 (default: the control rate) integrates the laws at run.time_step over every buffered sample
@@ -73,7 +75,8 @@ class PlayerNode(Node):
         self.frame_id = game.name
         run = self.config.run
         self.h = run.time_step
-        self.num_steps = run.num_steps
+        self.num_steps = run.num_samples  # steps of the exchange: samples (run.sample_period)
+        self.substeps = run.substeps
         self.record_every = run.record_every
         self.realtime = run.mode == "realtime"
         self.states: dict = {}
@@ -244,7 +247,10 @@ class PlayerNode(Node):
         step = k + 1
         publish = step % self.record_every == 0 or step >= self.num_steps
         try:
-            diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+            if self.substeps == 1:
+                diag = self.agent.update(x, bundle, self.h, diagnostics=publish)
+            else:  # sample k, observed with Control k: its S Euler steps at x_k, Bundle k held
+                diag = self.agent.learn(bundle, diagnostics=publish).diagnostics
         except DivergedError as exc:
             self._diverged(exc.divergence)
             return
@@ -369,9 +375,10 @@ class PlayerNode(Node):
     def _answer(self, msg: State, x, stamp_ns: int):
         """A new state: its control from the latest actor weights, published at once, and the
         sample kept for the next learning pass. The sample's learning step is its time over
-        run.time_step (a plant's states: its step; a robot's: the steps since its sample
-        before, taken at its state, so the laws sub-step between samples at run.time_step)."""
-        learning_step = int(round(msg.time / self.h))
+        run.sample_period (a plant's states: its step; a robot's: the periods since its sample
+        before, taken at its state, so the laws sub-step between samples at run.time_step,
+        run.sample_period / run.time_step steps a period)."""
+        learning_step = int(round(msg.time / self.agent.period))
         if self.first_sample:  # joined a running game or rejoined: no catching up over what it missed
             self.agent.continue_from(learning_step)
             self.first_sample = False
@@ -468,11 +475,11 @@ class PlayerNode(Node):
                 if self.realtime:
                     mean, p99, worst, count = self.latency.summary()
                     self.get_logger().info(
-                        f"finished after {self.agent.step} learning steps; {count} controls, latency mean {1e3 * mean:.3f} "
+                        f"finished after {self.agent.step * self.substeps} learning steps; {count} controls, latency mean {1e3 * mean:.3f} "
                         f"ms, p99 {1e3 * p99:.3f} ms, max {1e3 * worst:.3f} ms, {self.late_steps} later than a control "
                         f"period; learning lag {self.learning_lag:.3g} s; lost messages {self.lost_messages}")
                 else:
-                    self.get_logger().info(f"finished after {self.agent.step} learning steps; "
+                    self.get_logger().info(f"finished after {self.agent.step * self.substeps} learning steps; "
                                            f"lost messages {self.lost_messages}")
                 if self.agent.identifier is not None:
                     status = self.agent.identifier.status()

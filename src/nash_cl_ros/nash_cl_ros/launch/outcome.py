@@ -83,7 +83,8 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
         print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
               file=sys.stderr)
     return summarize(
-        config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step), wall,
+        # steps: Euler steps of run.time_step, as simulate counts them; the plant's steps are samples
+        config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step) * config.run.substeps, wall,
         cx=[d.cx for d in diagnostics],
         theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
         input_gains_hat=[np.asarray(d.input_gains_hat) if d.input_gains_identified and len(d.input_gains_hat) else None
@@ -96,7 +97,8 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
             "namespace": plan.namespace,
             "recording": plan.out_dir if plan.record else None,
             "finished": monitor.finished_wall is not None,
-            "learning_steps": [int(d.step) for d in diagnostics],
+            "samples": int(state.step),
+            "learning_steps": [int(d.step) * config.run.substeps for d in diagnostics],
             "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],

@@ -46,7 +46,7 @@ class Monitor:
         self.state_dim = None if config is None else config.game.state_dim
         self.input_total = None if config is None else sum(config.game.input_dims)
         self.max_step = None if config is None else (
-            2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_steps)
+            2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_samples)
         self.refused_states = 0
         self.diverged = None  # the nash_cl_msgs/Divergence that ended the run, from status or diagnostics
         # Status from the coordinator's writer only (its publication sequence): a foreign
@@ -166,7 +166,9 @@ def start_and_watch(plan: Plan, marks: dict) -> Watched:
     lingering = []
     started = time.perf_counter()
     print(f"run_game: {game.name}, {N} players, {run_settings.mode}, {run_settings.duration:g} s "
-          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s), namespace {plan.namespace}, {plan.discovery}; "
+          f"({run_settings.num_steps} steps of {run_settings.time_step:g} s"
+          + (f", {run_settings.num_samples} samples of {run_settings.period:g} s" if run_settings.substeps > 1 else "")
+          + f"), namespace {plan.namespace}, {plan.discovery}; "
           f"{'nodes here: ' + ', '.join(name for name, _ in plan.nodes) + '; ' if args.nodes else ''}logs in {plan.log_dir}/",
           flush=True)
     # Every node at once, the plant too: each takes about a second to import and join the

@@ -147,7 +147,8 @@ RUN = Section("run", (
         "lockstep", choices=MODES),
     Key("initial_state", "numbers", "the initial state x(0), n values"),
     Key("record_every", "integer", "diagnostics every this many steps, and at the last", 1, 1, INT_LIMIT),
-    Key("control_rate", "number", "realtime: the timer rate in Hz", 0.0, 0.0, shown="0 (= 1 / `time_step`)"),
+    Key("control_rate", "number", "realtime: the timer rate in Hz, a sample per tick; with sample_period set it must "
+        "be 1 / sample_period (or 0)", 0.0, 0.0, shown="0 (= 1 / `sample_period`)"),
     Key("learning_rate", "number", "realtime: Hz of the learning update and the actor-weights exchange; "
         "control_rate / learning_rate must be a whole number ≥ 1", 0.0, 0.0, shown="0 (= `control_rate`)"),
     Key("measurement_noise", "number", "standard deviation of the noise the plant adds to every state it "

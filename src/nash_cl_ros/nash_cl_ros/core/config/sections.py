@@ -191,7 +191,7 @@ class RunSettings:
     mode: str = RUN.default("mode")
     initial_state: tuple = ()
     record_every: int = RUN.default("record_every")
-    control_rate: Optional[float] = None  # realtime mode, Hz; None (0 in a file) means 1 / time_step
+    control_rate: Optional[float] = None  # realtime mode, Hz; None (0 in a file) means 1 / sample_period (1 / time_step)
     learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None (0): the control rate
     measurement_noise: float = RUN.default("measurement_noise")  # standard deviation added to the published state
     noise_seed: int = RUN.default("noise_seed")
@@ -216,6 +216,10 @@ class RunSettings:
             if not 1 <= settings.num_samples:
                 raise ConfigError(f"{prefix}.duration", f"must hold at least one sample period ({settings.sample_period:g} s), "
                                   f"got {settings.duration:g} s")
+            if settings.control_rate is not None and abs(settings.control_rate * settings.sample_period - 1.0) > 1e-6:
+                raise ConfigError(f"{prefix}.control_rate", f"{settings.control_rate:g} Hz contradicts {prefix}.sample_period "
+                                  f"{settings.sample_period:g} s (a sample per control tick: leave it 0 or set "
+                                  f"{1.0 / settings.sample_period:g})")
         if settings.learning_rate is not None:
             ratio = settings.rate / settings.learning_rate
             if ratio < 1 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
@@ -229,8 +233,9 @@ class RunSettings:
 
     @property
     def rate(self) -> float:
-        """Realtime control rate in Hz (run.control_rate, default 1 / run.time_step)."""
-        return self.control_rate if self.control_rate is not None else 1.0 / self.time_step
+        """Realtime control rate in Hz, a sample per tick (run.control_rate, default 1 / run.sample_period,
+        which defaults to 1 / run.time_step)."""
+        return self.control_rate if self.control_rate is not None else 1.0 / self.period
 
     @property
     def learning_every(self) -> int:

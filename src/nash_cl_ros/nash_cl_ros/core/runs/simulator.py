@@ -6,8 +6,9 @@ RK4 integrates the joint ODE (plant and learners together) as a reference.
 
 With run.sample_period S times run.time_step the players sample the plant every S steps: the
 controls are held over the period (the plant still steps at run.time_step) and the learning
-laws take S steps at the sample's state (core.runs.samples), the players' actor weights current
-at every step (one process exchanges them for free; a graph holds the others' over the period).
+laws take S steps at the sample's state (core.runs.samples), each player with its own actor
+weights current and the others' held at their values of the sample, as the graph's players hold
+the bundle of sample k over its period: the graph's lockstep run is this one step for step.
 """
 from __future__ import annotations
 
@@ -118,7 +119,7 @@ class Simulator:
         steps, every = self._steps(duration, record_every)
         state = np.array(run.initial_state, dtype=float)
         learner_state = initial_learner_state(self.config)
-        sampled = None  # S > 1: (x_k, its point terms, the controls held over the period)
+        sampled = None  # S > 1: (x_k, its point terms, the controls held over the period, the actors at x_k)
         samples = {key: [] for key in SAMPLED}
         bounds, settle = RunBounds.of(self.config), SettleMeter(self.game.num_players, steps * h)
         diverged = None
@@ -135,10 +136,10 @@ class Simulator:
                     xdot, evaluation, controls = self.derivatives(t, state, learner_state)
                 elif k % S == 0:  # a sample: the controls at x_k, held over the period
                     xdot, evaluation, controls = self.derivatives(t, state, learner_state)
-                    sampled = (state, self.game.point_terms(state[None, :]), controls)
+                    sampled = (state, self.game.point_terms(state[None, :]), controls, learner_state.actor.copy())
                 else:  # the plant moves on under the held controls; the laws at the sample's state
                     xdot = self.game.state_derivative(self.game.point_terms(state[None, :]), controls)
-                    evaluation = self.learner.evaluate(sampled[0], learner_state, learner_state.actor, sampled[1])
+                    evaluation = self._held_evaluation(sampled[0], learner_state, sampled[3], sampled[1])
                 if k % (every * S) == 0 or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     if progress is not None:
@@ -153,6 +154,23 @@ class Simulator:
                     state, learner_state = self._rk4(t, h, state, learner_state, xdot, evaluation.rate)
         return _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
                            settle, run.settle_tolerance)
+
+    def _held_evaluation(self, state, learner_state: LearnerState, held: np.ndarray, terms, theta=None, regressor=None):
+        """The laws of every player between two samples: player i's with its own W_ai as it is
+        and the others' W_aj held at the sample (the bundle of sample k a graph's player holds
+        over the period), row i of an evaluation with that bundle (eqs. CriticUpdate, ActorUpdate)."""
+        evaluations = []
+        for i in range(held.shape[0]):
+            bundle = held.copy()
+            bundle[i] = learner_state.actor[i]
+            evaluations.append(self.learner.evaluate(state, learner_state, bundle, terms, theta, regressor))
+        first = evaluations[0]
+        rate = LearnerState.from_flat(np.empty(learner_state.flat.size), *learner_state.critic.shape)
+        omega, rho, delta = first.omega.copy(), first.rho.copy(), first.delta.copy()
+        for i, evaluation in enumerate(evaluations):
+            rate.critic[i], rate.gamma[i], rate.actor[i] = evaluation.rate.critic[i], evaluation.rate.gamma[i], evaluation.rate.actor[i]
+            omega[i], rho[i], delta[i] = evaluation.omega[i], evaluation.rho[i], evaluation.delta[i]
+        return type(first)(rate, omega, rho, delta)
 
     def _steps(self, duration, record_every) -> tuple[int, int]:
         run = self.config.run
@@ -262,7 +280,11 @@ class Simulator:
                 else:
                     for row, i in enumerate(identified):
                         theta[row] = identifiers[i].theta
-                evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
+                if sample:
+                    held = learner_state.actor.copy()  # the actors of sample k: the bundle the players hold over it
+                    evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
+                else:
+                    evaluation = self._held_evaluation(measured, learner_state, held, terms, theta, regressor)
                 if (sample and k % (every * S) == 0) or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     status = [None if e is None else e.status() for e in identifiers]

@@ -95,13 +95,11 @@ def smaller_time_step(limit: float) -> str:
 
 def check_graph_learning_step(config, game=None, players=None, buffered: bool = False) -> str | None:
     """check_learning_step for the graph's run. The laws step run.time_step at any sample period
-    (``PlayerAgent.learn`` sub-steps between samples). A player that still takes one coarse step
+    (``PlayerAgent.learn`` sub-steps between samples, run.sample_period / run.time_step a sample,
+    in lockstep and realtime alike). A player that still takes one coarse step
     per learning tick (``PlayerAgent.update`` with run.time_step x learning_every, ``buffered``
     False) is checked at that step, and the advice is the learning rate that works."""
     run = config.run
-    if run.substeps > 1:  # the nodes exchange a state every run.time_step (the graph's num_steps)
-        raise ConfigError("run.sample_period", f"{run.period:g} s: the graph's nodes sample every run.time_step so far; "
-                                               "a longer sample period runs in simulate and the in-process robot game")
     if buffered or run.mode != "realtime" or run.learning_every == 1:
         return check_learning_step(config, run.time_step, "run.time_step", smaller_time_step, game, players)
 

@@ -148,9 +148,24 @@ def test_the_step_check_is_on_the_time_step_not_the_sample_period():
     assert Simulator(load_params_file(TWO_PLAYER, {"sample_period": 0.02})).warnings == []
     with pytest.raises(ConfigError, match=r"run\.time_step: the learning laws' Euler step 20 ms"):
         Simulator(load_params_file(TWO_PLAYER, {"time_step": 0.02}))
-    # the graph's nodes exchange a state every time step so far: refused with the reason, not run wrongly
-    with pytest.raises(ConfigError, match=r"run\.sample_period: 0\.02 s: the graph's nodes sample every run\.time_step"):
-        check_graph_learning_step(load_params_file(TWO_PLAYER, {"sample_period": 0.02}))
+    # the graph's nodes sub-step too: checked at run.time_step, in lockstep and in realtime
+    assert check_graph_learning_step(load_params_file(TWO_PLAYER, {"sample_period": 0.02})) is None
+    assert check_graph_learning_step(load_params_file(TWO_PLAYER, {"sample_period": 0.02, "mode": "realtime"}),
+                                     buffered=True) is None
+    with pytest.raises(ConfigError, match=r"run\.time_step: the learning laws' Euler step 20 ms"):
+        check_graph_learning_step(load_params_file(TWO_PLAYER, {"time_step": 0.02, "sample_period": 0.02}))
+
+
+def test_the_control_rate_is_a_sample_per_tick():
+    """Realtime: the plant's timer takes a sample a tick, so run.control_rate is 1 / run.sample_period
+    by default, and another rate beside a sample period is a contradiction, refused in one line."""
+    run = load_params_file(TWO_PLAYER, {"sample_period": 0.005, "mode": "realtime"}).run
+    assert run.rate == pytest.approx(200.0) and run.substeps == 5
+    assert load_params_file(TWO_PLAYER, {"sample_period": 0.005, "control_rate": 200.0}).run.rate == 200.0
+    assert load_params_file(TWO_PLAYER, {"sample_period": 0.005, "learning_rate": 50.0}).run.learning_every == 4
+    assert load_params_file(TWO_PLAYER).run.rate == 1000.0  # no sample period: 1 / run.time_step, as before
+    with pytest.raises(ConfigError, match=r"^run\.control_rate: 1000 Hz contradicts run\.sample_period 0\.005 s .*set 200\)$"):
+        load_params_file(TWO_PLAYER, {"sample_period": 0.005, "control_rate": 1000.0})
 
 
 def test_a_sweep_simulates_a_longer_sample_period_on_its_own():
@@ -212,11 +227,11 @@ def one_ms_samples():
 
 def test_samples_every_10ms_learn_what_samples_every_1ms_learn(one_ms_samples):
     """The default game sampled every 10 ms (controls held, the laws' ten 1 ms steps at the
-    sample): the critic's error against W* within 20 % of the 1 kHz run's (measured +8 %,
-    1.407e-4 against 1.306e-4 for player 1, over 10 s the same). Only the trajectory's slot of
+    sample): the critic's error against W* within 20 % of the 1 kHz run's (measured +9 %,
+    1.419e-4 against 1.306e-4 for player 1, over 10 s the same). Only the trajectory's slot of
     the Bellman error sees the coarser samples; the extrapolation points, which carry most of
-    the learning, do not. A graph holding the others' weights over each 10 ms sample lands
-    within 2e-6 of simulate, which exchanges them at every step (measured 1.3e-6)."""
+    the learning, do not. A graph holds the others' weights over each 10 ms sample, and so does
+    simulate: the players' run in process is simulate's to the last bit or two."""
     config, critic_1ms = one_ms_samples
     config_10ms = load_params_file(TWO_PLAYER, {"duration": DURATION, "sample_period": 0.01})
     trajectory = Simulator(config_10ms).run()
@@ -226,6 +241,7 @@ def test_samples_every_10ms_learn_what_samples_every_1ms_learn(one_ms_samples):
     assert trajectory.time[1] == pytest.approx(config_10ms.run.record_every * 0.01)  # record_every counts samples
     critic_graph, _ = _agents_run(config_10ms)
     assert np.abs(critic_graph - trajectory.final_learner.critic).max() <= 2e-6
+    assert np.abs(critic_graph - trajectory.final_learner.critic).max() <= 1e-14  # measured 2.2e-16
 
 
 def test_learning_at_100hz_over_1khz_samples_learns_what_every_sample_learns(one_ms_samples):

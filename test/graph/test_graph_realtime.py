@@ -6,6 +6,7 @@ import signal
 import time
 
 import numpy as np
+import pytest
 from nash_cl_msgs.msg import LearningDiagnostics
 
 from nash_cl_ros.graph import topics
@@ -158,3 +159,43 @@ def test_a_learning_rate_below_the_control_rate(ros_context, tmp_path):
         probe.close()
     assert all(code == 0 for code in codes.values()), "\n".join(
         f"{name} ({code}):\n{nodes[name].output()[-3000:]}" for name, code in codes.items() if code != 0)
+
+
+def test_realtime_with_a_sample_period_above_the_learning_step(ros_domain, tmp_path):
+    """run.sample_period 5 ms, run.time_step 1 ms, realtime, the game's nodes in one process: the
+    plant's timer ticks every 5 ms (run.control_rate 0: 1 / sample_period) and takes five Euler
+    steps a tick, the players learn five steps a sample; the run reports its late samples and
+    learning lag and learns. Nothing here depends on how fast the machine is: the counts are
+    checked against each other, the learning against the initial weights."""
+    import json
+    import subprocess
+
+    import yaml
+
+    from support.graph_nodes import ROOT
+
+    document = yaml.safe_load((ROOT / "config" / "two_player.yaml").read_text())
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.005
+    config = tmp_path / "two_player_5ms.yaml"
+    config.write_text(yaml.safe_dump(document, sort_keys=False))
+    out = tmp_path / "result.json"
+    result = subprocess.run(
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--mode", "realtime", "--duration", "2",
+         "--one-process", "--no-record", "--json", str(out), "--timeout", "120"],
+        cwd=ROOT, capture_output=True, text=True, timeout=180)
+    assert result.returncode == 0, result.stdout + result.stderr
+    graph = json.loads(out.read_text())
+    samples = graph["samples"]
+    assert samples > 0 and graph["steps"] == 5 * samples  # Euler steps of run.time_step, five a sample
+    assert graph["t_final"] == pytest.approx(samples * 0.005, abs=1e-9)  # the plant's clock: samples x sample period
+    late = graph["late_samples"]
+    assert late["samples"] == samples and 0 <= late["total"] <= samples and late["fraction"] == late["total"] / samples
+    assert len(late["by_player"]) == 2
+    assert "late samples" in result.stdout and "learning lag" in result.stdout
+    for i, player in enumerate(graph["players"]):
+        assert graph["learning_lag"][i] >= 0.0 and graph["latency"][i]["count"] > 0
+        learned = graph["learning_steps"][i]
+        assert learned % 5 == 0 and 0 < learned <= 5 * (samples + 1)  # whole samples, five steps each
+        ideal = np.asarray(player["ideal_weights"])
+        initial_error = np.abs(np.array([3.0, 3.0, 3.0]) - ideal).max()  # critic_initial of the params file
+        assert player["critic_error"] < 0.1 * initial_error, (i, player["critic_error"])

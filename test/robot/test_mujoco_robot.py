@@ -61,6 +61,15 @@ def test_bad_model_file_exits_2_with_one_line(ros_domain, tmp_path):
     assert "joints: unknown joint 'wrist'" in proc.log_path.read_text()
 
 
+def test_a_sample_period_other_than_the_robots_exits_2_with_one_line(ros_domain, tmp_path):
+    """Lockstep: one command a sample, so the model timestep x substeps must be run.sample_period."""
+    proc = _start("mujoco_robot", tmp_path, *_override(tmp_path, run={"sample_period": 0.02}))
+    assert proc.wait(DEADLINE) == 2
+    out = proc.log_path.read_text().strip()
+    assert re.fullmatch(r"\[FATAL\] \[[0-9.]+\] \[([\w.]+\.)?mujoco_robot\]: bad parameter run.sample_period: must be the "
+                        r"robot's sample period, its model timestep 0.001 s x substeps 1 = 0.001 s, got 0.02 s", out), out
+
+
 def test_lockstep_robot_through_the_bridge_equals_mujoco(ros_context, tmp_path):
     from nash_cl_msgs.msg import Control, State
     from rclpy.executors import SingleThreadedExecutor

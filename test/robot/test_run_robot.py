@@ -61,3 +61,40 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
         assert code == 0, (command, stdout + stderr)
         if command[0] == "relearn":
             assert "reproduced exactly" in stdout, stdout
+
+
+def test_a_50hz_robot_through_the_bridge_is_the_in_process_robot_game(ros_domain, tmp_path):
+    """The shipped arm with its model's timestep 20 ms and run.sample_period 0.02 (a 1 ms learning
+    step): the robot steps once a command, the bridge passes a sample every 20 ms and the players
+    take 20 Euler steps a sample; the graph is robot.mujoco_game's run bit for bit, and --json
+    counts the learning's steps (20 a sample) and the samples."""
+    import yaml
+
+    from nash_cl_ros.core.config.sections import load_params_file
+    from nash_cl_ros.robot.mujoco_game import play_lockstep
+    from nash_cl_ros.robot.mujoco_sim import RobotSettings
+
+    model = tmp_path / "two_link_arm_50hz.xml"
+    model.write_text((ROOT / "config" / "models" / "two_link_arm.xml").read_text().replace('timestep="0.001"', 'timestep="0.02"'))
+    document = yaml.safe_load((ROOT / "config" / "robot_two_link_arm.yaml").read_text())
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.02
+    for i in (1, 2):  # the identifiers' pairs on 20 ms samples (test_mujoco_game's 50 Hz arm)
+        document[f"/**/player_{i}"]["ros__parameters"]["learner"]["identifier"].update(quadrature="trapezoid", window=5)
+    document["/**/mujoco_robot"]["ros__parameters"]["model_file"] = str(model)
+    params = tmp_path / "robot_two_link_arm_50hz.yaml"
+    params.write_text(yaml.safe_dump(document, sort_keys=False))
+    summary = tmp_path / "a.json"
+    proc = subprocess.run([str(ROOT / "scripts" / "run_robot.sh"), str(params), "--duration", "0.4", "--no-record",
+                           "--json", str(summary), "--quiet", "--timeout", "300"], capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    a = json.loads(summary.read_text())
+    assert (a["steps"], a["samples"], a["learning_steps"]) == (400, 20, [400, 400]) and a["t_final"] == 0.4
+    config = load_params_file(str(params))
+    inline = play_lockstep(config, RobotSettings.from_values({
+        "model_file": str(model), "joints": ["shoulder", "elbow"],
+        "initial_positions": list(config.run.initial_state[:2])}), 20, command_limit=5.0)
+    assert inline.states[-1].tolist() == a["x_final"]
+    for i, pa in enumerate(a["players"]):
+        assert inline.critic[i].tolist() == pa["critic_weights"] and inline.actor[i].tolist() == pa["actor_weights"]
+        assert inline.theta_hat[i].tolist() == pa["theta_hat"]
+        assert np.abs(inline.critic[i] - np.asarray(config.players[i].critic_initial)).max() > 1e-6  # it learned

@@ -20,8 +20,7 @@ import numpy as np
 
 from ..core.runs.agents import PlayerAgent
 from ..core.config.sections import GameConfig
-from ..core.errors import ConfigError
-from .mujoco_sim import RobotSettings, SimulatedRobot
+from .mujoco_sim import RobotSettings, SimulatedRobot, check_sample_period
 
 
 @dataclass
@@ -45,10 +44,8 @@ def play_lockstep(config: GameConfig, robot: RobotSettings, steps: int, command_
                   record_every: int = 100) -> RobotRun:
     """``steps`` lockstep samples of the game ``config`` on the robot ``robot``."""
     sim = SimulatedRobot(robot)
-    period = sim.timestep * robot.substeps
-    if abs(period - config.run.period) > 1e-9 * period:
-        raise ConfigError("run.sample_period", f"must be the robot's sample period, its model timestep {sim.timestep:g} s x "
-                                               f"substeps {robot.substeps} = {period:g} s, got {config.run.period:g} s")
+    check_sample_period(sim.timestep * robot.substeps, robot.substeps, sim.timestep, config.run.sample_period,
+                        config.run.time_step)
     game = config.game.build()
     players = [PlayerAgent(config, i, game) for i in range(game.num_players)]
     applied = np.zeros(0)

@@ -28,7 +28,7 @@ from ..core.errors import ConfigError
 from ..graph import topics
 from ..graph.params import declare_node_parameter
 from ..graph.process import run_node
-from .mujoco_sim import RobotSettings, SimulatedRobot
+from .mujoco_sim import RobotSettings, SimulatedRobot, check_sample_period
 
 # name -> (default or type if unset, description)
 PARAMETERS = {
@@ -36,7 +36,8 @@ PARAMETERS = {
     "joints": (Parameter.Type.STRING_ARRAY, "the controller's joints, in command order (each with one actuator)"),
     "controller": ("effort_controller", "controller name: commands on <controller>/commands"),
     "joint_states_topic": ("joint_states", "topic of sensor_msgs/JointState"),
-    "publish_rate": (0.0, "Hz of joint_states in realtime; 0 = run.control_rate, else 1 / run.time_step, else 200"),
+    "publish_rate": (0.0, "Hz of joint_states in realtime; 0 = run.control_rate, else 1 / run.sample_period, else "
+                          "1 / run.time_step, else 200"),
     "command_timeout": (0.5, "s; realtime: the held command is zeroed when older"),
     "noise_std": (0.0, "standard deviation of the noise added to published positions and velocities"),
     "noise_seed": (0, "seed of that noise"),
@@ -49,8 +50,10 @@ PARAMETERS = {
     "run.initial_state": (Parameter.Type.DOUBLE_ARRAY, "from the params file's /** section"),
     "run.control_rate": (None, "from the params file's /** section (--control-rate)"),
     "run.time_step": (None, "from the params file's /** section"),
+    "run.sample_period": (None, "from the params file's /** section: lockstep, the robot's sample period (model "
+                                "timestep x substeps) must be it (default run.time_step)"),
 }
-FLOAT_PARAMETERS = ("publish_rate", "command_timeout", "noise_std", "run.control_rate", "run.time_step")
+FLOAT_PARAMETERS = ("publish_rate", "command_timeout", "noise_std", "run.control_rate", "run.time_step", "run.sample_period")
 # What ros2_control's broadcaster and controllers use (the system default): reliable, volatile.
 JOINT_STATE_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.VOLATILE)
@@ -85,7 +88,7 @@ class MujocoRobot(Node):
         values["model_file"] = resolve_model_file(values.get("model_file"), search_dirs)
         values["mode"] = values.get("mode") or values.get("run.mode") or "lockstep"
         if not values.get("publish_rate"):
-            step = values.get("run.time_step")
+            step = values.get("run.sample_period") or values.get("run.time_step")
             values["publish_rate"] = values.get("run.control_rate") or (1.0 / step if step else 200.0)
         x0 = values.get("run.initial_state") or []
         joints = values.get("joints") or []
@@ -95,6 +98,9 @@ class MujocoRobot(Node):
         self.settings = settings = RobotSettings.from_values(values)
         self.robot = SimulatedRobot(settings)
         self.lockstep = settings.mode == "lockstep"
+        if self.lockstep:
+            check_sample_period(self.robot.timestep * settings.substeps, settings.substeps, self.robot.timestep,
+                                values.get("run.sample_period"), values.get("run.time_step"))
         try:
             self.state_pub = self.create_publisher(JointState, settings.joint_states_topic, JOINT_STATE_QOS)
         except NameValidationException as exc:

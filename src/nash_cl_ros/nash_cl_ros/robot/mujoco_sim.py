@@ -325,3 +325,14 @@ def rollout_costs(model, joints: Sequence[str], policy: Callable[[np.ndarray], n
         data.ctrl[jmap.actuators] = u
         mujoco.mj_step(model, data)
     return costs, np.concatenate([data.qpos[jmap.qpos], data.qvel[jmap.qvel]])
+
+
+def check_sample_period(period: float, substeps: int, timestep: float, sample_period, time_step) -> None:
+    """Lockstep: a command a sample, so the robot's sample period (its model timestep x substeps)
+    is the players' run.sample_period (default run.time_step): refused otherwise, or the learning
+    laws would take the wrong number of steps a sample."""
+    expected = sample_period or time_step
+    if expected and abs(period - expected) > 1e-9 * expected:
+        raise ConfigError("run.sample_period", f"must be the robot's sample period, its model timestep {timestep:g} s x "
+                                               f"substeps {substeps} = {period:g} s, got {expected:g} s"
+                                               + ("" if sample_period else " (run.time_step; set run.sample_period)"))

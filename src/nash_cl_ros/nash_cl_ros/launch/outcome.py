@@ -83,8 +83,7 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
         print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
               file=sys.stderr)
     return summarize(
-        # steps: Euler steps of run.time_step, as simulate counts them; the plant's steps are samples
-        config, plan.game, critic, actor, np.asarray(state.x), state.time, int(state.step) * config.run.substeps, wall,
+        config, plan.game, critic, actor, np.asarray(state.x), state.time, euler_steps(config.run, state), wall,
         cx=[d.cx for d in diagnostics],
         theta_hat=[np.asarray(d.theta_hat) if len(d.theta_hat) else None for d in diagnostics],
         input_gains_hat=[np.asarray(d.input_gains_hat) if d.input_gains_identified and len(d.input_gains_hat) else None
@@ -141,6 +140,15 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
             print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate, or --one-process "
                   f"(bench realtime prints the late fraction by rate)", file=sys.stderr)
+
+
+def euler_steps(run, state) -> int:
+    """The run's steps as simulate counts them, Euler steps of run.time_step: the newest state's
+    step at one step a sample (as before); with run.sample_period, its time over run.time_step
+    (a plant's k x S; a realtime robot's samples need not come one every period)."""
+    if run.substeps == 1:
+        return int(state.step)
+    return int(round(state.time / run.time_step))
 
 
 def realtime_report(config, state, diagnostics) -> dict:

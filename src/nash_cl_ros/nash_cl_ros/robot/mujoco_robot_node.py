@@ -5,7 +5,8 @@ joint_states (sensor_msgs/JointState: the configured joints' name, position, vel
 
 lockstep: publishes the state at t = 0 once `expected_subscribers` readers of joint_states are
 matched, then steps `substeps` model timesteps per command and publishes /clock and the new
-joint state, so the whole run follows simulated time and is reproducible.
+joint state, so the whole run follows simulated time and is reproducible. Those timesteps span
+the robot's sample period, which must be the players' run.sample_period (default run.time_step).
 realtime: steps the model at its own timestep against the wall clock, publishes joint_states
 at `publish_rate`, holds the last command and zeroes it after `command_timeout`.
 The pure part (settings, clipping, timeout, noise) is ``nash_cl_ros.robot.mujoco_sim``.

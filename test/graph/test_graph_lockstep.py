@@ -118,13 +118,19 @@ def test_lockstep_run_with_a_sample_period_equals_simulator(ros_domain, tmp_path
     config = _with_sample_period(ROOT / "config" / f"{game}.yaml", tmp_path, 0.005)
     duration = 0.3
     out = tmp_path / "result.json"
+    recording = tmp_path / "run"
     result = subprocess.run(
-        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--duration", str(duration), "--no-record",
+        ["bash", str(ROOT / "scripts" / "run_game.sh"), str(config), "--duration", str(duration), "--out", str(recording),
          "--one-process", "--json", str(out), "--timeout", "150"],
         cwd=ROOT, capture_output=True, text=True, timeout=180,
     )
     assert result.returncode == 0, result.stdout + result.stderr
     assert "60 samples of 0.005 s" in result.stdout, result.stdout
+    from support.cli import run_cli
+
+    for player in (1, 2):  # relearn takes each recorded sample's five steps as the node did
+        code, stdout, stderr = run_cli("relearn", "--player", player, recording)
+        assert code == 0 and "reproduced exactly" in stdout and "60 learning updates" in stdout, stdout + stderr
     graph = json.loads(out.read_text())
     settings = load_params_file(config, {"duration": duration, "integrator": "euler"})
     trajectory = Simulator(settings).run()

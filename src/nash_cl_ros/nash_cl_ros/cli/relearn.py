@@ -38,6 +38,14 @@ def difference(got, recorded) -> float:
     return float(gap.max()) if np.all(np.isfinite(gap)) else math.inf
 
 
+def _step(agent: PlayerAgent, state, bundle, h: float):
+    """The player node's learning step of sample k (observed): one update at one step a sample,
+    else the sample's run.sample_period / run.time_step Euler steps with the bundle held."""
+    if agent.substeps == 1:
+        return agent.update(state, bundle, h)
+    return agent.learn(bundle).diagnostics
+
+
 def relearn(rec: Recording, player: int) -> dict:
     """Replay the recorded inputs of ``player`` (1-based); returns the comparison."""
     config = rec.config(players_required=[player - 1])
@@ -72,7 +80,7 @@ def relearn(rec: Recording, player: int) -> dict:
         k = agent.step
         # What the node does with State k: the identifier's data of step k - 1, then the update.
         agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()), rec.states[k][0])
-        result = agent.update(rec.states[k][1], rec.bundles[k], h)
+        result = _step(agent, rec.states[k][1], rec.bundles[k], h)
         recorded = diagnostics.get(k + 1)
         if recorded is not None:
             compared["diagnostics"] += 1
@@ -91,7 +99,7 @@ def relearn(rec: Recording, player: int) -> dict:
         k = agent.step
         agent.observe(k, rec.states[k][1], rec.applied_controls.get(k, ()), rec.states[k][0])
         try:
-            agent.update(rec.states[k][1], rec.bundles[k], h)
+            _step(agent, rec.states[k][1], rec.bundles[k], h)
         except DivergedError as exc:
             diverged = exc.divergence
     return {

@@ -136,6 +136,11 @@ def test_lockstep_run_with_a_sample_period_equals_simulator(ros_domain, tmp_path
     trajectory = Simulator(settings).run()
     assert (graph["steps"], graph["samples"], graph["learning_steps"]) == (trajectory.steps, 60, [300, 300])
     assert graph["t_final"] == pytest.approx(duration, abs=1e-12)
+    from nash_cl_ros.recording.load import load_recording
+    from nash_cl_ros.recording.report import summary
+
+    recorded = summary(load_recording(recording), settings, settings.game.build())  # report's table of the recording
+    assert (recorded["steps"], recorded["t_final"]) == (300, graph["t_final"])
     tolerance = 1e-14 if trajectory.final_identifiers is None else 1e-9
     assert _relative(graph["x_final"], trajectory.final_state) < tolerance
     for i, player in enumerate(graph["players"]):

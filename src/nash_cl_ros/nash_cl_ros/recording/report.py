@@ -1,7 +1,8 @@
 """PNG plots and the summary of a recording (matplotlib, Agg backend: no display needed).
 
 Works on whatever a recording holds: lockstep or realtime, finished or cut off. Every plot
-is drawn against simulated time t = step * time_step (state messages carry their own t).
+is drawn against simulated time t = step * run.sample_period (default run.time_step; state
+messages carry their own t).
 """
 from __future__ import annotations
 
@@ -39,7 +40,7 @@ def write_plots(rec: Recording, out_dir, config=None, game=None, ideal=None) -> 
     plt = _pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    h = config.run.time_step if config is not None else _guess_time_step(rec)
+    h = config.run.period if config is not None else _guess_time_step(rec)  # a step of the messages: a sample
     players = sorted(set(rec.diagnostics) | set(rec.actor_weights) | set(rec.controls))
     num = max(len(players), 1)
     written = []
@@ -223,7 +224,8 @@ def summary(rec: Recording, config=None, game=None) -> dict:
     wall = (rec.last_ns - rec.first_ns) / 1e9 if rec.first_ns is not None else 0.0
     extra = {"recording": rec.path, "complete": rec.complete, "mode": rec.mode}
     if config is not None:
-        return summarize(config, game, critic, actor, x_final, t_final, last_step, wall, cx=cx, extra=extra, theta_hat=theta_hat,
+        steps = last_step * config.run.substeps  # Euler steps of run.time_step, as simulate and run_game count them
+        return summarize(config, game, critic, actor, x_final, t_final, steps, wall, cx=cx, extra=extra, theta_hat=theta_hat,
                          diverged=rec.diverged, input_gains_hat=gains)
     return {
         "game": "(unknown: no params file in the recording)", "config": None, "t_final": float(t_final),

@@ -22,7 +22,7 @@ from .divergence import Divergence, RunBounds
 from ..errors import ConfigError
 from ..games.game import Game
 from ..learning.identifier import ExcitationSignal, Identifier
-from ..learning.learner import Learner, LearnerState, drift_regressor_at
+from ..learning.learner import Evaluation, Learner, LearnerState, drift_regressor_at
 from ..learning.settling import SettleMeter
 from .step_limit import check_learning_step, smaller_time_step
 from .agents import INPUT_GAIN_RESOLUTION, check_sampling
@@ -170,7 +170,7 @@ class Simulator:
         for i, evaluation in enumerate(evaluations):
             rate.critic[i], rate.gamma[i], rate.actor[i] = evaluation.rate.critic[i], evaluation.rate.gamma[i], evaluation.rate.actor[i]
             omega[i], rho[i], delta[i] = evaluation.omega[i], evaluation.rho[i], evaluation.delta[i]
-        return type(first)(rate, omega, rho, delta)
+        return Evaluation(rate, omega, rho, delta)
 
     def _steps(self, duration, record_every) -> tuple[int, int]:
         run = self.config.run

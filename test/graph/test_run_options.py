@@ -40,6 +40,13 @@ def test_each_node_gets_only_the_parameters_it_declares():
     assert set(_params(parse_node_argv(["x", *words], "mujoco_robot")[0])) == {"run.duration"}
 
 
+def test_a_sample_period_reaches_every_node_that_samples_or_learns():
+    words = ["--sample-period", "0.02"]
+    for executable_name in ("plant", "player", "coordinator", "recorder", "robot_bridge", "mujoco_robot"):
+        assert _params(parse_node_argv(["x", *words], executable_name)[0]) == {"run.sample_period": "0.02"}
+    assert parse_node_argv(["x", *words], "plant")[1].run_overrides() == {"sample_period": 0.02}
+
+
 def test_bare_ros_arguments_are_kept_in_order_and_win_over_the_params_file():
     argv, _ = parse_node_argv(["player", "--ros-args", "--params-file", "f.yaml", "--", "-r", "__node:=player_2",
                                "-p", "player_index:=2", "--duration", "3"], "player")

@@ -3,7 +3,7 @@
 that a game started by hand on three machines takes the same words as on one.
 
     --duration S  --mode lockstep|realtime  --control-rate HZ  --learning-rate HZ
-    --measurement-noise SIGMA  --namespace NS  --hosts local|subnet  --peer-timeout S
+    --measurement-noise SIGMA  --sample-period S  --namespace NS  --hosts local|subnet  --peer-timeout S
     --record / --no-record  --extra-subscribers K
 
 Each option becomes what the node reads: ``run.*`` and node parameters as ``-p`` ROS
@@ -28,6 +28,7 @@ RUN_PARAMETERS = {
     "control_rate": "run.control_rate",
     "learning_rate": "run.learning_rate",
     "measurement_noise": "run.measurement_noise",
+    "sample_period": "run.sample_period",
 }
 # Which parameters each executable declares: a -p that a node does not declare is warned
 # about as a typo (params.warn_unused_overrides), so each node is given only its own.
@@ -48,6 +49,7 @@ class RunOptions:
     control_rate: Optional[float] = None
     learning_rate: Optional[float] = None
     measurement_noise: Optional[float] = None
+    sample_period: Optional[float] = None
     namespace: Optional[str] = None
     hosts: str = "local"
     peer_timeout: Optional[float] = None
@@ -144,6 +146,9 @@ def add_run_options(parser, record_default: bool = False) -> None:
                             "(run.learning_rate)")
     group.add_argument("--measurement-noise", type=_non_negative, metavar="SIGMA",
                        help="standard deviation of the noise the plant adds to the state it publishes (run.measurement_noise)")
+    group.add_argument("--sample-period", type=_non_negative, metavar="S",
+                       help="seconds between the plant's (robot's) samples, a whole multiple of run.time_step: the "
+                            "learning laws take sample_period / time_step steps a sample (run.sample_period; 0: time_step)")
     group.add_argument("--namespace", metavar="NS", help=f"ROS namespace of the graph (default {DEFAULT_NAMESPACE} in the "
                                                          "scripts and run_game)")
     group.add_argument("--hosts", choices=HOSTS, default="local",

@@ -27,8 +27,14 @@ def _run_game(tmp_path, config, *args, timeout=240):
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["lockstep", pytest.param("realtime", marks=pytest.mark.realtime)])
 def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_domain, tmp_path, mode):
-    # Realtime at 200 Hz (a 5 ms step, within the laws' stable step): the same divergence at t ~ 2 s.
-    run = {"duration": 4.0} if mode == "lockstep" else {"duration": 4.0, "mode": "realtime", "time_step": 0.005}
+    # Realtime: samples at 50 Hz, the laws stepping 5 ms (within their stable step) four times a
+    # sample: the same divergence at t ~ 2 s (simulate: 2.08 s). At 200 Hz, under two busy loops,
+    # a quarter of the samples were late, and the run's learning took another path and converged.
+    # The exchange of actor weights in realtime lags by a sample or two, as the machine's load
+    # has it, and at eta_a1 = 10 that once took the learning on a converging path (no sample
+    # late): eta_a1 = 30 diverges on every path (simulate: t = 1.72 s).
+    run = {"duration": 4.0} if mode == "lockstep" else {"duration": 4.0, "mode": "realtime", "time_step": 0.005,
+                                                         "sample_period": 0.02, "eta_a1": 30.0}
     config = write_diverging_game(tmp_path / "diverging.yaml", **run)
     result, out = _run_game(tmp_path, config, "--out", tmp_path / "run")
     assert result.returncode == 1, result.stdout + result.stderr

@@ -98,14 +98,31 @@ def _attack(probe, intruders: Intruders, realtime: bool, process):
 
 def _expect(graph, realtime: bool):
     rejected = graph["rejected"]
-    for i in range(1, N + 1):
-        # Lockstep: none of another writer's states is believed (the publication sequence of the
-        # plant's writer, graph.message_checks.SequenceLock), the second plant's included.
-        expected = {"wrong_size": 1, "non_finite": 1, "step_jump": 1} if realtime else {"not_the_source": 4}
-        assert rejected[f"player_{i}"] == expected, rejected
-    assert rejected["plant"] == ({"bad_player": 1, "non_finite": 1} if realtime else {"bad_player": 1, "not_the_source": 1}), rejected
-    coordinator = {"wrong_size": 2, "non_finite": 1, "step_jump": 1} if realtime else {"not_the_source": 1}
-    assert rejected["coordinator"] == coordinator, rejected
+    if not realtime:
+        for i in range(1, N + 1):
+            # None of another writer's states is believed (the publication sequence of the
+            # plant's writer, graph.message_checks.SequenceLock), the second plant's included.
+            assert rejected[f"player_{i}"] == {"not_the_source": 4}, rejected
+        assert rejected["plant"] == {"bad_player": 1, "not_the_source": 1}, rejected
+        assert rejected["coordinator"] == {"not_the_source": 1}, rejected
+    else:
+        # Realtime readers keep the newest few samples of a topic (topics.realtime_reader_qos):
+        # a node starved of the CPU for longer than its depth lasts (two busy loops on the
+        # cores: the coordinator once took none of the three foreign states) drops the oldest,
+        # foreign ones included, unseen. So: no node refuses more than it was sent or for
+        # another reason, and each hostile message is refused by a node that takes its topic.
+        expected = {"player_1": {"wrong_size": 1, "non_finite": 1, "step_jump": 1},
+                    "player_2": {"wrong_size": 1, "non_finite": 1, "step_jump": 1},
+                    "plant": {"bad_player": 1, "non_finite": 1},
+                    "coordinator": {"wrong_size": 2, "non_finite": 1, "step_jump": 1}}  # 3 states, 1 weights
+        counted = {node: rejected.get(node, {}) for node in expected}
+        for node, counts in expected.items():
+            assert set(counted[node]) <= set(counts), rejected
+            assert all(counted[node][reason] <= counts[reason] for reason in counted[node]), rejected
+        state_takers = ("player_1", "player_2", "coordinator")
+        for reason in ("wrong_size", "non_finite", "step_jump"):  # the short, NaN and far-future states
+            assert any(counted[node].get(reason, 0) >= 1 for node in state_takers), rejected
+        assert counted["plant"] and counted["coordinator"].get("wrong_size", 0) >= 1, rejected
     conflicts = graph["source_conflicts"]
     assert any("/state: " in c and "/plant_2 (" in c for c in conflicts), conflicts
     assert any("/state: " in c and "/intruder (" in c for c in conflicts), conflicts

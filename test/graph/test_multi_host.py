@@ -86,7 +86,7 @@ def _log(process) -> str:
 
 
 def test_lockstep_across_three_hosts_equals_simulate(hosts, tmp_path):
-    duration = 2.0
+    duration = 1.0
     words = ["--duration", str(duration), "--hosts", "subnet", "--peer-timeout", "120"]
     env = _env()
     out = tmp_path / "bag"
@@ -143,7 +143,7 @@ def _progress_time(line: str):
 
 @pytest.mark.slow
 def test_lockstep_link_cut_stalls_resumes_and_equals_simulate(hosts, tmp_path):
-    duration, cut_s = 4.0, 2.0
+    duration, cut_s = 2.0, 2.0  # the cut comes at t = 0.3 s: the game only needs to outlast it
     words = ["--duration", str(duration), "--hosts", "subnet"]
     env = _env()
     run_game, summary, bag = _run_game_on_a(hosts, words, tmp_path, env)

@@ -1,7 +1,8 @@
 """scripts/run_robot.sh end to end in lockstep (robot, bridge, players, coordinator, recorder as
-processes, the real MuJoCo, real DDS): two runs are bit-identical, relearn reproduces the
-recording and info reads it; the same nodes in one process (--one-process) give the same run. A short run (0.1 s of simulated time); the 10 s run's numbers are
-in docs/robots.md, and test_mujoco_game holds them."""
+processes, the real MuJoCo, real DDS) computes robot.mujoco_game's run bit for bit, relearn
+reproduces the recording and info reads it; the same nodes in one process (--one-process) give
+the same run and the same recording. A short run (0.1 s of simulated time); the 10 s run's
+numbers are in docs/robots.md, and test_mujoco_game holds them."""
 import json
 import subprocess
 from pathlib import Path
@@ -26,13 +27,9 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     from nash_cl_ros.recording.load import load_recording
 
     first, a, table = _run(tmp_path, "a")
-    second, b, _ = _run(tmp_path, "b")
     assert "two_link_arm" in table and "theta^" in table
-    assert a["steps"] == b["steps"] == 100
-    assert a["x_final"] == b["x_final"]
-    for pa, pb in zip(a["players"], b["players"]):
-        assert pa["critic_weights"] == pb["critic_weights"] and pa["actor_weights"] == pb["actor_weights"]
-        assert pa["theta_hat"] == pb["theta_hat"] and len(pa["theta_hat"]) == 16
+    assert a["steps"] == 100
+    assert all(len(pa["theta_hat"]) == 16 for pa in a["players"])
     # The graph computes what robot.mujoco_game computes in one process (test_mujoco_game's runs).
     from nash_cl_ros.core.config.sections import load_params_file
     from nash_cl_ros.robot.mujoco_game import play_lockstep
@@ -46,11 +43,12 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     for i, pa in enumerate(a["players"]):
         assert inline.critic[i].tolist() == pa["critic_weights"] and inline.theta_hat[i].tolist() == pa["theta_hat"]
     # The robot, the bridge, the players and the coordinator in one process (the recorder apart):
-    # the same run, bit for bit.
-    third, c, _ = _run(tmp_path, "c", "--one-process")
-    assert c["x_final"] == a["x_final"]
-    for pa, pc in zip(a["players"], c["players"]):
-        assert pa["critic_weights"] == pc["critic_weights"] and pa["theta_hat"] == pc["theta_hat"]
+    # a second run, the same bit for bit.
+    second, b, _ = _run(tmp_path, "b", "--one-process")
+    assert b["steps"] == 100 and b["x_final"] == a["x_final"]
+    for pa, pb in zip(a["players"], b["players"]):
+        assert pa["critic_weights"] == pb["critic_weights"] and pa["actor_weights"] == pb["actor_weights"]
+        assert pa["theta_hat"] == pb["theta_hat"]
     ra, rb = load_recording(first), load_recording(second)
     assert sorted(ra.states) == sorted(rb.states) == list(range(101))
     assert all(np.array_equal(ra.states[k][1], rb.states[k][1]) for k in ra.states)

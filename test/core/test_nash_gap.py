@@ -151,6 +151,21 @@ def test_shooting_gradient_is_the_derivative_of_the_discrete_cost(two_player):
         assert abs((plus - minus) / (2 * step) - (gradient * direction).sum()) < 1e-8 * abs((gradient * direction).sum())
 
 
+def test_the_lq_shooting_stage_is_the_general_one(three_player):
+    """An LQ game's shooting stage from fixed matrices (A_cl, Q~_i, K_i) against the general one
+    from the closed loop's Jacobians, for every player at once."""
+    config, game = three_player
+    weights = np.array([p.actor_initial for p in config.players]) * [[1.0], [0.8], [1.3]]
+    closed_loop = ClosedLoop(game, weights)
+    states = np.array([config.run.initial_state, [0.5, 0.5, -1.0]])
+    batch = _ShootingBatch(closed_loop, states, closed_loop.local_values()[0])
+    assert batch._linear is not None
+    rng = np.random.default_rng(6)
+    x, v = rng.normal(size=(6, 3)), rng.normal(size=(6, batch.m))
+    for fixed, general in zip(batch._linear_stage(x, v), batch._general_stage(x, v)):
+        np.testing.assert_allclose(fixed, general, rtol=1e-12, atol=1e-12 * np.abs(general).max())
+
+
 def check_numerical_against_riccati(game, weights, states):
     gap = nash_gap(game, weights, states)
     assert gap.converged

@@ -111,30 +111,66 @@ class _ShootingBatch:
         self.active = np.zeros((self.x0.shape[0], self.m), dtype=bool)  # real (not padded) inputs
         for i, dim in enumerate(game.input_dims):
             self.active[self.player == i, :dim] = True
+        self._own = (np.arange(self.x0.shape[0]), self.player)
+        self._linear = self._linear_quadratic_terms(linear_gains(closed_loop))
+
+    def _linear_quadratic_terms(self, gains):
+        """For an LQ game with linear policies (u_j = -K_j x) the stage's terms in matrices fixed
+        once: F = A_cl x + B_i v with A_cl = A - sum_j B_j K_j, r = x'Q~_i x + u_i'R_ii u_i with
+        Q~_i = Q_i + sum_{j!=i} K_j'R_ij K_j, u_i = -K_i x + v; None for any other game."""
+        if gains is None:
+            return None
+        game = self.closed_loop.game
+        P = self.x0.shape[0]
+        inputs = np.zeros((self.N, self.n, self.m))  # B_j zero-padded, like the gains
+        for j, b in enumerate(game.model.B):
+            inputs[j, :, : b.shape[1]] = b
+        closed = game.model.A - np.einsum("jnk,jkl->nl", inputs, gains)
+        cross = np.einsum("jkn,pjkl,jlq->pjnq", gains, self.cost_rows, gains)  # K_j'R_ij K_j, (P, N, n, n)
+        weighted = self.state_cost + np.einsum("pj,pjnq->pnq", self.others, cross)
+        own_gain = gains[self.player]  # K_i, (P, m, n)
+        return {
+            "closed": np.ascontiguousarray(np.broadcast_to(closed, (P, self.n, self.n))),
+            "closed_t": np.ascontiguousarray(np.broadcast_to(closed.T, (P, self.n, self.n))),
+            "inputs": inputs[self.player],  # B_i, (P, n, m)
+            "weighted": weighted,
+            "own_gain": own_gain,
+            "own_gain_t": np.ascontiguousarray(np.swapaxes(own_gain, 1, 2)),
+        }
+
+    def _linear_stage(self, x: np.ndarray, v: np.ndarray):
+        """``stage`` of an LQ game: the same quantities from the fixed matrices."""
+        lq = self._linear
+        u = v - (lq["own_gain"] @ x[..., None])[..., 0]
+        Ru = (self.own_cost @ u[..., None])[..., 0]
+        Qx = (lq["weighted"] @ x[..., None])[..., 0]
+        F = x @ lq["closed_t"][0] + (lq["inputs"] @ v[..., None])[..., 0]
+        r = np.einsum("pn,pn->p", x, Qx) + np.einsum("pk,pk->p", u, Ru)
+        r_x = 2.0 * Qx - 2.0 * (lq["own_gain_t"] @ Ru[..., None])[..., 0]
+        return F, r, lq["closed"], r_x, lq["inputs"], Ru
 
     def stage(self, x: np.ndarray, v: np.ndarray):
         """F, r, dF/dx (P, n, n) with [p, n, l] = dF_n/dx_l, dr/dx (P, n), dF/dv = g_i (P, n, m) and
         dr/dv / 2 = R_ii u_i (P, m) at stage states x (P, n) with the deviation v (P, m):
         u_i = u_i^policy(x) + v, the others' u_j(x) fixed (eq. Vu), all derivatives analytic."""
+        if self._linear is not None:
+            return self._linear_stage(x, v)
+        return self._general_stage(x, v)
+
+    def _general_stage(self, x: np.ndarray, v: np.ndarray):
         f, g, controls, f_x, g_x, u_x = self.closed_loop.with_jacobians(x)
-        own = (np.arange(x.shape[0]), self.player)
-        others = self.others[:, :, None]  # 1 for j != i, 0 for player i itself
-        u_others, u_x_others = controls * others, u_x * others[..., None]
-        # Player i's drift a = f + sum_{j!=i} g_j u_j and cost c = x'Q_i x + sum_{j!=i} u_j'R_ij u_j.
-        a = f + np.einsum("pjnk,pjk->pn", g, u_others)
-        a_x = f_x + np.einsum("pjnkl,pjk->pnl", g_x, u_others) + np.einsum("pjnk,pjkl->pnl", g, u_x_others)
-        weighted = (self.cost_rows @ u_others[..., None])[..., 0]  # R_ij u_j, j != i
+        # Every player's input as player i sees it: u_j(x) for j != i, u_i(x) + v for itself.
+        # Then F = f + sum_j g_j u_j and r = x'Q_i x + sum_j u_j'R_ij u_j, with their x-derivatives
+        # summed over all j alike (u_i's own derivative is u_i^policy's: v does not depend on x).
+        inputs = controls.copy()
+        inputs[self._own] += v
+        weighted = (self.cost_rows @ inputs[..., None])[..., 0]  # R_ij u_j, (P, N, m)
         Qx = (self.state_cost @ x[..., None])[..., 0]
-        c = np.einsum("pn,pn->p", x, Qx) + np.einsum("pjk,pjk->p", u_others, weighted)
-        c_x = 2.0 * Qx + 2.0 * np.einsum("pjk,pjkl->pl", weighted, u_x)
-        g_i, g_i_x, u_i_x = g[own], g_x[own], u_x[own]
-        u = controls[own] + v
-        Ru = (self.own_cost @ u[..., None])[..., 0]
-        F = a + (g_i @ u[..., None])[..., 0]
-        F_x = a_x + np.einsum("pnkl,pk->pnl", g_i_x, u) + g_i @ u_i_x
-        r = c + np.einsum("pk,pk->p", u, Ru)
-        r_x = c_x + 2.0 * (Ru[:, None, :] @ u_i_x)[:, 0]
-        return F, r, F_x, r_x, g_i, Ru
+        F = f + np.einsum("pjnk,pjk->pn", g, inputs)
+        F_x = f_x + np.einsum("pjnkl,pjk->pnl", g_x, inputs) + np.einsum("pjnk,pjkl->pnl", g, u_x)
+        r = np.einsum("pn,pn->p", x, Qx) + np.einsum("pjk,pjk->p", inputs, weighted)
+        r_x = 2.0 * Qx + 2.0 * np.einsum("pjk,pjkl->pl", weighted, u_x)
+        return F, r, F_x, r_x, g[self._own], weighted[self._own]
 
     def cost_and_gradient(self, U: np.ndarray, h: float):
         """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m),

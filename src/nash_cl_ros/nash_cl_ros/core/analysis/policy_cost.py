@@ -30,6 +30,12 @@ class ClosedLoop:
         self.weights = weights
         self.state_costs = np.stack(game.state_costs)  # Q_i, (N, n, n)
         self._shared_basis = all(np.array_equal(b.exponents, game.bases[0].exponents) for b in game.bases)
+        self._has_jacobians = hasattr(game.model, "drift_jacobian") and hasattr(game.model, "input_jacobians")
+        # sigma''^T W_aj does not depend on x for a basis of degree 2 at most: formed once.
+        self._curvature = None
+        if all(max(getattr(b, "degrees", (3,))) <= 2 for b in game.bases):
+            origin = np.zeros((1, game.state_dim))
+            self._curvature = np.stack([np.einsum("pnl,p->nl", b.hessian(origin)[0], w) for b, w in zip(game.bases, weights)])
 
     def evaluate(self, points: np.ndarray):
         """f (M, n), g_j zero-padded (M, N, n, m) and the controls u_j (M, N, m) at points (M, n).
@@ -60,7 +66,7 @@ class ClosedLoop:
         g = np.zeros((M, N, n, m))
         for j, gj in enumerate(model.input_matrices(points)):
             g[:, j, :, : gj.shape[-1]] = gj
-        if hasattr(model, "drift_jacobian") and hasattr(model, "input_jacobians"):
+        if self._has_jacobians:
             f_x = model.drift_jacobian(points)
             g_x = np.zeros((M, N, n, m, n))
             for j, dg in enumerate(model.input_jacobians(points)):
@@ -70,9 +76,13 @@ class ClosedLoop:
         if self._shared_basis:
             basis = game.bases[0]
             grad = np.einsum("mpn,jp->mjn", basis.jacobian(points), self.weights)  # sigma'^T W_aj
-            curvature = np.einsum("mpnl,jp->mjnl", basis.hessian(points), self.weights)  # sigma''^T W_aj
         else:
             grad = np.stack([np.einsum("mpn,p->mn", b.jacobian(points), w) for b, w in zip(game.bases, self.weights)], axis=1)
+        if self._curvature is not None:
+            curvature = self._curvature  # sigma''^T W_aj, (N, n, n) for every point
+        elif self._shared_basis:
+            curvature = np.einsum("mpnl,jp->mjnl", game.bases[0].hessian(points), self.weights)
+        else:
             curvature = np.stack([np.einsum("mpnl,p->mnl", b.hessian(points), w) for b, w in zip(game.bases, self.weights)], axis=1)
         g_t = np.swapaxes(g, -1, -2)  # g_j', (M, N, m, n)
         h = game.half_input_cost_inv  # -1/2 R_jj^-1, (N, m, m)

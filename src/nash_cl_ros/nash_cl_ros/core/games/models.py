@@ -32,9 +32,10 @@ class VamvoudakisLewis2011:
         x1, x2 = points[:, 0], points[:, 1]
         g1 = np.cos(2.0 * x1) + 2.0
         g2 = np.sin(4.0 * x1 ** 2) + 2.0
-        return np.stack(
-            [x2 - 2.0 * x1, -0.5 * x1 - x2 + 0.25 * x2 * g1 ** 2 + 0.25 * x2 * g2 ** 2], axis=1
-        )
+        drift = np.empty((points.shape[0], 2))  # filled column by column: np.stack costs more than the arithmetic
+        drift[:, 0] = x2 - 2.0 * x1
+        drift[:, 1] = -0.5 * x1 - x2 + 0.25 * x2 * g1 ** 2 + 0.25 * x2 * g2 ** 2
+        return drift
 
     def at_point(self, x: np.ndarray):
         """f and g_i at one state with scalar math: the per-step trajectory path."""
@@ -80,16 +81,16 @@ class VamvoudakisLewis2011:
 
     def input_matrices(self, points: np.ndarray) -> list[np.ndarray]:
         x1 = points[:, 0]
-        zeros = np.zeros_like(x1)
-        g1 = np.stack([zeros, np.cos(2.0 * x1) + 2.0], axis=1)[:, :, None]
-        g2 = np.stack([zeros, np.sin(4.0 * x1 ** 2) + 2.0], axis=1)[:, :, None]
+        g1, g2 = np.zeros((points.shape[0], 2, 1)), np.zeros((points.shape[0], 2, 1))
+        g1[:, 1, 0] = np.cos(2.0 * x1) + 2.0
+        g2[:, 1, 0] = np.sin(4.0 * x1 ** 2) + 2.0
         return [g1, g2]
 
     def drift_jacobian(self, points: np.ndarray) -> np.ndarray:
         x1, x2 = points[:, 0], points[:, 1]
         c1, c2 = np.cos(2.0 * x1) + 2.0, np.sin(4.0 * x1 ** 2) + 2.0
         jacobian = np.zeros((points.shape[0], 2, 2))
-        jacobian[:, 0] = [-2.0, 1.0]
+        jacobian[:, 0, 0], jacobian[:, 0, 1] = -2.0, 1.0
         # d/dx1 of 0.25 x2 c1^2 is -x2 c1 sin(2 x1); of 0.25 x2 c2^2 it is 4 x1 x2 c2 cos(4 x1^2).
         jacobian[:, 1, 0] = -0.5 - x2 * c1 * np.sin(2.0 * x1) + 4.0 * x1 * x2 * c2 * np.cos(4.0 * x1 ** 2)
         jacobian[:, 1, 1] = -1.0 + 0.25 * c1 ** 2 + 0.25 * c2 ** 2

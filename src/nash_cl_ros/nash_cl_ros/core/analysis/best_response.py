@@ -172,9 +172,9 @@ class _ShootingBatch:
         r_x = 2.0 * Qx + 2.0 * np.einsum("pjk,pjkl->pl", weighted, u_x)
         return F, r, F_x, r_x, g[self._own], weighted[self._own]
 
-    def cost_and_gradient(self, U: np.ndarray, h: float):
+    def cost_and_gradient(self, U: np.ndarray, h: float, gradient: bool = True):
         """Each problem's discrete cost (P,) and its exact gradient w.r.t. the deviation U (P, K+1, m),
-        v(t_k) = U[:, k] (linear in between)."""
+        v(t_k) = U[:, k] (linear in between); the cost alone (gradient None) if ``gradient`` is False."""
         P, K = U.shape[0], U.shape[1] - 1
         x = self.x0.copy()
         total = np.zeros(P)
@@ -194,8 +194,11 @@ class _ShootingBatch:
                 costs.append(r)
             x = x + (h / 6.0) * (slopes[0] + 2.0 * (slopes[1] + slopes[2]) + slopes[3])
             total += (h / 6.0) * (costs[0] + 2.0 * (costs[1] + costs[2]) + costs[3])
-            saved.append(records)
+            if gradient:
+                saved.append(records)
         total += np.einsum("pn,pnl,pl->p", x, self.terminal, x)
+        if not gradient:
+            return total, None
         # Reverse sweep: the adjoint of every assignment above, in reverse order.
         grad = np.zeros_like(U)
         lam = 2.0 * np.einsum("pnl,pl->pn", self.terminal, x)
@@ -247,13 +250,13 @@ def numerical_best_response(
             value, gradient = batch.cost_and_gradient(z.reshape(shape) / scale, h)
             return value.sum() / M, gradient.ravel() / (scale * M)
 
-        undeviated = batch.cost_and_gradient(np.zeros_like(V), h)[0]
+        undeviated = batch.cost_and_gradient(np.zeros_like(V), h, gradient=False)[0]
         result = optimize.minimize(
             objective, (V * scale).ravel(), jac=True, method="L-BFGS-B",
             options={"maxiter": settings.max_iterations, "ftol": 1e-12, "gtol": 1e-9, "maxcor": 30},
         )
         V = result.x.reshape(V.shape) / scale
-        deviated = batch.cost_and_gradient(V, h)[0]
+        deviated = batch.cost_and_gradient(V, h, gradient=False)[0]
         improvement = (undeviated - deviated).reshape(N, M)
         iterations.append(int(result.nit))
         mean = improvement.mean(axis=1)

@@ -82,19 +82,38 @@ class Game:
 
     def point_terms(self, points: np.ndarray) -> "PointTerms":
         """f, g_j, sigma_j' and their products at a batch of points (M, n), each evaluated once."""
-        M, N, m = points.shape[0], self.num_players, self.max_input_dim
+        M = points.shape[0]
         if M == 1 and self._scalar_model:
             drift, g = self.model.at_point(points[0])  # scalar fast path: f (n,), g stacked (N, n, m)
             drift, g = drift[None], g[None]
         else:
             drift = self.model.drift(points)
-            g = np.zeros((M, N, self.state_dim, m))
-            for j, gj in enumerate(self.model.input_matrices(points)):
-                g[:, j, :, : gj.shape[-1]] = gj
-        if self._same_basis:
-            jacobians = self.bases[0].jacobian(points)[:, None]  # (M, 1, p, n), broadcasts over players
+            g = self._input_matrices(points)
+        return self._with_inputs(points, drift, g, self.jacobians(points))
+
+    def input_terms(self, points: np.ndarray, jacobians: np.ndarray) -> "PointTerms":
+        """``point_terms`` for new g_j at points whose sigma_j' (``jacobians``) are known; f is not
+        formed (drift None): the factors that change when a model's g_j are re-estimated."""
+        if points.shape[0] == 1 and self._scalar_model:
+            g = self.model.at_point(points[0])[1][None]
         else:
-            jacobians = np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
+            g = self._input_matrices(points)
+        return self._with_inputs(points, None, g, jacobians)
+
+    def jacobians(self, points: np.ndarray) -> np.ndarray:
+        """sigma_j' at each point: (M, N, p, n), or (M, 1, p, n) when all players share one basis."""
+        if self._same_basis:
+            return self.bases[0].jacobian(points)[:, None]  # broadcasts over players
+        return np.stack([basis.jacobian(points) for basis in self.bases], axis=1)
+
+    def _input_matrices(self, points: np.ndarray) -> np.ndarray:
+        g = np.zeros((points.shape[0], self.num_players, self.state_dim, self.max_input_dim))
+        for j, gj in enumerate(self.model.input_matrices(points)):
+            g[:, j, :, : gj.shape[-1]] = gj
+        return g
+
+    def _with_inputs(self, points, drift, g, jacobians) -> "PointTerms":
+        m = self.max_input_dim
         gains = g @ self._half_gain_and_identity  # [h_j | g_j], h_j = -1/2 g_j R_jj^-1
         projected = jacobians @ gains  # [sigma_j' h_j | sigma_j' g_j]
         return PointTerms(points, drift, g, jacobians, gains[..., :m], projected[..., :m], projected[..., m:])

@@ -357,14 +357,17 @@ class Identifier:
         self._eigenvalues = np.linalg.eigvalsh(information)
         latest_information, latest_target = self._latest
         k_inst = self.settings.instantaneous_gain
-        total = information + k_inst * latest_information
-        total_target = information_target + k_inst * latest_target
+        if k_inst == 0.0:  # the stack alone: its eigenvalues are those just formed
+            total, total_target = information, information_target
+        else:
+            total = information + k_inst * latest_information
+            total_target = information_target + k_inst * latest_target
         gain, gamma = self.settings.gain, self.gamma
         if gain <= 0.0:
             # auto: the stack's regularised least-squares gain Gamma = (S + mu lambda_max I)^-1 and
             # k = step_fraction / h, so every eigenvalue of h k Gamma S lies in [0, step_fraction):
             # stable at any step and as fast in the stack's weak directions as in its strong ones.
-            top = float(np.linalg.eigvalsh(total)[-1])
+            top = float(self._eigenvalues[-1] if k_inst == 0.0 else np.linalg.eigvalsh(total)[-1])
             if top <= 0.0:
                 self._law_matrix, self._law_vector = np.zeros_like(total), np.zeros_like(total_target)
                 self._set_step()

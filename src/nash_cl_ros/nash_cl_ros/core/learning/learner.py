@@ -167,11 +167,14 @@ class Learner:
     def _write_points(self) -> None:
         """The extrapolation points' factors of omega_i and delta_i (eq. deltaiHat), from the
         game's f and g_j there: once, or again when the g_j the players use have changed."""
+        self._point_jacobians = []
         for k, points in enumerate(self._points):
             m = len(points)
+            terms = self.game.point_terms(points) if m else None
+            self._point_jacobians.append(None if terms is None else terms.jacobians)
             if m == 0:
                 continue
-            drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(self.game.point_terms(points), [k])
+            drift_term, coupling, cost_coupling, state_cost = self.regressor_terms(terms, [k])
             self.regressor[k, 1 : 1 + m, :, 0] = drift_term[:, 0]  # each is (M, 1, ...) for the one player k
             self.regressor[k, 1 : 1 + m, :, 1:] = coupling[:, 0]
             self.cost_terms[k, 1 : 1 + m, 0] = state_cost[:, 0]
@@ -180,10 +183,15 @@ class Learner:
     def input_gains_changed(self) -> None:
         """The game's model now has other g_j (the players' estimate g_hat_j): the points'
         factors that depend on them (G_j, G_ij of eq. deltaiHat) are formed anew, all points of
-        a player in one call, and an identified player's drift column is rewritten after them."""
-        self._write_points()
-        if len(self.identified):
-            self._theta_key = None
+        a player in one call; sigma_i' f (or an identified player's sigma_i' f_hat) and x'Q_i x
+        there do not depend on g_j and stay."""
+        for k, points in enumerate(self._points):
+            m = len(points)
+            if m == 0:
+                continue
+            coupling, cost_coupling = self._input_factors(self.game.input_terms(points, self._point_jacobians[k]), [k])
+            self.regressor[k, 1 : 1 + m, :, 1:] = coupling[:, 0]
+            self.cost_terms[k, 1 : 1 + m, 1:] = cost_coupling[:, 0]
 
     def _init_identified(self, identified, extrapolation_points) -> None:
         """sigma_i'(x) Y(x) (p, q) at every slot of the identified players: fixed at the points,
@@ -268,14 +276,22 @@ class Learner:
         jacobians = terms.jacobians
         jac_local = jacobians if jacobians.shape[1] == 1 else jacobians[:, np.asarray(self.players)[local]]
         drift_term = (jac_local @ terms.drift[:, None, :, None])[..., 0]
+        coupling, cost_coupling = self._input_factors(terms, local)
+        state_cost = np.einsum("mn,inl,ml->mi", terms.points, self._state_costs[local], terms.points)
+        return drift_term, coupling, cost_coupling, state_cost
+
+    def _input_factors(self, terms: PointTerms, local):
+        """The two factors of ``regressor_terms`` that depend on the g_j."""
+        local = slice(None) if local is None else list(local)
+        jacobians = terms.jacobians
+        jac_local = jacobians if jacobians.shape[1] == 1 else jacobians[:, np.asarray(self.players)[local]]
         coupling = (jac_local[:, :, None] @ terms.half_gain[:, None]) @ np.swapaxes(terms.sigma_g, -1, -2)[:, None]
         M, P, N, p = coupling.shape[:4]  # [m, i, j, a, b] -> [m, i, a, (j, b)]
         coupling = np.swapaxes(coupling, 2, 3).reshape(M, P, p, N * p)
         gain = terms.policy_gain[:, None]
         cost_coupling = gain @ self._input_costs[local] @ np.swapaxes(gain, -1, -2)  # [m, i, j, a, b]
         cost_coupling = np.swapaxes(cost_coupling, 2, 3).reshape(M, -1, p * N * p)
-        state_cost = np.einsum("mn,inl,ml->mi", terms.points, self._state_costs[local], terms.points)
-        return drift_term, coupling, cost_coupling, state_cost
+        return coupling, cost_coupling
 
     def _write_trajectory_slot(self, terms: PointTerms) -> None:
         """Slot 0 is the trajectory point, the only one whose factors change with x(t): the same

@@ -18,17 +18,20 @@ def _point(game, x, theta=None):
     return f, g, jac
 
 
-def _couplings(game, g, i):
+def _input_cost_inverses(game):
+    return [np.linalg.inv(game.input_costs[j][j]) for j in range(game.num_players)]
+
+
+def _couplings(game, g, i, r_inv):
     N = game.num_players
-    r_inv = [np.linalg.inv(game.input_costs[j][j]) for j in range(N)]
     G = [g[j] @ r_inv[j] @ g[j].T for j in range(N)]
     G_cost = [g[j] @ r_inv[j] @ game.input_costs[i][j] @ r_inv[j] @ g[j].T for j in range(N)]
     return G, G_cost
 
 
-def _omega_delta(game, i, x, critic_i, actor, theta=None):
+def _omega_delta(game, i, x, critic_i, actor, theta=None, r_inv=None):
     f, g, jac = _point(game, x, theta)
-    G, G_cost = _couplings(game, g, i)
+    G, G_cost = _couplings(game, g, i, _input_cost_inverses(game) if r_inv is None else r_inv)
     omega = jac[i] @ f
     for j in range(game.num_players):
         omega = omega - 0.5 * jac[i] @ G[j] @ jac[j].T @ actor[j]
@@ -47,10 +50,11 @@ def rates(game, gains, points, x, critic, gamma, actor, theta=None):
     N = game.num_players
     d_critic, d_gamma, d_actor = np.zeros_like(critic), np.zeros_like(gamma), np.zeros_like(actor)
     x = np.asarray(x, float)
+    r_inv = _input_cost_inverses(game)  # R_jj^-1, the same at every point
     for i in range(N):
         gi = gains[i]
         theta_i = None if theta is None else theta[i]
-        omega, delta, actor_terms = _omega_delta(game, i, x, critic[i], actor, theta_i)
+        omega, delta, actor_terms = _omega_delta(game, i, x, critic[i], actor, theta_i, r_inv)
         rho = 1.0 + gi.nu * omega @ gamma[i] @ omega
         d_critic[i] = -gi.eta_c1 * gamma[i] @ omega / rho * delta
         saturated = np.linalg.norm(gamma[i], 2) > gi.gamma_max
@@ -61,7 +65,7 @@ def rates(game, gains, points, x, critic, gamma, actor, theta=None):
             d_actor[i] += 0.25 * gi.eta_c1 * term * (omega @ critic[i]) / rho
         M = len(points[i])
         for point in points[i]:
-            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor, theta_i)
+            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor, theta_i, r_inv)
             rho_k = 1.0 + gi.nu * omega_k @ gamma[i] @ omega_k
             d_critic[i] -= gi.eta_c2 / M * gamma[i] @ omega_k / rho_k * delta_k
             for term in actor_terms_k:

@@ -40,6 +40,14 @@ class InputGainBasis:
         self.size = sum(self.sizes)
         self.offsets = np.concatenate([[0], np.cumsum(self.sizes)]).astype(int)
         self._rows = np.arange(n)
+        if self.constant:  # where U(x, u) holds u_j[k]: row r, column offset_j + r m_j + k
+            rows, columns, players, entries = [], [], [], []
+            for j, m in enumerate(dims):
+                for r in range(n):
+                    for k in range(m):
+                        rows.append(r), columns.append(self.offsets[j] + r * m + k), players.append(j), entries.append(k)
+            self._input_cells = (np.array(rows), np.array(columns))
+            self._input_sources = (np.array(players), np.array(entries))
 
     @classmethod
     def of(cls, model):
@@ -63,12 +71,9 @@ class InputGainBasis:
         """U(x, u) (n, r): sum_j g_j(x) u_j = U(x, u) theta_g (one block of columns per player)."""
         n = self.state_dim
         if self.constant:  # g_j u_j = (I_n kron u_j') vec(g_j): u_j' on the block diagonal (np.kron is slow)
-            blocks = []
-            for j, m in enumerate(self.input_dims):
-                block = np.zeros((n, n, m))
-                block[self._rows, self._rows] = padded_controls[j, :m]
-                blocks.append(block.reshape(n, n * m))
-            return np.hstack(blocks)
+            regressor = np.zeros((n, self.size))
+            regressor[self._input_cells] = np.asarray(padded_controls)[self._input_sources]
+            return regressor
         G = self.model.input_basis(np.asarray(state, dtype=float)[None, :])
         return np.hstack([np.einsum("nmr,m->nr", Gj[0], padded_controls[j, : self.input_dims[j]]) for j, Gj in enumerate(G)])
 

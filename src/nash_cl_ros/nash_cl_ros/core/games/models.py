@@ -134,7 +134,9 @@ class LinearModel:
         return regressor.reshape(points.shape[0], n, n * n)
 
     def regressor_at_point(self, x: np.ndarray) -> np.ndarray:
-        return np.kron(self._identity, x)
+        # np.kron(I_n, x') by one broadcast product (the same products, a tenth of the time)
+        n = self.state_dim
+        return (self._identity[:, :, None] * np.asarray(x)).reshape(n, n * n)
 
     def at_point(self, x: np.ndarray):
         """f and g_i at one state (the per-step trajectory path)."""

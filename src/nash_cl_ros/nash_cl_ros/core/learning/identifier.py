@@ -146,7 +146,10 @@ class Identifier:
         self._sum_input = None
         self._window_steps = 0
         self._stride = settings.window_stride if 0 < settings.window_stride < settings.window else 0
-        self._sliding = []  # sliding windows: (x_l, Y_l, (g u)_l) of the last W steps, oldest first
+        # sliding windows: x_l, Y_l, (g u)_l of the last W steps, oldest first, in arrays (W, ...)
+        # that np.sum reduces in the same order as it would a list of them
+        self._sliding = None
+        self._sliding_count = 0
         self._since_pair = 0
         if settings.pair_form == "derivative":
             from scipy.signal import savgol_coeffs
@@ -236,23 +239,32 @@ class Identifier:
 
     def _observe_sliding(self, state, regressor, input_term, next_state) -> bool:
         W = self.settings.window
-        self._sliding.append((np.array(state, dtype=float), np.array(regressor, dtype=float), np.array(input_term, dtype=float)))
-        if len(self._sliding) > W:
-            self._sliding.pop(0)
+        sample = (np.asarray(state, dtype=float), np.asarray(regressor, dtype=float), np.asarray(input_term, dtype=float))
+        if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
+            self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
+            self._sliding_count = 0
+        if self._sliding_count == W:  # the oldest step leaves: the others move up one row
+            for buffer, value in zip(self._sliding, sample):
+                buffer[:-1] = buffer[1:]
+                buffer[-1] = value
+        else:
+            for buffer, value in zip(self._sliding, sample):
+                buffer[self._sliding_count] = value
+            self._sliding_count += 1
         self._since_pair += 1
-        if len(self._sliding) < W or self._since_pair < self._stride:
+        if self._sliding_count < W or self._since_pair < self._stride:
             return False
         self._since_pair = 0
         h = self.time_step
-        start = self._sliding[0][0]
-        sum_regressor = np.sum([sample[1] for sample in self._sliding], axis=0)
-        sum_input = np.sum([sample[2] for sample in self._sliding], axis=0)
-        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - start, h * sum_input)
+        states, regressors, inputs = self._sliding
+        sum_regressor = np.sum(regressors, axis=0)
+        sum_input = np.sum(inputs, axis=0)
+        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - states[0], h * sum_input)
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
         self._window_steps = 0
-        self._sliding = []
+        self._sliding_count = 0
         self._since_pair = 0
         if self.settings.pair_form == "derivative":
             self._samples = []

@@ -27,10 +27,11 @@ def _naive_euler_escape(config, until: float):
     critic = np.array([s.critic_initial for s in config.players])
     actor = np.array([s.actor_initial for s in config.players])
     gamma = np.stack([s.gamma_initial * np.eye(game.basis_size) for s in config.players])
+    point_cache = {}  # the points' factors, which no weight changes, formed once
     for k in range(int(round(until / h))):
         terms = game.point_terms(x[None])
         xdot = game.state_derivative(terms, game.policy(terms, actor))
-        d_critic, d_gamma, d_actor = naive.rates(game, gains, points, x, critic, gamma, actor)
+        d_critic, d_gamma, d_actor = naive.rates(game, gains, points, x, critic, gamma, actor, point_cache=point_cache)
         x, critic, gamma, actor = x + h * xdot, critic + h * d_critic, gamma + h * d_gamma, actor + h * d_actor
         if np.abs(x).max() > bound:
             return (k + 1) * h

@@ -29,24 +29,38 @@ def _couplings(game, g, i, r_inv):
     return G, G_cost
 
 
-def _omega_delta(game, i, x, critic_i, actor, theta=None, r_inv=None):
+def _point_factors(game, i, x, theta=None, r_inv=None):
+    """What of omega_i and delta_i depends on the point alone: sigma_i' f, 1/2 sigma_i' G_j sigma_j'^T,
+    x'Q_i x and sigma_j' G_ij sigma_j'^T (each product in the order the laws below write it)."""
     f, g, jac = _point(game, x, theta)
     G, G_cost = _couplings(game, g, i, _input_cost_inverses(game) if r_inv is None else r_inv)
-    omega = jac[i] @ f
-    for j in range(game.num_players):
-        omega = omega - 0.5 * jac[i] @ G[j] @ jac[j].T @ actor[j]
-    delta = omega @ critic_i + x @ game.state_costs[i] @ x
+    N = game.num_players
+    return (jac[i] @ f, [0.5 * jac[i] @ G[j] @ jac[j].T for j in range(N)], x @ game.state_costs[i] @ x,
+            [jac[j] @ G_cost[j] @ jac[j].T for j in range(N)])
+
+
+def _omega_delta_of(factors, critic_i, actor):
+    drift, halves, state_cost, couplings = factors
+    omega = drift
+    for j, half in enumerate(halves):
+        omega = omega - half @ actor[j]
+    delta = omega @ critic_i + state_cost
     actor_terms = []
-    for j in range(game.num_players):
-        coupling = jac[j] @ G_cost[j] @ jac[j].T
+    for j, coupling in enumerate(couplings):
         delta += 0.25 * actor[j] @ coupling @ actor[j]
         actor_terms.append(coupling @ actor[j])
     return omega, delta, actor_terms
 
 
-def rates(game, gains, points, x, critic, gamma, actor, theta=None):
+def _omega_delta(game, i, x, critic_i, actor, theta=None, r_inv=None):
+    return _omega_delta_of(_point_factors(game, i, np.asarray(x, float), theta, r_inv), critic_i, actor)
+
+
+def rates(game, gains, points, x, critic, gamma, actor, theta=None, point_cache=None):
     """(dW_c, dGamma, dW_a) of every player, looping over players j and points k; ``theta[i]``
-    (where given and not None) is player i's drift estimate, f_hat = Y(x) theta[i]."""
+    (where given and not None) is player i's drift estimate, f_hat = Y(x) theta[i].
+    ``point_cache``: a dict the caller keeps over calls with the same game and points, in which
+    the extrapolation points' factors (``_point_factors``, which no weight changes) are kept."""
     N = game.num_players
     d_critic, d_gamma, d_actor = np.zeros_like(critic), np.zeros_like(gamma), np.zeros_like(actor)
     x = np.asarray(x, float)
@@ -65,7 +79,14 @@ def rates(game, gains, points, x, critic, gamma, actor, theta=None):
             d_actor[i] += 0.25 * gi.eta_c1 * term * (omega @ critic[i]) / rho
         M = len(points[i])
         for point in points[i]:
-            omega_k, delta_k, actor_terms_k = _omega_delta(game, i, point, critic[i], actor, theta_i, r_inv)
+            if point_cache is None:
+                factors = _point_factors(game, i, np.asarray(point, float), theta_i, r_inv)
+            else:
+                key = (i, np.asarray(point, float).tobytes(), None if theta_i is None else np.asarray(theta_i, float).tobytes())
+                factors = point_cache.get(key)
+                if factors is None:
+                    factors = point_cache[key] = _point_factors(game, i, np.asarray(point, float), theta_i, r_inv)
+            omega_k, delta_k, actor_terms_k = _omega_delta_of(factors, critic[i], actor)
             rho_k = 1.0 + gi.nu * omega_k @ gamma[i] @ omega_k
             d_critic[i] -= gi.eta_c2 / M * gamma[i] @ omega_k / rho_k * delta_k
             for term in actor_terms_k:

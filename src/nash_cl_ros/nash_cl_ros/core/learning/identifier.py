@@ -203,9 +203,9 @@ class Identifier:
         trapezoid rule, U(x_{k+1}, u_k) (identify_inputs ignores ``input_term``, the given g's
         effect). Returns whether the stack changed."""
         if input_regressor is not None and (self.identify_inputs or self._checking):
-            regressor = np.hstack([regressor, input_regressor])
+            regressor = np.concatenate((regressor, input_regressor), axis=1)  # [Y | U]; np.hstack's checks cost more
             if next_regressor is not None:
-                next_regressor = np.hstack([next_regressor, input_regressor if next_input_regressor is None else next_input_regressor])
+                next_regressor = np.concatenate((next_regressor, input_regressor if next_input_regressor is None else next_input_regressor), axis=1)
         elif self.identify_inputs:
             raise ValueError("identify_inputs needs U(x, u), the input regressor, with every step of data")
         if self.identify_inputs:

@@ -104,6 +104,11 @@ def test_the_derivatives_of_the_shooting_method(two_player, three_player):
         np.testing.assert_allclose(
             model.input_jacobians(points)[j], central_difference(lambda x: model.input_matrices(x)[j], points), atol=1e-7
         )
+    together = model.with_jacobians(points)  # the four in one call, value for value
+    separate = (model.drift(points), model.input_matrices(points), model.drift_jacobian(points), model.input_jacobians(points))
+    for one, other in zip(together, separate):
+        for a, b in zip(one if isinstance(one, list) else [one], other if isinstance(other, list) else [other]):
+            np.testing.assert_array_equal(a, b)
     closed_loop = ClosedLoop(game, ideal * [[1.3], [0.7]])
     _, _, u, f_x, g_x, u_x = closed_loop.with_jacobians(points)
     np.testing.assert_allclose(u, closed_loop.controls(points), rtol=1e-14)

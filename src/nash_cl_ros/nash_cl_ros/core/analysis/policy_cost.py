@@ -62,14 +62,18 @@ class ClosedLoop:
         differentiated); the model's own Jacobians where it has them, else central differences."""
         game, model, M = self.game, self.game.model, points.shape[0]
         N, n, m = game.num_players, game.state_dim, game.max_input_dim
-        drift = model.drift(points)
+        if hasattr(model, "with_jacobians"):  # the four in one call
+            drift, inputs, f_x, input_jacobians = model.with_jacobians(points)
+        else:
+            drift, inputs = model.drift(points), model.input_matrices(points)
+            if self._has_jacobians:
+                f_x, input_jacobians = model.drift_jacobian(points), model.input_jacobians(points)
         g = np.zeros((M, N, n, m))
-        for j, gj in enumerate(model.input_matrices(points)):
+        for j, gj in enumerate(inputs):
             g[:, j, :, : gj.shape[-1]] = gj
         if self._has_jacobians:
-            f_x = model.drift_jacobian(points)
             g_x = np.zeros((M, N, n, m, n))
-            for j, dg in enumerate(model.input_jacobians(points)):
+            for j, dg in enumerate(input_jacobians):
                 g_x[:, j, :, : dg.shape[2]] = dg
         else:
             f_x, g_x = self._model_jacobians_by_differences(points)

@@ -4,7 +4,8 @@ A model exposes ``state_dim``, ``input_dims``, ``drift(X) -> (M, n)`` and
 ``input_matrices(X) -> list of (M, n, m_i)``; optionally ``at_point(x) -> (f (n,),
 g (N, n, m_max) zero-padded)``, a faster path for the one trajectory point per step, and
 ``drift_jacobian(X) -> (M, n, n)``, ``input_jacobians(X) -> list of (M, n, m_i, n)``
-(d/dx_l last), which the nash-gap shooting method uses (central differences without them). ``make_model`` builds one by name
+(d/dx_l last), which the nash-gap shooting method uses (central differences without them), and
+``with_jacobians(X)``, those four in one call where they share work. ``make_model`` builds one by name
 from the ``game`` parameters; ``module.path:factory`` loads a user model.
 
 A model whose drift is linear in unknown parameters, f(x) = Y(x) theta, also exposes
@@ -102,6 +103,28 @@ class VamvoudakisLewis2011:
         dg1[:, 1, 0, 0] = -2.0 * np.sin(2.0 * x1)
         dg2[:, 1, 0, 0] = 8.0 * x1 * np.cos(4.0 * x1 ** 2)
         return [dg1, dg2]
+
+    def with_jacobians(self, points: np.ndarray):
+        """(drift, input_matrices, drift_jacobian, input_jacobians) at once, the same values with
+        each sine and cosine formed once: what the nash-gap shooting calls at every stage."""
+        M = points.shape[0]
+        x1, x2 = points[:, 0], points[:, 1]
+        square = 4.0 * x1 ** 2
+        sin1, cos1, sin2, cos2 = np.sin(2.0 * x1), np.cos(2.0 * x1), np.sin(square), np.cos(square)
+        c1, c2 = cos1 + 2.0, sin2 + 2.0
+        drift = np.empty((M, 2))
+        drift[:, 0] = x2 - 2.0 * x1
+        drift[:, 1] = -0.5 * x1 - x2 + 0.25 * x2 * c1 ** 2 + 0.25 * x2 * c2 ** 2
+        g1, g2 = np.zeros((M, 2, 1)), np.zeros((M, 2, 1))
+        g1[:, 1, 0], g2[:, 1, 0] = c1, c2
+        jacobian = np.zeros((M, 2, 2))
+        jacobian[:, 0, 0], jacobian[:, 0, 1] = -2.0, 1.0
+        jacobian[:, 1, 0] = -0.5 - x2 * c1 * sin1 + 4.0 * x1 * x2 * c2 * cos2
+        jacobian[:, 1, 1] = -1.0 + 0.25 * c1 ** 2 + 0.25 * c2 ** 2
+        dg1, dg2 = np.zeros((M, 2, 1, 2)), np.zeros((M, 2, 1, 2))
+        dg1[:, 1, 0, 0] = -2.0 * sin1
+        dg2[:, 1, 0, 0] = 8.0 * x1 * cos2
+        return drift, [g1, g2], jacobian, [dg1, dg2]
 
 
 class LinearModel:

@@ -104,6 +104,11 @@ def test_the_derivatives_of_the_shooting_method(two_player, three_player):
         np.testing.assert_allclose(
             model.input_jacobians(points)[j], central_difference(lambda x: model.input_matrices(x)[j], points), atol=1e-7
         )
+    together = model.with_jacobians(points)  # the four in one call, value for value
+    separate = (model.drift(points), model.input_matrices(points), model.drift_jacobian(points), model.input_jacobians(points))
+    for one, other in zip(together, separate):
+        for a, b in zip(one if isinstance(one, list) else [one], other if isinstance(other, list) else [other]):
+            np.testing.assert_array_equal(a, b)
     closed_loop = ClosedLoop(game, ideal * [[1.3], [0.7]])
     _, _, u, f_x, g_x, u_x = closed_loop.with_jacobians(points)
     np.testing.assert_allclose(u, closed_loop.controls(points), rtol=1e-14)
@@ -149,6 +154,21 @@ def test_shooting_gradient_is_the_derivative_of_the_discrete_cost(two_player):
         plus = batch.cost_and_gradient(deviation + step * direction, h)[0].sum()
         minus = batch.cost_and_gradient(deviation - step * direction, h)[0].sum()
         assert abs((plus - minus) / (2 * step) - (gradient * direction).sum()) < 1e-8 * abs((gradient * direction).sum())
+
+
+def test_the_lq_shooting_stage_is_the_general_one(three_player):
+    """An LQ game's shooting stage from fixed matrices (A_cl, Q~_i, K_i) against the general one
+    from the closed loop's Jacobians, for every player at once."""
+    config, game = three_player
+    weights = np.array([p.actor_initial for p in config.players]) * [[1.0], [0.8], [1.3]]
+    closed_loop = ClosedLoop(game, weights)
+    states = np.array([config.run.initial_state, [0.5, 0.5, -1.0]])
+    batch = _ShootingBatch(closed_loop, states, closed_loop.local_values()[0])
+    assert batch._linear is not None
+    rng = np.random.default_rng(6)
+    x, v = rng.normal(size=(6, 3)), rng.normal(size=(6, batch.m))
+    for fixed, general in zip(batch._linear_stage(x, v), batch._general_stage(x, v)):
+        np.testing.assert_allclose(fixed, general, rtol=1e-12, atol=1e-12 * np.abs(general).max())
 
 
 def check_numerical_against_riccati(game, weights, states):

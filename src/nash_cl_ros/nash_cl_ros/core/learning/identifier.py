@@ -146,7 +146,10 @@ class Identifier:
         self._sum_input = None
         self._window_steps = 0
         self._stride = settings.window_stride if 0 < settings.window_stride < settings.window else 0
-        self._sliding = []  # sliding windows: (x_l, Y_l, (g u)_l) of the last W steps, oldest first
+        # sliding windows: x_l, Y_l, (g u)_l of the last W steps, oldest first, in arrays (W, ...)
+        # that np.sum reduces in the same order as it would a list of them
+        self._sliding = None
+        self._sliding_count = 0
         self._since_pair = 0
         if settings.pair_form == "derivative":
             from scipy.signal import savgol_coeffs
@@ -200,9 +203,9 @@ class Identifier:
         trapezoid rule, U(x_{k+1}, u_k) (identify_inputs ignores ``input_term``, the given g's
         effect). Returns whether the stack changed."""
         if input_regressor is not None and (self.identify_inputs or self._checking):
-            regressor = np.hstack([regressor, input_regressor])
+            regressor = np.concatenate((regressor, input_regressor), axis=1)  # [Y | U]; np.hstack's checks cost more
             if next_regressor is not None:
-                next_regressor = np.hstack([next_regressor, input_regressor if next_input_regressor is None else next_input_regressor])
+                next_regressor = np.concatenate((next_regressor, input_regressor if next_input_regressor is None else next_input_regressor), axis=1)
         elif self.identify_inputs:
             raise ValueError("identify_inputs needs U(x, u), the input regressor, with every step of data")
         if self.identify_inputs:
@@ -236,23 +239,32 @@ class Identifier:
 
     def _observe_sliding(self, state, regressor, input_term, next_state) -> bool:
         W = self.settings.window
-        self._sliding.append((np.array(state, dtype=float), np.array(regressor, dtype=float), np.array(input_term, dtype=float)))
-        if len(self._sliding) > W:
-            self._sliding.pop(0)
+        sample = (np.asarray(state, dtype=float), np.asarray(regressor, dtype=float), np.asarray(input_term, dtype=float))
+        if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
+            self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
+            self._sliding_count = 0
+        if self._sliding_count == W:  # the oldest step leaves: the others move up one row
+            for buffer, value in zip(self._sliding, sample):
+                buffer[:-1] = buffer[1:]
+                buffer[-1] = value
+        else:
+            for buffer, value in zip(self._sliding, sample):
+                buffer[self._sliding_count] = value
+            self._sliding_count += 1
         self._since_pair += 1
-        if len(self._sliding) < W or self._since_pair < self._stride:
+        if self._sliding_count < W or self._since_pair < self._stride:
             return False
         self._since_pair = 0
         h = self.time_step
-        start = self._sliding[0][0]
-        sum_regressor = np.sum([sample[1] for sample in self._sliding], axis=0)
-        sum_input = np.sum([sample[2] for sample in self._sliding], axis=0)
-        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - start, h * sum_input)
+        states, regressors, inputs = self._sliding
+        sum_regressor = np.sum(regressors, axis=0)
+        sum_input = np.sum(inputs, axis=0)
+        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - states[0], h * sum_input)
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
         self._window_steps = 0
-        self._sliding = []
+        self._sliding_count = 0
         self._since_pair = 0
         if self.settings.pair_form == "derivative":
             self._samples = []
@@ -357,14 +369,17 @@ class Identifier:
         self._eigenvalues = np.linalg.eigvalsh(information)
         latest_information, latest_target = self._latest
         k_inst = self.settings.instantaneous_gain
-        total = information + k_inst * latest_information
-        total_target = information_target + k_inst * latest_target
+        if k_inst == 0.0:  # the stack alone: its eigenvalues are those just formed
+            total, total_target = information, information_target
+        else:
+            total = information + k_inst * latest_information
+            total_target = information_target + k_inst * latest_target
         gain, gamma = self.settings.gain, self.gamma
         if gain <= 0.0:
             # auto: the stack's regularised least-squares gain Gamma = (S + mu lambda_max I)^-1 and
             # k = step_fraction / h, so every eigenvalue of h k Gamma S lies in [0, step_fraction):
             # stable at any step and as fast in the stack's weak directions as in its strong ones.
-            top = float(np.linalg.eigvalsh(total)[-1])
+            top = float(self._eigenvalues[-1] if k_inst == 0.0 else np.linalg.eigvalsh(total)[-1])
             if top <= 0.0:
                 self._law_matrix, self._law_vector = np.zeros_like(total), np.zeros_like(total_target)
                 self._set_step()

@@ -139,18 +139,26 @@ def test_a_learning_rate_below_the_control_rate(ros_context, tmp_path):
 
         bundles = probe.subscribe(ActorWeightsBundle, topics.BUNDLE, topics.MONITOR_QOS)
         controls = probe.subscribe(Control, topics.CONTROL, topics.MONITOR_QOS)
-        probe.until(lambda: len(bundles) >= 20, what="20 bundles", processes=list(nodes.values()))
+
+        def stamp_ns(msg) -> int:
+            return msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+
+        # The probe may discover the plant after the players (the plant waits for these three
+        # only): the bundles and diagnostics compared are those since its first state.
+        def bundles_since_the_first_state():
+            return [b for b in bundles if probe.states and stamp_ns(b) >= stamp_ns(probe.states[0])]
+
+        probe.until(lambda: len(bundles_since_the_first_state()) >= 20
+                    and stamp_ns(probe.diagnostics[1][-1]) >= stamp_ns(probe.states[0]),
+                    what="20 bundles and player 1's diagnostics after the probe's first state", processes=list(nodes.values()))
         diag = probe.diagnostics[1][-1]
-        state_steps = [s.step for s in probe.states if s.header.stamp.sec * 10 ** 9 + s.header.stamp.nanosec
-                       <= diag.header.stamp.sec * 10 ** 9 + diag.header.stamp.nanosec]
-        assert state_steps and max(state_steps) - 20 <= diag.step <= max(state_steps) + 1, (diag.step, max(state_steps))
-        span = bundles[-1].header.stamp.sec - bundles[0].header.stamp.sec + 1e-9 * (
-            bundles[-1].header.stamp.nanosec - bundles[0].header.stamp.nanosec)
+        state_steps = [s.step for s in probe.states if stamp_ns(s) <= stamp_ns(diag)]
+        assert max(state_steps) - 20 <= diag.step <= max(state_steps) + 1, (diag.step, max(state_steps))
+        window = bundles_since_the_first_state()
+        span = 1e-9 * (stamp_ns(window[-1]) - stamp_ns(window[0]))
         # (by the states' step numbers: the probe may miss some of a latest-value writer's states)
-        meanwhile = [s.step for s in probe.states if (bundles[0].header.stamp.sec, bundles[0].header.stamp.nanosec)
-                     <= (s.header.stamp.sec, s.header.stamp.nanosec)
-                     <= (bundles[-1].header.stamp.sec, bundles[-1].header.stamp.nanosec)]
-        assert span > 0 and meanwhile and max(meanwhile) - min(meanwhile) >= 3 * (len(bundles) - 1), (meanwhile, len(bundles))
+        meanwhile = [s.step for s in probe.states if stamp_ns(window[0]) <= stamp_ns(s) <= stamp_ns(window[-1])]
+        assert span > 0 and meanwhile and max(meanwhile) - min(meanwhile) >= 3 * (len(window) - 1), (meanwhile, len(window))
         # A control answers each state: player 1's controls carry the states' steps, none twice.
         own = [c.step for c in controls if c.player == 1]
         assert own and len(own) == len(set(own)), own[:50]

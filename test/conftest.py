@@ -28,6 +28,15 @@ def pytest_collection_modifyitems(items):
     items.sort(key=lambda item: item.nodeid.split("::")[0] not in slow_files)
 
 
+@pytest.fixture(autouse=True)
+def _probe_executor(request, monkeypatch):
+    """Realtime tests' probes on the SingleThreadedExecutor (support.graph_nodes.PROBE_EXECUTOR)."""
+    if request.node.get_closest_marker("realtime"):
+        from support import graph_nodes
+
+        monkeypatch.setattr(graph_nodes, "PROBE_EXECUTOR", "single")
+
+
 _counter = itertools.count()
 _PID_OFFSET = zlib.crc32(str(os.getpid()).encode())  # concurrent pytest runs start apart
 # pytest-xdist workers (gw0, gw1, ...) of one run take disjoint domains: worker k of n the

@@ -85,6 +85,13 @@ class NodeProcess(ChildProcess):
         return super().stop(timeout=STOP_WAIT_S, first=sig)
 
 
+# The probe's executor. rclpy's EventsExecutor takes a lockstep game's messages fast enough not
+# to pace it (behind a SingleThreadedExecutor a lockstep game ran 2-3x slower); the realtime tests
+# keep the SingleThreadedExecutor (test/conftest.py), under which their probes ran for long:
+# a realtime test process with an EventsExecutor probe once died of a segmentation fault.
+PROBE_EXECUTOR = "events"
+
+
 class Probe:
     """A node of the test's own: collects status, diagnostics and state messages."""
 
@@ -106,7 +113,12 @@ class Probe:
             LearningDiagnostics, topics.DIAGNOSTICS, self._on_diag, topics.MONITOR_QOS)
         if states:
             self.take_states()
-        self.executor = make_executor(context)
+        if PROBE_EXECUTOR == "events":
+            self.executor = make_executor(context)
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+
+            self.executor = SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
 
     def take_states(self) -> None:

@@ -95,8 +95,12 @@ def test_learning_rate_divides_the_control_rate():
     from nash_cl_ros.core.config.sections import RunSettings
 
     base = {"time_step": 0.001, "duration": 1.0, "initial_state": [1.0, -1.0], "mode": "realtime"}
-    assert RunSettings.from_params(base, 2).learning_every == 1  # default: every tick, as before
-    assert RunSettings.from_params({**base, "learning_rate": 0.0}, 2).learning_every == 1
+    # Default: the exchange at 100 Hz or below, the control rate over a whole number.
+    assert RunSettings.from_params(base, 2).learning_every == 10
+    assert RunSettings.from_params({**base, "learning_rate": 0.0}, 2).exchange_rate == 100.0
+    for rate, every in ((100.0, 1), (50.0, 1), (200.0, 2), (250.0, 3), (500.0, 5), (101.0, 2)):
+        settings = RunSettings.from_params({**base, "control_rate": rate}, 2)
+        assert settings.learning_every == every and settings.exchange_rate == pytest.approx(rate / every), rate
     assert RunSettings.from_params({**base, "learning_rate": 1000.0}, 2).learning_every == 1
     assert RunSettings.from_params({**base, "learning_rate": 100.0}, 2).learning_every == 10
     assert RunSettings.from_params({**base, "control_rate": 500.0, "learning_rate": 50.0}, 2).learning_every == 10

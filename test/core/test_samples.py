@@ -255,3 +255,23 @@ def test_learning_at_100hz_over_1khz_samples_learns_what_every_sample_learns(one
     assert np.all(error <= 1e-3)
     assert np.all(error <= 1.1 * _critic_error(config, critic_every_sample)), error
     assert set(lags) == {9}  # each pass started nine samples behind the newest
+
+
+def test_passes_of_a_few_samples_learn_exactly_what_one_pass_over_all_learns():
+    """A realtime player learns each sample right after answering it, at most two a pass (the new
+    one and one of a backlog): passes of a few samples, the bundle held, are the one pass over all
+    of them step for step, and each reports its lag from the newest sample pending."""
+    config = load_params_file(TWO_PLAYER, {"duration": 0.05, "mode": "realtime"})
+    game = config.game.build()
+    bundle = np.array([PlayerAgent(config, i, game).actor_weights for i in range(game.num_players)])
+    whole, parts = PlayerAgent(config, 0, game), PlayerAgent(config, 0, game)
+    x = np.array(config.run.initial_state, dtype=float)
+    for k in range(7):
+        for agent in (whole, parts):
+            agent.observe(k, x * np.cos(0.1 * k), np.zeros(2), k * config.run.time_step)
+    one_pass = whole.learn(bundle, diagnostics=False)
+    assert (one_pass.samples, one_pass.lag_samples) == (7, 6)
+    passes = [parts.learn(bundle, diagnostics=False, limit=2) for _ in range(4)]
+    assert [(p.samples, p.lag_samples) for p in passes] == [(2, 6), (2, 4), (2, 2), (1, 0)]
+    assert parts.step == whole.step == 7 and not len(parts.samples)
+    np.testing.assert_array_equal(parts.learning.flat, whole.learning.flat)

@@ -114,12 +114,12 @@ def _expect(graph, realtime: bool):
         expected = {"player_1": {"wrong_size": 1, "non_finite": 1, "step_jump": 1},
                     "player_2": {"wrong_size": 1, "non_finite": 1, "step_jump": 1},
                     "plant": {"bad_player": 1, "non_finite": 1},
-                    "coordinator": {"wrong_size": 2, "non_finite": 1, "step_jump": 1}}  # 3 states, 1 weights
+                    "coordinator": {"wrong_size": 1}}  # the short weights (it takes no state in realtime)
         counted = {node: rejected.get(node, {}) for node in expected}
         for node, counts in expected.items():
             assert set(counted[node]) <= set(counts), rejected
             assert all(counted[node][reason] <= counts[reason] for reason in counted[node]), rejected
-        state_takers = ("player_1", "player_2", "coordinator")
+        state_takers = ("player_1", "player_2")
         for reason in ("wrong_size", "non_finite", "step_jump"):  # the short, NaN and far-future states
             assert any(counted[node].get(reason, 0) >= 1 for node in state_takers), rejected
         assert counted["plant"] and counted["coordinator"].get("wrong_size", 0) >= 1, rejected

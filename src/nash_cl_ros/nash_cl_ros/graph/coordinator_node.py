@@ -5,7 +5,8 @@ finished when the last bundle is out and every player's diagnostics of step num_
 arrived (with one player, also the plant's State num_steps: only then does it take the
 state, see topics.coordinator_takes_state). realtime: a timer at run.learning_rate publishes
 the latest weights of each player, when one of them changed (``present``, ``source_steps`` say what each row is); the
-run is finished run.duration seconds of ROS time after the first state, and the coordinator
+run is finished run.duration seconds of ROS time after the first weights a player learned from
+a state (it takes no state itself: one process fewer woken at every sample), and the coordinator
 exits once every present player's final diagnostics (sent on "finished") are in, or
 ``final_timeout`` seconds later with a warning naming the player.
 
@@ -62,6 +63,7 @@ class CoordinatorNode(Node):
         self.latest_step = np.zeros(self.N, dtype=np.uint64)
         self.heard_ns = [None] * self.N
         self.present = [False] * self.N
+        self.joined_step = [None] * self.N  # realtime: the step of each player's first weights
         self.pending: dict = {}  # lockstep: step -> [weights or None] * N, count
         self.next_bundle = 0
         self.checkpoints: dict = {}
@@ -84,8 +86,7 @@ class CoordinatorNode(Node):
                             topics.realtime_reader_qos(self.N) if self.realtime else topics.LOCKSTEP_QOS)
         self.takes_state = topics.coordinator_takes_state(self.realtime, self.N)
         if self.takes_state:
-            subscribe_with_info(self, State, topics.STATE, self._on_state,
-                                topics.realtime_reader_qos() if self.realtime else topics.LOCKSTEP_QOS)
+            subscribe_with_info(self, State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
         self.create_subscription(LearningDiagnostics, topics.DIAGNOSTICS, self._on_diagnostics, topics.MONITOR_QOS)
         self.bundle_msg = ActorWeightsBundle(num_players=self.N, basis_size=self.p)
         self.bundle_msg.header.frame_id = self.frame_id
@@ -140,6 +141,8 @@ class CoordinatorNode(Node):
                 self.state = "running"
                 self._publish_status()
         if msg.step >= self.latest_step[i]:
+            if self.realtime:
+                self._follow_learning(i, msg.step)
             self.latest[i] = np.frombuffer(msg.actor_weights, dtype=float)
             self.latest_step[i] = msg.step
             self.changed = True
@@ -161,6 +164,17 @@ class CoordinatorNode(Node):
             self.step = max(self.step, self.next_bundle)
             self.next_bundle += 1
         self._check_finished()
+
+    def _follow_learning(self, i: int, step: int):
+        """Realtime: weights of player i after ``step`` learning steps (samples). The run's
+        duration is timed from the first weights learned from a state (a step past the one the
+        player joined with: within one exchange period of the plant's first state) once every
+        player is present, and the game's step is the newest the players have learned up to."""
+        if self.joined_step[i] is None:
+            self.joined_step[i] = step
+        elif self.started_ns is None and step > self.joined_step[i] and self.state == "running":
+            self.started_ns = self._now()
+        self.step = max(self.step, step)
 
     def _publish_bundle(self, step: int, weights: array, source_steps):
         msg = self.bundle_msg
@@ -184,27 +198,20 @@ class CoordinatorNode(Node):
             self._finish()
 
     def _on_state(self, msg: State, info=None):
-        if not self.realtime and not self.guard.from_source(topics.STATE, info):
+        # Lockstep with one player only (topics.coordinator_takes_state).
+        if not self.guard.from_source(topics.STATE, info):
             return
         reason = checks.check_vector(msg.x, self.n) or checks.check_stamp(
             msg.header.stamp.sec, msg.header.stamp.nanosec, now_ns(self.clock))
-        if reason is None and self.realtime and checks.check_realtime_step(
-                msg.step, self.last_state_step if self.last_state_step >= 0 else None, self.max_step_jump, self.jump_gates, "state"):
-            reason = checks.STEP_JUMP
-        if reason is None and not self.realtime and checks.check_lockstep_step(msg.step, self.last_state_step + 1):
+        if reason is None and checks.check_lockstep_step(msg.step, self.last_state_step + 1):
             reason = checks.STEP_OUT_OF_WINDOW
         if reason:
             self.guard.reject(reason, "state", f"step {msg.step}, {len(msg.x)} values")
             return
-        if not self.realtime:
-            self.guard.source_took(topics.STATE, info)
-        if msg.step >= self.step:
-            self.step = msg.step
-        if self.started_ns is None:
-            self.started_ns = self._now()
+        self.guard.source_took(topics.STATE, info)
+        self.step = max(self.step, msg.step)
         self.last_state_step = max(self.last_state_step, msg.step)
-        if not self.realtime:
-            self._check_finished()
+        self._check_finished()
 
     def _check_finished(self):
         # The last bundle, every player's final learning state (which then goes out on

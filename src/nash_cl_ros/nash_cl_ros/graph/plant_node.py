@@ -51,7 +51,7 @@ class PlantNode(Node):
         game = self.config.game
         self.num_players = game.num_players
         self.realtime = self.config.run.mode == "realtime"
-        # Who takes `state`, from the game: the players, the coordinator where it does, the
+        # Who takes `state`, from the game: the players, the coordinator where it does (topics.coordinator_takes_state), the
         # recorder if one takes part (--record), and any extra (--extra-subscribers).
         self.subscriber_names = [f"player_{i + 1}" for i in range(self.num_players)]
         if topics.coordinator_takes_state(self.realtime, self.num_players):
@@ -64,7 +64,7 @@ class PlantNode(Node):
         self.expected_subscribers = declare_node_parameter(
             self, "expected_subscribers", len(self.subscriber_names) + extra,
             "Subscriptions of `state` to be matched before step 0 is published (default: the game's players, the "
-            "coordinator in realtime or a one-player game, the recorder with record, plus extra_subscribers).",
+            "coordinator in a one-player lockstep game, the recorder with record, plus extra_subscribers).",
             0, 10000,
         )
         self.peer_timeout, self.peer_report = declare_peer_wait(self)

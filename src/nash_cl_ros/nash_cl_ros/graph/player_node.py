@@ -11,11 +11,11 @@ weights of step k of all the others. k counts samples: with run.sample_period S 
 run.time_step the step of sample k is S Euler steps of run.time_step at x_k with Bundle k held
 (PlayerAgent.observe + learn), and record_every counts samples. realtime: every state is answered at once with the
 control from the latest actor weights (no control timer, nothing republished without a new
-state) and kept in the agent's buffer of samples; a learning timer at run.learning_rate
-(default: the control rate) integrates the laws at run.time_step over every buffered sample
-with the latest bundle held (core.runs.agents.PlayerAgent.learn), publishes the actor weights
-and, at the record rate, the diagnostics with the learning's lag and the latency from a
-state's stamp to its control's publication. Missing inputs are counted (lost_messages), never
+state), then learned over: the laws integrated at run.time_step over it (and one more sample of
+a backlog, if any) with the latest bundle held (core.runs.agents.PlayerAgent.learn); at the
+record rate the diagnostics go out with the learning's lag and the latency from a state's stamp
+to its control's publication. A timer at run.learning_rate (default at most 100 Hz,
+RunSettings.learning_every) exchanges the actor weights, after catching up a backlog. Missing inputs are counted (lost_messages), never
 fatal. A player
 started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
 game is already running, resumes from it (a restarted player rejoining).
@@ -48,6 +48,11 @@ from .messages import divergence_msg, doubles, now_ns, fill_diagnostics, stamp, 
 from .process import run_node
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, \
     warn_unused_overrides
+
+
+# Samples a state's own learning pass takes at most: the new one and one of a backlog, which so
+# shrinks by one a state while the answer to the next state waits for no more than two.
+INLINE_SAMPLES = 2
 
 
 class PlayerNode(Node):
@@ -130,8 +135,7 @@ class PlayerNode(Node):
             self.checkpoint_topic = self.resolve_topic_name(topics.checkpoint_topic(index))
             self.join_deadline = None  # set when the coordinator's checkpoint topic is discovered
             self._join_timer = self.create_timer(0.05, self._try_join)
-            learning_rate = run.learning_rate or run.rate
-            self.create_timer(1.0 / learning_rate, self._on_learning_tick)
+            self.create_timer(1.0 / run.exchange_rate, self._on_learning_tick)
         else:
             # Lockstep loses nothing: each stream is its writer's unbroken sequence (InputGuard.from_source).
             subscribe_with_info(self, State, topics.STATE, self._on_state, topics.LOCKSTEP_QOS)
@@ -373,8 +377,10 @@ class PlayerNode(Node):
         self.lost_messages += 1
 
     def _answer(self, msg: State, x, stamp_ns: int):
-        """A new state: its control from the latest actor weights, published at once, and the
-        sample kept for the next learning pass. The sample's learning step is its time over
+        """A new state: its control from the latest actor weights, published at once, then the
+        sample learned over (with its predecessors still pending, up to INLINE_SAMPLES), so the
+        learning's work is spread over the states instead of bunched on a timer (a bunch would
+        hold up the next state's answer). The sample's learning step is its time over
         run.sample_period (a plant's states: its step; a robot's: the periods since its sample
         before, taken at its state, so the laws sub-step between samples at run.time_step,
         run.sample_period / run.time_step steps a period)."""
@@ -389,31 +395,41 @@ class PlayerNode(Node):
             if latency > self.late_ns:
                 self.late_steps += 1
             self.controls_sent += 1
+        if self.latest_bundle is not None:
+            self._learn(INLINE_SAMPLES)
 
-    def _on_learning_tick(self):
-        # Created with the node, not in a callback (entities made inside a callback change the
-        # executor's wait set under it); idle until joined and a bundle is held.
-        if not self.joined or self.count_pending or self.latest_bundle is None or self.finisher.done:
-            return
-        if not len(self.agent.samples):
-            self._warn_if_silent()
-            return
+    def _learn(self, limit=None) -> bool:
+        """Integrate the laws over the pending samples (at most ``limit``), the latest bundle
+        held; the diagnostics out when the record step is reached. False once diverged."""
         publish = self.agent.step + 1 >= self.next_record  # this pass may reach the record step
         try:
-            learning_pass = self.agent.learn(self.latest_bundle[1], diagnostics=publish)
+            learning_pass = self.agent.learn(self.latest_bundle[1], diagnostics=publish, limit=limit)
         except DivergedError as exc:
             self._diverged(exc.divergence)
+            return False
+        if learning_pass.substeps:
+            self.learning_lag = learning_pass.lag_s
+            warning = learning_pass.warning
+            if warning:
+                self.get_logger().warning(warning, throttle_duration_sec=5.0)
+            if learning_pass.diagnostics is not None and self.agent.step >= self.next_record:
+                self.next_record = (self.agent.step // self.record_every + 1) * self.record_every
+                self._publish_diagnostics(learning_pass.diagnostics)
+        return True
+
+    def _on_learning_tick(self):
+        # The exchange at run.learning_rate: the actor weights out if they moved, after
+        # catching up a backlog the states' own passes left (a burst of states, the wait for
+        # the first bundle). Created with the node, not in a callback (entities made inside a
+        # callback change the executor's wait set under it); idle until joined and a bundle is held.
+        if not self.joined or self.count_pending or self.latest_bundle is None or self.finisher.done:
             return
-        if not learning_pass.substeps:
+        if len(self.agent.samples) and not self._learn():
             return
-        self.learning_lag = learning_pass.lag_s
-        warning = learning_pass.warning
-        if warning:
-            self.get_logger().warning(warning, throttle_duration_sec=5.0)
-        self._publish_weights()
-        if learning_pass.diagnostics is not None and self.agent.step >= self.next_record:
-            self.next_record = (self.agent.step // self.record_every + 1) * self.record_every
-            self._publish_diagnostics(learning_pass.diagnostics)
+        if self.agent.step != self.weights_msg.step:
+            self._publish_weights()
+        elif self.latest_state is not None:
+            self._warn_if_silent()
 
     def _warn_if_silent(self):
         if self.latest_state is None:

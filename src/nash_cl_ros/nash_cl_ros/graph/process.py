@@ -28,6 +28,7 @@ bridge's zero command) and, hosted alone, ``make_executor()``.
 """
 from __future__ import annotations
 
+import gc
 import os
 import sys
 import time
@@ -170,6 +171,12 @@ def spin(nodes, stop: StopRequest = STOP, executor=None) -> int:
         present = [f for f in finishers if f is not None]
         return bool(present) and all(f.done for f in present)
 
+    # What exists once the nodes are built lives as long as the process: out of the
+    # collector's sight, a full collection walks only what the run allocates since (shorter
+    # pauses in a realtime loop; bench realtime measured 2-5 % of the samples late at 500 Hz in
+    # one process without it, 2.1-2.3 % with it).
+    gc.collect()
+    gc.freeze()
     try:
         # A spin_once loop, not spin_until_future_complete: the EventsExecutor of Jazzy does
         # not wake for an rclpy Future and spins hot.

@@ -35,7 +35,7 @@ _REALTIME_RELIABILITY = (ReliabilityPolicy.BEST_EFFORT if os.environ.get("NASH_C
                          else ReliabilityPolicy.RELIABLE)
 REALTIME_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=1,
+    depth=int(os.environ.get("NASH_CL_RT_DEPTH", "1")),
     reliability=_REALTIME_RELIABILITY,
     durability=DurabilityPolicy.TRANSIENT_LOCAL if _REALTIME_RELIABILITY == ReliabilityPolicy.RELIABLE
     else DurabilityPolicy.VOLATILE,
@@ -101,12 +101,13 @@ def realtime_reader_qos(writers: int = 1) -> QoSProfile:
 
 
 def coordinator_takes_state(realtime: bool, num_players: int) -> bool:
-    """Whether the coordinator subscribes to ``state``: in realtime (its run duration is timed
-    from the first state) and in a one-player lockstep game (staleness against the plant).
-    In lockstep with two or more players the players' own steps say who holds the game up,
-    and a state the coordinator does not take is one delivery a step fewer (about 10 % of a
-    2-player lockstep step here)."""
-    return realtime or num_players == 1
+    """Whether the coordinator subscribes to ``state``: only in a one-player lockstep game
+    (staleness against the plant). In lockstep with two or more players the players' own
+    steps say who holds the game up; in realtime the players' weights say when the learning
+    began (the run's duration is timed from it) and how far it is. A state the coordinator
+    does not take is one delivery a step fewer (about 10 % of a 2-player lockstep step here,
+    and in realtime one process fewer woken at every sample)."""
+    return not realtime and num_players == 1
 
 
 def checkpoint_topic(player: int) -> str:

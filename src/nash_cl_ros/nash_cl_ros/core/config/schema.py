@@ -149,8 +149,9 @@ RUN = Section("run", (
     Key("record_every", "integer", "diagnostics every this many steps, and at the last", 1, 1, INT_LIMIT),
     Key("control_rate", "number", "realtime: the timer rate in Hz, a sample per tick; with sample_period set it must "
         "be 1 / sample_period (or 0)", 0.0, 0.0, shown="0 (= 1 / `sample_period`)"),
-    Key("learning_rate", "number", "realtime: Hz of the learning update and the actor-weights exchange; "
-        "control_rate / learning_rate must be a whole number ≥ 1", 0.0, 0.0, shown="0 (= `control_rate`)"),
+    Key("learning_rate", "number", "realtime: Hz of the actor-weights exchange (the learning takes every sample at "
+        "time_step at any rate); control_rate / learning_rate must be a whole number ≥ 1", 0.0, 0.0,
+        shown="0 (= `control_rate` / k, the smallest whole k that gives 100 Hz or less)"),
     Key("measurement_noise", "number", "standard deviation of the noise the plant adds to every state it "
         "publishes (and simulate to what its players see)", 0.0, 0.0),
     Key("noise_seed", "integer", "seed of the measurement noise", 0, 0, INT_LIMIT),

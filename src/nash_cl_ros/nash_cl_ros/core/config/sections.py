@@ -7,6 +7,7 @@ that the nodes build from their declared ROS parameters.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Optional
@@ -21,6 +22,13 @@ from ..learning.learner import LearnerGains
 from ..games.models import make_model
 from .schema import EXCITATION, EXTRAPOLATION, GAME, GAME_PLAYER, IDENTIFIER, LEARNER, PROBING, RUN
 from .values import MAX_STEPS, read_numbers, read_section
+
+# Realtime, run.learning_rate unset: the actor weights are exchanged at most this often. Each
+# exchange is a timer, a publish and a delivery per player and a bundle to each of them (about
+# ten message events), while a player's learning takes every sample at run.time_step whatever
+# the exchange rate (core.runs.samples); at 1 kHz, exchanging every tick doubled the graph's
+# message events per tick.
+DEFAULT_EXCHANGE_HZ = 100.0
 
 
 def _required(values: dict, key: str, prefix: str, why: str):
@@ -192,7 +200,7 @@ class RunSettings:
     initial_state: tuple = ()
     record_every: int = RUN.default("record_every")
     control_rate: Optional[float] = None  # realtime mode, Hz; None (0 in a file) means 1 / sample_period (1 / time_step)
-    learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None (0): the control rate
+    learning_rate: Optional[float] = None  # realtime mode, Hz, a divisor of the control rate; None (0): see learning_every
     measurement_noise: float = RUN.default("measurement_noise")  # standard deviation added to the published state
     noise_seed: int = RUN.default("noise_seed")
     state_bound: float = RUN.default("state_bound")  # 0: from the game (core.runs.divergence)
@@ -239,8 +247,17 @@ class RunSettings:
 
     @property
     def learning_every(self) -> int:
-        """Realtime: control ticks per learning update and weights exchange (1: every tick)."""
-        return 1 if self.learning_rate is None else int(round(self.rate / self.learning_rate))
+        """Realtime: control ticks per exchange of the actor weights (1: every tick). Unset: the
+        fewest that bring the exchange to DEFAULT_EXCHANGE_HZ or below."""
+        if self.learning_rate is None:
+            return max(1, math.ceil(self.rate / DEFAULT_EXCHANGE_HZ - 1e-9))
+        return int(round(self.rate / self.learning_rate))
+
+    @property
+    def exchange_rate(self) -> float:
+        """Realtime: Hz of the actor-weights exchange (run.learning_rate, default the control rate
+        over ``learning_every``)."""
+        return self.rate / self.learning_every
 
     @property
     def num_steps(self) -> int:

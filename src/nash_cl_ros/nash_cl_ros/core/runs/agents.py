@@ -197,7 +197,7 @@ class PlayerAgent:
             u = u + self._excitation.value(time, self.identifier.probing(time))
         return u
 
-    def learn(self, all_actor, diagnostics: bool = True) -> LearningPass:
+    def learn(self, all_actor, diagnostics: bool = True, limit: int | None = None) -> LearningPass:
         """Integrate eqs. CriticUpdate and ActorUpdate over every sample observed since the last
         pass, oldest first, at run.time_step: ``substeps`` Euler steps per sample at its state,
         with the bundle ``all_actor`` of the others' actor weights held (this player's own row
@@ -208,13 +208,15 @@ class PlayerAgent:
         A sample whose period the learning has passed (its step below ``self.step``) adds no
         step; after a lost sample the next one is learned over the missing periods too, so the
         learning's clock stays the samples' (``self.step`` = the next sample's step).
+        ``limit``: at most that many samples, oldest first (the rest stays for the next pass).
         Returns the LearningPass: the samples and steps taken, how far the pass started behind
         the newest sample, and (``diagnostics``) the PlayerDiagnostics of its last step.
         Raises DivergedError as ``update`` does.
         """
-        pending = self.samples.take()
+        newest = self.samples.newest_step()
+        pending = self.samples.take(limit)
         h, S = self.time_step, self.substeps
-        lag = max(pending[-1].step - self.step, 0) if pending else 0
+        lag = max(newest - self.step, 0) if pending else 0
         evaluation = None
         taken = steps = 0
         for sample in pending:

@@ -89,7 +89,7 @@ class RunBounds:
         return cls(state, weights, gamma, theta, tuple(i + 1 for i in players))
 
     def check_state(self, time: float, state) -> Divergence | None:
-        value = float(np.max(np.abs(state)))
+        value = float(abs(state).max())
         if not (value <= self.state and math.isfinite(value)):  # NaN fails too
             return Divergence(time, "the state |x|_inf", _finite_or_inf(value), self.state)
         return None
@@ -97,6 +97,13 @@ class RunBounds:
     def check_learning(self, time: float, critic, gamma, actor, theta=None) -> Divergence | None:
         """``critic``, ``actor`` (P, p), ``gamma`` (P, p, p) of the local players; ``theta``:
         their theta_hat (any shape), or None."""
+        # Every step of a run calls this, and nearly always everything is inside: one cheap
+        # test of all of it first (ndarray methods; a NaN fails the comparison), the search
+        # for what left its bounds only then.
+        if abs(critic).max() <= self.weights and abs(actor).max() <= self.weights and \
+                (abs(gamma).reshape(gamma.shape[0], -1).max(axis=1) <= self.gamma).all() and \
+                (theta is None or not np.size(theta) or np.abs(theta).max() <= self.theta):
+            return None
         for name, values in (("critic weights", critic), ("actor weights", actor)):
             rows = np.max(np.abs(values), axis=1)
             bad = np.flatnonzero(~(rows <= self.weights))

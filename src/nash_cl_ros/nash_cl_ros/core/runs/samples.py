@@ -6,7 +6,9 @@ step run.time_step, so each sample stands for ``substeps`` Euler steps of them, 
 held over its period (eqs. CriticUpdate, ActorUpdate evaluated at x_k). A player that learns
 less often than it samples (run.learning_rate, or a learning pass late behind wall time)
 keeps every sample here until its next pass: nothing is dropped, and the pass integrates
-them in order, so it learns from the same data with the same step at any rate.
+them in order, so it learns from the same data with the same step at any rate. (A realtime
+player learns each sample right after answering it and exchanges its weights at
+run.learning_rate; a pass that could not keep up leaves a backlog here, which it catches up.)
 """
 from __future__ import annotations
 
@@ -39,11 +41,18 @@ class SampleBuffer:
     def append(self, sample: Sample) -> None:
         self._pending.append(sample)
 
-    def take(self) -> list:
-        """Every pending sample, oldest first; the buffer is empty after."""
-        taken = list(self._pending)
-        self._pending.clear()
-        return taken
+    def take(self, limit: int | None = None) -> list:
+        """The pending samples, oldest first, at most ``limit`` of them (default every one);
+        the rest stays for the next pass."""
+        if limit is None or limit >= len(self._pending):
+            taken = list(self._pending)
+            self._pending.clear()
+            return taken
+        return [self._pending.popleft() for _ in range(limit)]
+
+    def newest_step(self) -> int | None:
+        """The newest pending sample's number, or None."""
+        return self._pending[-1].step if self._pending else None
 
     def clear(self) -> None:
         self._pending.clear()

@@ -35,7 +35,7 @@ _REALTIME_RELIABILITY = (ReliabilityPolicy.BEST_EFFORT if os.environ.get("NASH_C
                          else ReliabilityPolicy.RELIABLE)
 REALTIME_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
-    depth=int(os.environ.get("NASH_CL_RT_DEPTH", "1")),
+    depth=1,
     reliability=_REALTIME_RELIABILITY,
     durability=DurabilityPolicy.TRANSIENT_LOCAL if _REALTIME_RELIABILITY == ReliabilityPolicy.RELIABLE
     else DurabilityPolicy.VOLATILE,

@@ -24,7 +24,9 @@ KEPT = 10 + 1  # samples of one realtime topic a frozen reader can still take: i
 # take: the critic overflowed and player 1 rightly ended as diverged). What is counted here does
 # not depend on x, so the game starts at its equilibrium x = 0 and stays there (u(0) = 0); the
 # players learn at their extrapolation points, and the bounds are out of the way.
-REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20",
+# The weights exchanged every tick (run.learning_rate = the control rate; the default, 100 Hz,
+# would make the 800 bundles the freeze waits for take four times as long).
+REALTIME = ["run.mode:=realtime", f"run.control_rate:={RATE}", f"run.learning_rate:={RATE}", "run.duration:=600.0", "run.record_every:=20",
             "run.initial_state:=[0.0, 0.0]", "run.state_bound:=1e300", "run.weight_bound:=1e300"]
 INITIAL = np.array([3.0, 3.0, 3.0])  # critic_initial and actor_initial of the params file
 

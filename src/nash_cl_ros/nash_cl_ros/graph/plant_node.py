@@ -51,8 +51,9 @@ class PlantNode(Node):
         game = self.config.game
         self.num_players = game.num_players
         self.realtime = self.config.run.mode == "realtime"
-        # Who takes `state`, from the game: the players, the coordinator where it does (topics.coordinator_takes_state), the
-        # recorder if one takes part (--record), and any extra (--extra-subscribers).
+        # Who takes `state`, from the game: the players, the coordinator where it does
+        # (topics.coordinator_takes_state), the recorder if one takes part (--record), and any
+        # extra (--extra-subscribers).
         self.subscriber_names = [f"player_{i + 1}" for i in range(self.num_players)]
         if topics.coordinator_takes_state(self.realtime, self.num_players):
             self.subscriber_names.append("coordinator")

@@ -9,16 +9,18 @@ Bundle k it runs one Euler step of the update laws and publishes its ActorWeight
 LearningDiagnostics every run.record_every steps and at the last), so every player uses the
 weights of step k of all the others. k counts samples: with run.sample_period S x
 run.time_step the step of sample k is S Euler steps of run.time_step at x_k with Bundle k held
-(PlayerAgent.observe + learn), and record_every counts samples. realtime: every state is answered at once with the
-control from the latest actor weights (no control timer, nothing republished without a new
-state), then learned over: the laws integrated at run.time_step over it (and one more sample of
-a backlog, if any) with the latest bundle held (core.runs.agents.PlayerAgent.learn); at the
-record rate the diagnostics go out with the learning's lag and the latency from a state's stamp
-to its control's publication. A timer at run.learning_rate (default at most 100 Hz,
-RunSettings.learning_every) exchanges the actor weights, after catching up a backlog. Missing inputs are counted (lost_messages), never
-fatal. A player
-started in realtime mode first looks for its checkpoint on ``checkpoints/player_<i>`` and, if the
-game is already running, resumes from it (a restarted player rejoining).
+(PlayerAgent.observe + learn), and record_every counts samples.
+
+realtime: every state is answered at once with the control from the latest actor weights (no
+control timer, nothing republished without a new state), then learned over: the laws
+integrated at run.time_step over it (and one more sample of a backlog, if any) with the latest
+bundle held (core.runs.agents.PlayerAgent.learn); at the record rate the diagnostics go out
+with the learning's lag and the latency from a state's stamp to its control's publication. A
+timer at run.learning_rate (default at most 100 Hz, RunSettings.learning_every) exchanges the
+actor weights, after catching up a backlog. Missing inputs are counted (lost_messages), never
+fatal. A player started in realtime mode first looks for its checkpoint on
+``checkpoints/player_<i>`` and, if the game is already running, resumes from it (a restarted
+player rejoining).
 
 Gains learner.eta_c1|eta_c2|eta_a1|eta_a2|beta|nu|gamma_max may be changed at runtime
 (set_parameters): the whole new gain set is validated, then applied, or refused.

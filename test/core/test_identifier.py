@@ -316,3 +316,28 @@ def test_sliding_windows_and_accumulated_pairs_average_sensor_noise(tmp_path):
     players = json.loads(out.read_text())["players"]
     assert max(p["theta_error"] for p in players) <= 1e-2
     assert max(p["critic_error"] for p in players) <= 3e-3
+
+
+def test_sliding_windows_keep_running_sums_equal_to_each_window_summed_afresh():
+    """A pair every step from the last W steps (window_stride 1): the identifier keeps the window's
+    sums running (a step adds the new row and takes off the one leaving, re-summed each time the
+    ring comes round). The stack it builds is the one of each window summed afresh, over several
+    rounds of the ring."""
+    W, h, steps = 7, 1e-3, 40
+    identifier = Identifier(IdentifierSettings(enabled=True, stack="accumulate", window=W, window_stride=1), 4, h, 0)
+    rng = np.random.default_rng(5)
+    states = rng.normal(size=(steps + 1, 2))
+    regressors = rng.normal(size=(steps, 2, 4))
+    inputs = rng.normal(size=(steps, 2))
+    information, target = np.zeros((4, 4)), np.zeros(4)
+    for k in range(steps):
+        identifier.observe(states[k], regressors[k], inputs[k], states[k + 1])
+        if k >= W - 1:  # the window of steps k - W + 1 .. k
+            window = slice(k - W + 1, k + 1)
+            regressor = h * regressors[window].sum(axis=0)
+            change = states[k + 1] - states[k - W + 1] - h * inputs[window].sum(axis=0)
+            information += regressor.T @ regressor
+            target += regressor.T @ change
+    assert identifier.status().stack_count == steps - W + 1
+    np.testing.assert_allclose(identifier._information, information, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(identifier._information_target, target, rtol=1e-12, atol=1e-18)

@@ -118,6 +118,7 @@ class Identifier:
         elif settings.input_gains_initial:
             raise ConfigError(f"{prefix}.input_gains_initial", "is used only with identify_inputs: true")
         q = self.num_params = theta.size
+        self._identity = np.eye(q)  # read only (the law's step matrix is formed from it at every pair)
         self.estimate = theta.copy()  # [theta_hat; theta_g_hat] with identify_inputs, else theta_hat
         # The check of given gains: the joint pairs' least-squares sums.
         self._checking = (not self.identify_inputs and input_basis is not None and input_basis.given is not None)
@@ -148,8 +149,9 @@ class Identifier:
         self._stride = settings.window_stride if 0 < settings.window_stride < settings.window else 0
         # sliding windows: x_l, Y_l, (g u)_l of the last W steps, oldest first, in arrays (W, ...)
         # that np.sum reduces in the same order as it would a list of them
-        self._sliding = None
-        self._sliding_count = 0
+        self._sliding = None  # the last window's steps: a ring of (states, regressors, inputs) rows
+        self._sliding_sums = None  # [sum of the regressors, sum of the inputs] over the ring
+        self._sliding_count = self._sliding_head = 0
         self._since_pair = 0
         if settings.pair_form == "derivative":
             from scipy.signal import savgol_coeffs
@@ -238,28 +240,38 @@ class Identifier:
         return self._pair(h * self._sum_regressor, np.asarray(next_state, dtype=float) - self._window_start, h * self._sum_input)
 
     def _observe_sliding(self, state, regressor, input_term, next_state) -> bool:
+        # The last W steps in a ring, with the running sums of their regressors and inputs: a
+        # step adds the new row and takes off the one leaving (not W rows summed afresh each
+        # step), and each time the ring comes round the sums are formed afresh from its rows,
+        # so rounding cannot build up over a long run.
         W = self.settings.window
         sample = (np.asarray(state, dtype=float), np.asarray(regressor, dtype=float), np.asarray(input_term, dtype=float))
         if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
             self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
-            self._sliding_count = 0
-        if self._sliding_count == W:  # the oldest step leaves: the others move up one row
-            for buffer, value in zip(self._sliding, sample):
-                buffer[:-1] = buffer[1:]
-                buffer[-1] = value
+            self._sliding_sums = [np.zeros_like(sample[1]), np.zeros_like(sample[2])]
+            self._sliding_count = self._sliding_head = 0
+        states, regressors, inputs = self._sliding
+        sums = self._sliding_sums
+        slot = self._sliding_head
+        if self._sliding_count == W:  # the oldest step, in this slot, leaves
+            sums[0] -= regressors[slot]
+            sums[1] -= inputs[slot]
         else:
-            for buffer, value in zip(self._sliding, sample):
-                buffer[self._sliding_count] = value
             self._sliding_count += 1
+        states[slot], regressors[slot], inputs[slot] = sample
+        self._sliding_head = (slot + 1) % W
+        if self._sliding_head == 0:
+            sums[0], sums[1] = regressors.sum(axis=0), inputs.sum(axis=0)
+        else:
+            sums[0] += sample[1]
+            sums[1] += sample[2]
         self._since_pair += 1
         if self._sliding_count < W or self._since_pair < self._stride:
             return False
         self._since_pair = 0
         h = self.time_step
-        states, regressors, inputs = self._sliding
-        sum_regressor = np.sum(regressors, axis=0)
-        sum_input = np.sum(inputs, axis=0)
-        return self._pair(h * sum_regressor, np.asarray(next_state, dtype=float) - states[0], h * sum_input)
+        oldest = states[self._sliding_head]  # the window's first state: the slot written next
+        return self._pair(h * sums[0], np.asarray(next_state, dtype=float) - oldest, h * sums[1])
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
@@ -385,7 +397,7 @@ class Identifier:
                 self._set_step()
                 self._update_excitation()
                 return
-            gamma = np.linalg.inv(total + AUTO_REGULARISATION * top * np.eye(self.num_params))
+            gamma = np.linalg.inv(total + AUTO_REGULARISATION * top * self._identity)
             gain = self.settings.step_fraction / self.time_step
         self._law_matrix = gain * (gamma @ total)
         self._law_vector = gain * (gamma @ total_target)
@@ -393,7 +405,7 @@ class Identifier:
         self._update_excitation()
 
     def _set_step(self) -> None:
-        self._step_matrix = np.eye(self.num_params) - self.time_step * self._law_matrix
+        self._step_matrix = self._identity - self.time_step * self._law_matrix
         self._step_vector = self.time_step * self._law_vector
 
     def _weighted_lambda_max(self, information) -> float:

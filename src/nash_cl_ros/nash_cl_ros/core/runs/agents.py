@@ -73,6 +73,8 @@ class PlayerAgent:
             self._excitation = ExcitationSignal(settings, player, self.game.input_dims[player])
         self._regressor = (None, None)  # (state bytes, Y(x))
         self._last_sample = None  # (step, x_k, Y(x_k), point terms at x_k): data of the identifier
+        ends = np.cumsum(self.game.input_dims)
+        self._input_slices = list(zip(ends - self.game.input_dims, ends))  # each player's part of the applied inputs
         self.bounds = RunBounds.of(config, [player])
         self.settle = SettleMeter(1, config.run.duration)
         self.time_step = config.run.time_step
@@ -103,7 +105,7 @@ class PlayerAgent:
         last = self._last_sample
         applied = np.asarray(applied_controls, dtype=float)
         if last is not None and last[0] == step - 1 and applied.size == sum(self.game.input_dims):
-            padded = self.game.pad_controls(np.split(applied, np.cumsum(self.game.input_dims)[:-1]))
+            padded = self.game.pad_controls([applied[a:b] for a, b in self._input_slices])
             nominal = None if self.substeps == 1 else self.period  # None: the identifier's own step h
             duration = nominal
             if time is not None and last[4] is not None:

@@ -20,6 +20,7 @@ from .plan import SERVICE_NODES, Plan
 from .progress import compact_progress, progress_line
 
 FINISH_GRACE_S = 10.0  # wall seconds a node may take to exit by itself after "finished"
+FINAL_STATE_WAIT_S = 3.0  # wall seconds to wait after "finished" for a first state from a robot bridge still running
 
 
 class Monitor:
@@ -258,6 +259,13 @@ def start_and_watch(plan: Plan, marks: dict) -> Watched:
                 break
         if monitor.finished_wall is not None and any(f is None for f in monitor.final):
             monitor.spin_for(0.1)  # what is still on its way (the last checkpoints)
+        # A robot bridge waits for no reader, so on a loaded machine this watch can be matched
+        # to it only after a short run has finished: the newest state it still sends is then
+        # the run's last state (not "no result").
+        deadline = time.perf_counter() + FINAL_STATE_WAIT_S
+        while monitor.finished_wall is not None and monitor.state is None and time.perf_counter() < deadline \
+                and any(child.poll() is None for child in children if child.name in SERVICE_NODES):
+            monitor.spin_for(0.05)
     finally:
         terminal.done()  # a failure or Ctrl-C mid-run: end the line before the messages
         # Graph nodes first (they have finished or are told to), the recorder last.

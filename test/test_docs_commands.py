@@ -234,7 +234,15 @@ def _run(argv: list, scratch: Path, serial: int) -> tuple[int, str]:
     raise AssertionError(f"{shlex.join(argv)}: not a project command; mark the block skip with a reason")
 
 
-@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] * starts_dds(b) + [pytest.mark.slow] * (b.name in SLOW_BLOCKS))
+def runs_realtime(block: Block) -> bool:
+    """A block that runs a realtime graph: its run keeps wall-clock deadlines, so it goes with the
+    realtime tests, which have the machine to themselves (scripts/test.sh)."""
+    return block.mode != "parse" and any(
+        a == "--mode" and b == "realtime" for command in block.commands for a, b in zip(command, command[1:]))
+
+
+@pytest.mark.parametrize("block", [pytest.param(b, id=b.name, marks=[pytest.mark.graph] * starts_dds(b) + [pytest.mark.slow] * (b.name in SLOW_BLOCKS)
+                                                + [pytest.mark.realtime] * runs_realtime(b))
                                    for b in BLOCKS])
 def test_documented_commands_run(block, scratch, monkeypatch, request):
     if block.mode == "skip":

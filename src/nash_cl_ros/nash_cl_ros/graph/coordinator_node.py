@@ -77,7 +77,7 @@ class CoordinatorNode(Node):
         self.clock = self.get_clock()
 
         self.bundle_pub = self.create_publisher(ActorWeightsBundle, topics.BUNDLE, topics.hot_qos(self.realtime))
-        self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_QOS)
+        self.status_pub = self.create_publisher(GameStatus, topics.STATUS, topics.MONITOR_WRITER_QOS)
         self.checkpoint_pubs = [
             self.create_publisher(LearningDiagnostics, topics.checkpoint_topic(i + 1), topics.CHECKPOINT_QOS)
             for i in range(self.N)

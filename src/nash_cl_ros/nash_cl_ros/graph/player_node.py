@@ -101,7 +101,7 @@ class PlayerNode(Node):
 
         self.control_pub = self.create_publisher(Control, topics.CONTROL, topics.hot_qos(self.realtime))
         self.weights_pub = self.create_publisher(ActorWeights, topics.ACTOR_WEIGHTS, topics.hot_qos(self.realtime))
-        self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_QOS)
+        self.diag_pub = self.create_publisher(LearningDiagnostics, topics.DIAGNOSTICS, topics.MONITOR_WRITER_QOS)
         subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         # Reusable messages: the hot path fills fields instead of building objects.
         self.control_msg = Control(player=index)

@@ -40,12 +40,23 @@ REALTIME_QOS = QoSProfile(
     durability=DurabilityPolicy.TRANSIENT_LOCAL if _REALTIME_RELIABILITY == ReliabilityPolicy.RELIABLE
     else DurabilityPolicy.VOLATILE,
 )
-# Monitoring traffic: reliable, volatile.
+# Monitoring traffic (diagnostics, status): reliable. The graph's own readers are volatile,
+# they want what comes after they join ...
 MONITOR_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST,
     depth=1000,
     reliability=ReliabilityPolicy.RELIABLE,
     durability=DurabilityPolicy.VOLATILE,
+)
+# ... and the writers keep their history (transient local), so that a recorder is handed what
+# was sent before it was matched: a player's first diagnostics can go out before its
+# participant has discovered the recorder's reader (the plant waits for the recorder's state
+# reader only), and a volatile writer loses them. A volatile reader gets no history from it.
+MONITOR_WRITER_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST,
+    depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE,
+    durability=DurabilityPolicy.TRANSIENT_LOCAL,
 )
 # The coordinator's latched last learning state of one player, for a restarted player: one
 # topic per player and depth 1, so a late joiner is handed exactly the newest (a shared
@@ -77,8 +88,8 @@ GRAPH_TOPICS = {
     CONTROL: (Control, LOCKSTEP_QOS),
     ACTOR_WEIGHTS: (ActorWeights, LOCKSTEP_QOS),
     BUNDLE: (ActorWeightsBundle, LOCKSTEP_QOS),
-    DIAGNOSTICS: (LearningDiagnostics, MONITOR_QOS),
-    STATUS: (GameStatus, MONITOR_QOS),
+    DIAGNOSTICS: (LearningDiagnostics, MONITOR_WRITER_QOS),
+    STATUS: (GameStatus, MONITOR_WRITER_QOS),
     CLOCK: (Clock, CLOCK_QOS),
 }
 

@@ -60,9 +60,10 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        window: 50                # steps per integral pair
-        window_stride: 1          # a pair every step (sliding windows) ...
+        window: 50                # learning steps (50 ms) per integral pair, at any sample rate ...
+        window_stride: 1          # ... one ending at every sample (sliding windows) ...
         stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
+        quadrature: trapezoid     # the arm moves in continuous time between its samples
         excitation:
           mode: "on"              # both motors probe for the first second (a sum of sinusoids of 0.2 N m):
           amplitude: 0.2          # it speeds up the critic's learning
@@ -89,9 +90,10 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        window: 50                # steps per integral pair
-        window_stride: 1          # a pair every step (sliding windows) ...
+        window: 50                # learning steps (50 ms) per integral pair, at any sample rate ...
+        window_stride: 1          # ... one ending at every sample (sliding windows) ...
         stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
+        quadrature: trapezoid     # the arm moves in continuous time between its samples
         excitation:
           mode: "on"              # both motors probe for the first second (a sum of sinusoids of 0.2 N m):
           amplitude: 0.2          # it speeds up the critic's learning
@@ -121,3 +123,4 @@
     command_rate: 0.0                        # once per complete set of controls (every player on one state)
     control_timeout: 0.5
     command_limit: 5.0                       # = the motors' ctrlrange: applied_controls are what the robot applies
+    applied_fields: ["effort[shoulder]", "effort[elbow]"]   # applied_controls: the efforts the robot applied

@@ -52,8 +52,8 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        window: 50                # steps per integral pair
-        window_stride: 1          # a pair every step (sliding windows) ...
+        window: 50                # learning steps (50 ms) per integral pair, at any sample rate ...
+        window_stride: 1          # ... one ending at every sample (sliding windows) ...
         stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
         quadrature: trapezoid
         identify_inputs: true     # A and B_1, B_2 from the data, g_hat(0) = 0
@@ -83,8 +83,8 @@
       identifier:
         enabled: true
         theta_initial: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-        window: 50                # steps per integral pair
-        window_stride: 1          # a pair every step (sliding windows) ...
+        window: 50                # learning steps (50 ms) per integral pair, at any sample rate ...
+        window_stride: 1          # ... one ending at every sample (sliding windows) ...
         stack: accumulate         # ... all of them in the least-squares sums: sensor noise averages out
         quadrature: trapezoid
         identify_inputs: true     # A and B_1, B_2 from the data, g_hat(0) = 0
@@ -117,3 +117,4 @@
     command_rate: 0.0                        # once per complete set of controls (every player on one state)
     control_timeout: 0.5
     command_limit: 5.0                       # = the motors' ctrlrange: applied_controls are what the robot applies
+    applied_fields: ["effort[shoulder]", "effort[elbow]"]   # applied_controls: the efforts the robot applied

@@ -341,3 +341,28 @@ def test_sliding_windows_keep_running_sums_equal_to_each_window_summed_afresh():
     assert identifier.status().stack_count == steps - W + 1
     np.testing.assert_allclose(identifier._information, information, rtol=1e-12, atol=1e-18)
     np.testing.assert_allclose(identifier._information_target, target, rtol=1e-12, atol=1e-18)
+
+
+def test_the_window_counts_learning_steps_so_pairs_span_the_same_time_at_any_sample_rate():
+    """window and window_stride count run.time_step steps: with samples S steps long
+    (sample_steps S) a pair spans window / S samples (the nearest whole number, at least one),
+    so 50 steps are 10 samples of 5 steps. The stack equals that of an identifier stepping at
+    the sample period with a 10-sample window (to rounding: each sample's regressor is weighted
+    by its S steps), and the same data at 1 ms, sampled every step, gives 50-sample pairs."""
+    from nash_cl_ros.core.learning.identifier import samples_of
+
+    assert [samples_of(50, s) for s in (1, 2, 5, 20, 50, 100)] == [50, 25, 10, 3, 1, 1]
+    h, S, steps = 1e-3, 5, 60
+    rng = np.random.default_rng(3)
+    states, regressors, inputs = rng.normal(size=(steps + 1, 2)), rng.normal(size=(steps, 2, 4)), rng.normal(size=(steps, 2))
+    settings = IdentifierSettings(enabled=True, stack="accumulate", window=50, window_stride=5)
+    sub_stepped = Identifier(settings, 4, h, 0, sample_steps=S)
+    at_sample_rate = Identifier(IdentifierSettings(enabled=True, stack="accumulate", window=10, window_stride=1), 4, S * h, 0)
+    assert (sub_stepped.window_samples, sub_stepped._stride) == (10, 1)
+    for k in range(steps):
+        sub_stepped.observe(states[k], regressors[k], inputs[k], states[k + 1], S * h)
+        at_sample_rate.observe(states[k], regressors[k], inputs[k], states[k + 1])
+    assert sub_stepped.status().stack_count == at_sample_rate.status().stack_count == steps - 10 + 1
+    np.testing.assert_allclose(sub_stepped._information, at_sample_rate._information, rtol=1e-12)
+    np.testing.assert_allclose(sub_stepped._information_target, at_sample_rate._information_target, rtol=1e-12)
+    assert Identifier(settings, 4, h, 0).window_samples == 50  # a sample every step: as before

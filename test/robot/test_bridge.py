@@ -94,6 +94,9 @@ GOOD = {
 def test_config_from_game_section_and_overrides():
     config = BridgeConfig.from_parameters(GOOD)
     assert (config.num_players, config.input_dims, config.command_rate, config.game_name) == (2, (1, 1), 20.0, "g")
+    assert config.applied_map is None  # unset: applied_controls are the last command sent
+    config = BridgeConfig.from_parameters({**GOOD, "applied_fields": ["position.z", "orientation.yaw"]})
+    assert config.applied_map.full_paths == ("pose.position.z", "pose.orientation.yaw")
     config = BridgeConfig.from_parameters({**GOOD, "num_players": 1, "input_dims": [2], "game.state_dim": None})
     assert (config.num_players, config.input_dims) == (1, (2,))
 
@@ -114,6 +117,8 @@ def test_config_from_game_section_and_overrides():
     ({"command_limit": -0.1}, "command_limit", ">= 0"),
     ({"state_topic": " "}, "state_topic", "non-empty"),
     ({"command_type": "Twistt"}, "command_type", "unknown message type 'Twistt'"),
+    ({"applied_fields": ["position.x"]}, "applied_fields", r"must have 2 entries \(one per command component"),
+    ({"applied_fields": ["position.w"]}, "applied_fields", "bad field 'position.w'"),
 ])
 def test_config_refuses(changes, parameter, match):
     with pytest.raises(ConfigError, match=match) as info:

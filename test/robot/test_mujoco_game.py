@@ -4,10 +4,10 @@ holds the graph to it bit for bit): what the players learn about a robot whose d
 are not told, against MuJoCo's own linearisation.
 
 One 10 s run of config/robot_two_link_arm.yaml (x(0) = (0.02, -0.02, 0, 0)); measured on it
-(docs/robots.md): critic 2.6 % / 5.0 % off the coupled-Riccati W* of the linearised game, A
-0.29 % off, J_i of the learned policies on MuJoCo 0.996-1.000 of the Riccati Nash policy's,
-eps_i / J_i on the linearised game 6.6e-5 and 1.5e-5; with sensor noise sigma = 1e-3 critic
-1.7 % / 2.6 %, A 0.32 %. The bounds leave room for the last bits of another machine, not for
+(docs/robots.md): critic 1.7 % / 4.0 % off the coupled-Riccati W* of the linearised game, A
+0.08 % off, J_i of the learned policies on MuJoCo 0.998-1.000 of the Riccati Nash policy's,
+eps_i / J_i on the linearised game 2.5e-5 and 1.7e-5; with sensor noise sigma = 1e-3 critic
+0.4 % / 0.9 %, A 0.21 %. The bounds leave room for the last bits of another machine, not for
 another result."""
 from pathlib import Path
 
@@ -54,9 +54,9 @@ def test_critic_and_identified_drift_against_mujocos_linearisation(learned):
     assert config.players[0].identifier.enabled and not any(config.players[0].identifier.theta_initial)
     for i in range(2):
         ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
-        assert np.abs(run.critic[i] - ideal).max() <= 0.07 * np.abs(ideal).max()  # measured <= 5.0 %
+        assert np.abs(run.critic[i] - ideal).max() <= 0.05 * np.abs(ideal).max()  # measured <= 4.0 %
         A_hat = run.theta_hat[i].reshape(4, 4)
-        assert np.abs(A_hat - lin.A).max() <= 0.005 * np.abs(lin.A).max()  # measured 0.29 %, 0.32 %
+        assert np.abs(A_hat - lin.A).max() <= 0.003 * np.abs(lin.A).max()  # measured 0.08 %, 0.21 %
 
 
 @pytest.mark.slow
@@ -81,27 +81,24 @@ def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
         A_i = lin.A - B[j] @ K[[j]]
         P_br = solve_continuous_are(A_i, B[i], Q[i] + K[[j]].T @ R[i][j] @ K[[j]], R[i][i])
         eps = J - x0 @ P_br @ x0
-        assert -1e-12 <= eps <= 5e-4 * J  # measured <= 6.6e-5
+        assert -1e-12 <= eps <= 2e-4 * J  # measured <= 2.5e-5
 
 
 # The 1 kHz example's errors against W* (test_critic_and_identified_drift_against_mujocos_linearisation,
 # exact states; docs/robots.md): the 50 Hz robot must come within 1.5 times them.
-ONE_KHZ_CRITIC_ERROR = (0.0255, 0.0501)
+ONE_KHZ_CRITIC_ERROR = (0.0171, 0.0401)
 
 
 def _fifty_hz(tmp_path):
-    """The shipped arm with its model's timestep 20 ms (a robot sampled at 50 Hz), the example's
-    gains and 1 ms learning step; its identifiers' pairs on the samples the robot gives: the
-    trapezoid rule (the arm moves in continuous time between samples) over 5-sample windows
-    (0.1 s; the example's 50 samples would be 1 s at 50 Hz)."""
+    """The shipped arm with its model's timestep 20 ms (a robot sampled at 50 Hz) and the example's
+    settings verbatim: its gains, its 1 ms learning step, its identifiers' 50-step (50 ms) windows,
+    which at 20 ms samples are 3 samples, trapezoid pairs on the samples the robot gives."""
     import yaml
 
     model = tmp_path / "two_link_arm_50hz.xml"
     model.write_text(Path(ARM).read_text().replace('timestep="0.001"', 'timestep="0.02"'))
     document = yaml.safe_load(CONFIG.read_text())
     document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.02
-    for i in (1, 2):
-        document[f"/**/player_{i}"]["ros__parameters"]["learner"]["identifier"].update(quadrature="trapezoid", window=5)
     params = tmp_path / "robot_two_link_arm_50hz.yaml"
     params.write_text(yaml.safe_dump(document, sort_keys=False))
     config = load_params_file(str(params))
@@ -113,8 +110,8 @@ def _fifty_hz(tmp_path):
 @pytest.mark.slow  # 10 s of the arm: 8 s on this 2-core machine when quiet, 24 s and more under load
 def test_a_50hz_robot_learns_with_the_1ms_learning_step(tmp_path):
     """Samples every 20 ms, each 20 steps of the laws at 1 ms: critic 1.6 %, 3.8 % off W*
-    (measured; the 1 kHz example 2.6 %, 5.0 %), A 0.41 % off. With the example's identifier
-    verbatim (rectangle sums, 50-sample windows) it learned only to 18 %, 26 % (A 2.1 %)."""
+    (measured; the 1 kHz example 1.7 %, 4.0 %), A 0.41 % off. Rectangle sums over 50-sample
+    windows (1 s at 50 Hz) learned only to 18 %, 26 % (A 2.1 %)."""
     config, robot = _fifty_hz(tmp_path)
     assert (config.run.time_step, config.run.substeps, config.run.num_samples) == (0.001, 20, 500)
     run = play_lockstep(config, robot, config.run.num_samples, command_limit=5.0)
@@ -127,6 +124,33 @@ def test_a_50hz_robot_learns_with_the_1ms_learning_step(tmp_path):
         assert error <= 1.5 * ONE_KHZ_CRITIC_ERROR[i], (i, error)
         assert np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() <= 0.01 * np.abs(lin.A).max()  # measured 0.41 %
     assert len(run.states) == 501 and np.all(np.abs(run.states[-1]) < 1e-3)  # one state per 20 ms, settled
+
+
+@pytest.mark.slow  # 10 s of the arm: about 4 s here
+def test_a_robot_sampled_at_200hz_learns_what_the_1khz_example_learns(tmp_path):
+    """The example verbatim but for run.sample_period 5 ms and the robot stepping 5 model
+    timesteps a command: its 50-step windows are 10 samples, and it learns as the 1 kHz example
+    does, no gain changed (measured: critic 1.7 %, 4.0 %, A 0.10 %; rectangle sums over
+    50-sample windows gave 9.1 %, 14.5 %)."""
+    import yaml
+
+    document = yaml.safe_load(CONFIG.read_text())
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.005
+    params = tmp_path / "robot_two_link_arm_200hz.yaml"
+    params.write_text(yaml.safe_dump(document, sort_keys=False))
+    config = load_params_file(str(params))
+    robot = RobotSettings.from_values({"model_file": ARM, "joints": JOINTS, "substeps": 5,
+                                       "initial_positions": list(config.run.initial_state[:2])})
+    assert (config.run.substeps, config.run.num_samples) == (5, 2000)
+    run = play_lockstep(config, robot, config.run.num_samples, command_limit=5.0)
+    lin = linearise(load_model(ARM), JOINTS)
+    game = config.game.build()
+    nash = solve_coupled_riccati(lin.A, [lin.B[:, :1], lin.B[:, 1:]], game.state_costs, game.input_costs)
+    for i in range(2):
+        ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
+        error = np.abs(run.critic[i] - ideal).max() / np.abs(ideal).max()
+        assert error <= 1.2 * ONE_KHZ_CRITIC_ERROR[i], (i, error)
+        assert np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() <= 0.003 * np.abs(lin.A).max()  # measured 0.10 %
 
 
 def test_the_sample_period_must_be_the_robots(tmp_path):

@@ -5,7 +5,7 @@ input gains 30 % too small (identify_inputs off) says so.
 
 Measured (one 10 s run from g_hat(0) = 0): A 0.31 %, B_i 0.17 % off MuJoCo's linearisation,
 critics 0.08 % and 0.82 % off the coupled-Riccati W* of the linearised game (the shipped arm with
-the exact g_i: 2.6 %, 5.0 %); from the 30 %-off guess the same to the last digit (the critic and
+the exact g_i: 1.7 %, 4.0 %); from the 30 %-off guess the same to the last digit (the critic and
 actor wait for the identifier's model, whose least-squares law forgets its start)."""
 import dataclasses
 import re

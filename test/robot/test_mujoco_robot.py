@@ -120,11 +120,11 @@ def test_lockstep_robot_through_the_bridge_equals_mujoco(ros_context, tmp_path):
         assert state.time == pytest.approx(k * 1e-3, abs=1e-9)  # the robot's stamps: simulated time
         if k:
             expected = np.clip(np.r_[u_of(k - 1)[0], u_of(k - 1)[1]], -5, 5)
-            assert np.array_equal(np.asarray(state.applied_controls), expected), k  # after clipping
+            assert np.array_equal(np.asarray(state.applied_controls), expected), k  # the robot's efforts: after clipping
         if k < steps:
             reference.command(np.r_[u_of(k)[0], u_of(k)[1]], 0.0)
             reference.step(1)
-    assert list(states[0].applied_controls) == []
+    assert list(states[0].applied_controls) == [0.0, 0.0]  # applied_fields: the efforts before any command
     # 60 commands and the bridge's zero command on its stop; the bridge clipped (command_limit = ctrlrange).
     assert "after 61 steps; joint states 62; commands 61 (0 clipped, 0 refused)" in robot.log_path.read_text(), \
         robot.log_path.read_text()

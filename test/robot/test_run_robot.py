@@ -75,9 +75,7 @@ def test_a_50hz_robot_through_the_bridge_is_the_in_process_robot_game(ros_domain
     model = tmp_path / "two_link_arm_50hz.xml"
     model.write_text((ROOT / "config" / "models" / "two_link_arm.xml").read_text().replace('timestep="0.001"', 'timestep="0.02"'))
     document = yaml.safe_load((ROOT / "config" / "robot_two_link_arm.yaml").read_text())
-    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.02
-    for i in (1, 2):  # the identifiers' pairs on 20 ms samples (test_mujoco_game's 50 Hz arm)
-        document[f"/**/player_{i}"]["ros__parameters"]["learner"]["identifier"].update(quadrature="trapezoid", window=5)
+    document["/**"]["ros__parameters"]["run"]["sample_period"] = 0.02  # the example's identifiers: 3-sample pairs
     document["/**/mujoco_robot"]["ros__parameters"]["model_file"] = str(model)
     params = tmp_path / "robot_two_link_arm_50hz.yaml"
     params.write_text(yaml.safe_dump(document, sort_keys=False))

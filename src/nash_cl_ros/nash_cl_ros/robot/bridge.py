@@ -273,6 +273,7 @@ class BridgeConfig:
     game_name: str
     state_time: str = "receipt"  # State.time from the bridge's clock at receipt, or the header stamp
     realtime: bool = False  # run.mode: state with the graph's latest-value QoS, commands at their rate
+    applied_map: Optional[FieldMap] = None  # State.applied_controls from the robot's sample, else the last command
 
     @classmethod
     def from_parameters(cls, values: dict) -> "BridgeConfig":
@@ -312,6 +313,11 @@ class BridgeConfig:
         if len(command_map) != sum(dims):
             raise ConfigError("command_fields", f"must have {sum(dims)} entries (sum of input_dims {list(dims)}: "
                                                 f"u_1 first), got {len(command_map)}")
+        applied = [field for field in values.get("applied_fields") or () if field]
+        applied_map = FieldMap(state_type, applied, "applied_fields") if applied else None
+        if applied_map is not None and len(applied_map) != sum(dims):
+            raise ConfigError("applied_fields", f"must have {sum(dims)} entries (one per command component, u_1 "
+                                                f"first) or none, got {len(applied_map)}")
         return cls(
             state_topic=_text(values, "state_topic"),
             state_type=state_type,
@@ -329,6 +335,7 @@ class BridgeConfig:
             game_name=str(values.get("game.name") or ""),
             state_time=_state_time(values, state_type),
             realtime=_mode(values) == "realtime",
+            applied_map=applied_map,
         )
 
 

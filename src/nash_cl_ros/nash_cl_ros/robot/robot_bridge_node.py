@@ -46,6 +46,10 @@ PARAMETERS = {
                                                 "TwistStamped, Vector3, Vector3Stamped, Accel"),
     "command_fields": (["linear.x", "linear.y"],
                        "dotted float field paths, one per control component: u_1 first, then u_2, ..."),
+    "applied_fields": (Parameter.Type.STRING_ARRAY,
+                       "field paths of the robot's state message holding the inputs it applied over the period "
+                       "before the sample, one per command component (effort[shoulder], ...): State.applied_controls, "
+                       "the identifiers' data; unset = the last command sent"),
     "command_frame_id": ("", "header.frame_id of stamped commands"),
     "command_rate": (20.0, "Hz at which the command is published with the latest controls; "
                            "0 = once per complete set of controls (all players at one step)"),
@@ -151,6 +155,19 @@ class RobotBridge(Node):
             self.states_rejected += 1
             self.get_logger().warning(f"robot state is not finite: {x.tolist()}", throttle_duration_sec=5.0)
             return
+        applied = self._last_command  # what the robot was last told, unless it says what it applied
+        if self.config.applied_map is not None:
+            try:
+                applied = self.config.applied_map.read(msg)
+            except MissingEntry as exc:
+                self.states_rejected += 1
+                self.get_logger().warning(f"robot state refused: {exc} (applied_fields)", throttle_duration_sec=5.0)
+                return
+            if not np.all(np.isfinite(applied)):
+                self.states_rejected += 1
+                self.get_logger().warning(f"robot's applied inputs are not finite: {applied.tolist()}",
+                                          throttle_duration_sec=5.0)
+                return
         now = self.get_clock().now()
         if self.config.state_time == "header":
             stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
@@ -167,7 +184,7 @@ class RobotBridge(Node):
             self.get_logger().info(f"robot state again on {self.resolve_topic_name(self.config.state_topic)}")
         out = self.state_msg
         out.step, out.time, out.x = self.states_published, t, x.tolist()
-        out.applied_controls = self._last_command.tolist()  # what the robot was last told: the players' identifiers learn from it
+        out.applied_controls = applied.tolist()  # the players' identifiers learn from it
         out.header.stamp.sec, out.header.stamp.nanosec = divmod(now.nanoseconds, 1000000000)
         if self.config.realtime and self.states_published:
             self.late.take(self.states_published - 1, self.mixer.steps)

@@ -211,13 +211,14 @@ IDENTIFIER = Section("learner.identifier", (
     Key("gamma", "numbers", "Γ_θ: q values (its diagonal) or q × q row-major", (), shown="identity"),
     Key("instantaneous_gain", "number", "weight of the newest pair beside the stack (0: off)", 0.0, 0.0),
     Key("stack_size", "integer", "the history stack size M_θ", 30, 1, MAX_POINTS),
-    Key("window", "integer", "steps per recorded pair", 50, 1, MAX_POINTS),
+    Key("window", "integer", "learning steps (run.time_step) a recorded pair spans; samples longer than a step "
+        "(run.sample_period): the nearest whole number of samples, at least one", 50, 1, MAX_POINTS),
     Key("pair_form", "choice", "integral (derivative-free) or derivative (a Savitzky–Golay ẋ)", "integral",
         choices=PAIR_FORMS),
     Key("quadrature", "choice", "integral pairs: rectangle (exact for the graph's Euler plant) or trapezoid (a "
         "continuous-time plant: a robot, a simulator)", "rectangle", choices=QUADRATURES),
-    Key("window_stride", "integer", "integral pairs: a new pair every this many steps (sliding windows); 0: window "
-        "(disjoint windows)", 0, 0, MAX_POINTS),
+    Key("window_stride", "integer", "integral pairs: a new pair every this many learning steps (sliding windows; "
+        "samples as for window); 0: window (disjoint windows)", 0, 0, MAX_POINTS),
     Key("stack", "choice", "select (stack_size pairs kept by λ_min) or accumulate (the least-squares sums over "
         "every pair)", "select", choices=STACK_MODES),
     Key("derivative_window", "integer", "derivative form: the Savitzky–Golay frame, odd and above "

@@ -86,13 +86,22 @@ class IdentifierStatus:
         return self.lambda_min / self.lambda_max if self.lambda_max > 0 else 0.0
 
 
+def samples_of(steps: int, sample_steps: int) -> int:
+    """Learning steps as samples of ``sample_steps`` steps each: the nearest whole number (a
+    half rounded up), at least one."""
+    return max(1, int(steps / sample_steps + 0.5))
+
+
 class Identifier:
     """One player's identifier of theta (q parameters) of f(x) = Y(x) theta."""
 
     def __init__(self, settings, num_params: int, time_step: float, player: int, region_points=None,
-                 input_basis=None):
+                 input_basis=None, sample_steps: int = 1):
         """``input_basis`` (core.games.input_gains.InputGainBasis): the parameterisation of the
-        g_j, needed to identify them (``identify_inputs``) and to check given ones (else None)."""
+        g_j, needed to identify them (``identify_inputs``) and to check given ones (else None).
+        ``sample_steps``: learning steps of ``time_step`` a sample lasts (run.sample_period /
+        run.time_step); ``window`` and ``window_stride`` count learning steps, so a pair spans
+        the same time at any sample rate: the nearest whole number of samples, at least one."""
         prefix = f"player_{player + 1}.learner.identifier"
         self.settings = settings
         self.prefix = prefix
@@ -146,7 +155,10 @@ class Identifier:
         self._sum_regressor = None
         self._sum_input = None
         self._window_steps = 0
-        self._stride = settings.window_stride if 0 < settings.window_stride < settings.window else 0
+        self.sample_steps = int(sample_steps)
+        self.window_samples = samples_of(settings.window, self.sample_steps)
+        stride = samples_of(settings.window_stride, self.sample_steps) if settings.window_stride else 0
+        self._stride = stride if 0 < stride < self.window_samples else 0
         # sliding windows: x_l, Y_l, (g u)_l of the last W steps, oldest first, in arrays (W, ...)
         # that np.sum reduces in the same order as it would a list of them
         self._sliding = None  # the last window's steps: a ring of (states, regressors, inputs) rows
@@ -157,7 +169,9 @@ class Identifier:
             from scipy.signal import savgol_coeffs
 
             L = settings.derivative_window
-            self._derivative_coefficients = savgol_coeffs(L, settings.derivative_order, deriv=1, delta=self.time_step, use="dot")
+            # x' from samples sample_steps learning steps apart
+            self._derivative_coefficients = savgol_coeffs(L, settings.derivative_order, deriv=1,
+                                                          delta=self.time_step * self.sample_steps, use="dot")
             self._samples = []  # (x, Y, g u) of the last L steps, oldest first
         # Excitation state.
         excitation = settings.excitation
@@ -233,7 +247,7 @@ class Identifier:
             self._sum_regressor += regressor
             self._sum_input += input_term
         self._window_steps += 1
-        if self._window_steps < self.settings.window:
+        if self._window_steps < self.window_samples:
             return False
         self._window_steps = 0
         h = self.time_step
@@ -244,7 +258,7 @@ class Identifier:
         # step adds the new row and takes off the one leaving (not W rows summed afresh each
         # step), and each time the ring comes round the sums are formed afresh from its rows,
         # so rounding cannot build up over a long run.
-        W = self.settings.window
+        W = self.window_samples
         sample = (np.asarray(state, dtype=float), np.asarray(regressor, dtype=float), np.asarray(input_term, dtype=float))
         if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
             self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
@@ -287,7 +301,7 @@ class Identifier:
         if len(self._samples) > L:
             self._samples.pop(0)
         self._window_steps += 1
-        if len(self._samples) < L or self._window_steps < self.settings.window:
+        if len(self._samples) < L or self._window_steps < self.window_samples:
             return False
         self._window_steps = 0
         states = np.stack([sample[0] for sample in self._samples])
@@ -424,7 +438,8 @@ class Identifier:
         if region_points is None or len(region_points) == 0:
             return
         largest = max(np.linalg.norm(Y, 2) for Y in region_points)
-        per_pair = largest * (self.settings.window * self.time_step if self.settings.pair_form == "integral" else 1.0)
+        span = self.window_samples * self.sample_steps * self.time_step
+        per_pair = largest * (span if self.settings.pair_form == "integral" else 1.0)
         bound_information = (self._stack_size + self.settings.instantaneous_gain) * per_pair ** 2
         worst = self.time_step * self.settings.gain * float(np.linalg.eigvalsh(self.gamma)[-1]) * bound_information
         if worst >= STABILITY_LIMIT:
@@ -446,7 +461,7 @@ class Identifier:
         if not self._excitation_decided:
             # The first moment the stack could identify theta: q pairs, or with sliding windows
             # as many steps of data as q disjoint windows span (consecutive windows overlap).
-            spanned = self._count * self._stride / self.settings.window if self._stride else self._count
+            spanned = self._count * self._stride / self.window_samples if self._stride else self._count
             if spanned >= self.num_params:
                 self._excitation_decided = True
                 self._probing = not well_conditioned

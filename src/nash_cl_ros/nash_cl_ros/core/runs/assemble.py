@@ -86,7 +86,8 @@ def build_identifier(config: GameConfig, game: Game, player: int, learner: Learn
         raise ConfigError("run.integrator", "the identifier's integral pairs are exact for the graph's explicit Euler step; use euler")
     points = np.vstack([config.players[player].extrapolation.build(game.state_dim), np.asarray(config.run.initial_state, float)[None]])
     region = game.model.drift_regressor(points) if settings.gain > 0 else None
-    return Identifier(settings, learner.num_drift_params, config.run.time_step, player, region, input_basis)
+    return Identifier(settings, learner.num_drift_params, config.run.time_step, player, region, input_basis,
+                      config.run.substeps)
 
 
 class MeasurementNoise:

@@ -96,3 +96,27 @@ def test_lockstep_agents_with_identifiers_reproduce_the_simulator(path, noise, t
     np.testing.assert_allclose(np.array([p.identifier.theta for p in players]),
                                [s.theta for s in trajectory.final_identifiers], rtol=1e-7, atol=1e-9)
     assert [p.identifier.status().stack_count for p in players] == [s.stack_count for s in trajectory.final_identifiers]
+
+
+def test_the_excitation_lasts_its_duration_from_the_players_first_sample():
+    """A robot runs before the players join: the identifier's excitation (the robot example's
+    1 s of sinusoids) and the probing count from the player's first sample, so a player whose
+    first sample is at t = 2.5 s probes until 3.5 s with the signal a player starting at 0
+    sends over its first second; a player resumed from a checkpoint keeps the run's clock."""
+    from support.paths import ROOT
+
+    config = load_params_file(ROOT / "config" / "robot_two_link_arm.yaml", {"mode": "realtime"})
+    x, applied = np.asarray(config.run.initial_state, dtype=float), np.zeros(2)
+    from_zero, joined_late = PlayerAgent(config, 0), PlayerAgent(config, 0)
+    from_zero.observe(0, x, applied, 0.0)
+    joined_late.observe(2500, x, applied, 2.5)
+    for t in (0.0, 0.3, 0.999):
+        np.testing.assert_array_equal(joined_late.control(x, 2.5 + t), from_zero.control(x, t))
+    assert np.any(joined_late.control(x, 2.7) != joined_late.control(x, 2.7 + 1.0))  # probing at 2.7 s, not at 3.7 s
+    plain = PlayerAgent(config, 0)
+    plain.identifier.probing(1.0)  # its excitation is over
+    np.testing.assert_array_equal(joined_late.control(x, 3.7), plain.control(x, 3.7))
+    resumed = PlayerAgent(config, 0)
+    resumed.restore(2500, from_zero.learning.critic[0], from_zero.learning.gamma[0], from_zero.actor_weights)
+    resumed.observe(2500, x, applied, 2.5)
+    np.testing.assert_array_equal(resumed.control(x, 2.7), plain.control(x, 2.7))  # no second second of probing

@@ -81,6 +81,11 @@ class PlayerAgent:
         self.substeps = config.run.substeps  # learning steps per sample
         self.period = config.run.period
         self.samples = SampleBuffer()  # received, not yet learned over (learn)
+        # The time of the first sample: the probing and the identifier's excitation last their
+        # durations from it. A robot runs before the players join (realtime): counted from its
+        # t = 0, part of the excitation would be spent before anyone learns. 0 in simulate and
+        # lockstep (the first sample is at t = 0) and for a player resumed from a checkpoint.
+        self.time_origin = None
 
     def observe(self, step: int, state, applied_controls, time: float | None = None,
                 learning_step: int | None = None) -> None:
@@ -95,6 +100,8 @@ class PlayerAgent:
         state = np.array(state, dtype=float)
         time_k = step * self.period if time is None else float(time)
         number = int(step if learning_step is None else learning_step)
+        if self.time_origin is None:
+            self.time_origin = time_k
         if self.identifier is None:
             self.samples.append(Sample(number, time_k, state))
             return
@@ -147,6 +154,7 @@ class PlayerAgent:
             self.identifier.restore(theta)
         self.learning = LearnerState(critic[None].copy(), gamma[None].copy(), actor[None].copy())
         self.step = int(step)
+        self.time_origin = 0.0  # the run's clock: its excitation was spent before the restart
 
     def continue_from(self, step: int) -> None:
         """Count the updates on from ``step``, the learning state unchanged (a player that
@@ -194,9 +202,10 @@ class PlayerAgent:
         terms = self._point_terms(np.asarray(state, dtype=float))
         i = self.player
         u = (self.actor_weights @ terms.policy_gain[0, i])[: self.game.input_dims[i]]
-        u = u + self.probing.signal(time, u.size)
+        since = time - (self.time_origin or 0.0)  # since the first sample
+        u = u + self.probing.signal(since, u.size)
         if self.identifier is not None:
-            u = u + self._excitation.value(time, self.identifier.probing(time))
+            u = u + self._excitation.value(since, self.identifier.probing(since))
         return u
 
     def learn(self, all_actor, diagnostics: bool = True, limit: int | None = None) -> LearningPass:
@@ -271,7 +280,7 @@ class PlayerAgent:
         if diagnostics:
             cx, rank = self.learner.assumption1(evaluation)
             extra = (cx, rank, self.learner.extrapolation_rms(evaluation))
-        if self._learning_waits(time):
+        if self._learning_waits(time - (self.time_origin or 0.0)):
             evaluation.rate.flat[:] = 0.0
         self.learning = self.learning.axpy(time_step, evaluation.rate)
         if self.identifier is not None:

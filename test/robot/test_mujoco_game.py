@@ -89,6 +89,20 @@ def test_learned_policy_on_the_robot_and_its_nash_gap(learned):
 ONE_KHZ_CRITIC_ERROR = (0.0171, 0.0401)
 
 
+def _errors_against_the_linearisation(config, run):
+    """Each player's max |critic - W*| / max |W*| (W* of the coupled Riccati equations of MuJoCo's
+    linearisation) and max |A_hat - A| / max |A|."""
+    lin = linearise(load_model(ARM), JOINTS)
+    game = config.game.build()
+    nash = solve_coupled_riccati(lin.A, [lin.B[:, :1], lin.B[:, 1:]], game.state_costs, game.input_costs)
+    critic, drift = [], []
+    for i in range(2):
+        ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
+        critic.append(np.abs(run.critic[i] - ideal).max() / np.abs(ideal).max())
+        drift.append(np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() / np.abs(lin.A).max())
+    return critic, drift
+
+
 def _fifty_hz(tmp_path):
     """The shipped arm with its model's timestep 20 ms (a robot sampled at 50 Hz) and the example's
     settings verbatim: its gains, its 1 ms learning step, its identifiers' 50-step (50 ms) windows,
@@ -115,14 +129,10 @@ def test_a_50hz_robot_learns_with_the_1ms_learning_step(tmp_path):
     config, robot = _fifty_hz(tmp_path)
     assert (config.run.time_step, config.run.substeps, config.run.num_samples) == (0.001, 20, 500)
     run = play_lockstep(config, robot, config.run.num_samples, command_limit=5.0)
-    lin = linearise(load_model(ARM), JOINTS)
-    game = config.game.build()
-    nash = solve_coupled_riccati(lin.A, [lin.B[:, :1], lin.B[:, 1:]], game.state_costs, game.input_costs)
+    critic_errors, drift_errors = _errors_against_the_linearisation(config, run)
     for i in range(2):
-        ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
-        error = np.abs(run.critic[i] - ideal).max() / np.abs(ideal).max()
-        assert error <= 1.5 * ONE_KHZ_CRITIC_ERROR[i], (i, error)
-        assert np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() <= 0.01 * np.abs(lin.A).max()  # measured 0.41 %
+        assert critic_errors[i] <= 1.5 * ONE_KHZ_CRITIC_ERROR[i], (i, critic_errors)
+        assert drift_errors[i] <= 0.01, drift_errors  # measured 0.41 %
     assert len(run.states) == 501 and np.all(np.abs(run.states[-1]) < 1e-3)  # one state per 20 ms, settled
 
 
@@ -143,14 +153,10 @@ def test_a_robot_sampled_at_200hz_learns_what_the_1khz_example_learns(tmp_path):
                                        "initial_positions": list(config.run.initial_state[:2])})
     assert (config.run.substeps, config.run.num_samples) == (5, 2000)
     run = play_lockstep(config, robot, config.run.num_samples, command_limit=5.0)
-    lin = linearise(load_model(ARM), JOINTS)
-    game = config.game.build()
-    nash = solve_coupled_riccati(lin.A, [lin.B[:, :1], lin.B[:, 1:]], game.state_costs, game.input_costs)
+    critic_errors, drift_errors = _errors_against_the_linearisation(config, run)
     for i in range(2):
-        ideal = quadratic_weights(nash.P[i], game.bases[i].exponents)
-        error = np.abs(run.critic[i] - ideal).max() / np.abs(ideal).max()
-        assert error <= 1.2 * ONE_KHZ_CRITIC_ERROR[i], (i, error)
-        assert np.abs(run.theta_hat[i].reshape(4, 4) - lin.A).max() <= 0.003 * np.abs(lin.A).max()  # measured 0.10 %
+        assert critic_errors[i] <= 1.2 * ONE_KHZ_CRITIC_ERROR[i], (i, critic_errors)
+        assert drift_errors[i] <= 0.003, drift_errors  # measured 0.10 %
 
 
 def test_the_sample_period_must_be_the_robots(tmp_path):

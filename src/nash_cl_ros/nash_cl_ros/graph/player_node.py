@@ -430,7 +430,7 @@ class PlayerNode(Node):
             return
         if self.agent.step != self.weights_msg.step:
             self._publish_weights()
-        elif self.latest_state is not None:
+        else:
             self._warn_if_silent()
 
     def _warn_if_silent(self):

@@ -144,29 +144,29 @@ class RobotBridge(Node):
             f"{', a stepped robot' if self.lockstep else ''}, "
             f"State.time from {config.state_time}")
 
-    def _on_robot_state(self, msg) -> None:
+    def _read(self, field_map, msg, what: str = ""):
+        """The values of ``field_map`` in the robot's ``msg``, or None when an entry is missing or
+        a value not finite (the sample refused, counted and warned about)."""
         try:
-            x = self.config.state_map.read(msg)
+            values = field_map.read(msg)
         except MissingEntry as exc:
-            self.states_rejected += 1
-            self.get_logger().warning(f"robot state refused: {exc}", throttle_duration_sec=5.0)
-            return
-        if not np.all(np.isfinite(x)):
-            self.states_rejected += 1
-            self.get_logger().warning(f"robot state is not finite: {x.tolist()}", throttle_duration_sec=5.0)
+            problem = f"robot state refused{what}: {exc}"
+        else:
+            if np.all(np.isfinite(values)):
+                return values
+            problem = f"robot state is not finite{what}: {values.tolist()}"
+        self.states_rejected += 1
+        self.get_logger().warning(problem, throttle_duration_sec=5.0)
+        return None
+
+    def _on_robot_state(self, msg) -> None:
+        x = self._read(self.config.state_map, msg)
+        if x is None:
             return
         applied = self._last_command  # what the robot was last told, unless it says what it applied
         if self.config.applied_map is not None:
-            try:
-                applied = self.config.applied_map.read(msg)
-            except MissingEntry as exc:
-                self.states_rejected += 1
-                self.get_logger().warning(f"robot state refused: {exc} (applied_fields)", throttle_duration_sec=5.0)
-                return
-            if not np.all(np.isfinite(applied)):
-                self.states_rejected += 1
-                self.get_logger().warning(f"robot's applied inputs are not finite: {applied.tolist()}",
-                                          throttle_duration_sec=5.0)
+            applied = self._read(self.config.applied_map, msg, " (applied_fields)")
+            if applied is None:
                 return
         now = self.get_clock().now()
         if self.config.state_time == "header":

@@ -30,7 +30,6 @@
       mode: lockstep
       initial_state: [0.02, -0.02, 0.0, 0.0]   # also the robot's q(0), dq(0)
       record_every: 10
-      state_bound: 6.283        # |x| past one revolution (2 pi): the arm swung over, the run diverged
 /**/player_1:
   ros__parameters:
     learner:

@@ -46,8 +46,12 @@ class Monitor:
         # plant can reach: a foreign State must not become the run's result.
         self.state_dim = None if config is None else config.game.state_dim
         self.input_total = None if config is None else sum(config.game.input_dims)
-        self.max_step = None if config is None else (
-            2 * int(config.run.duration * config.run.rate) + 1000 if realtime else config.run.num_samples)
+        # Lockstep: the plant's steps, 0 .. num_samples. Realtime: a span from the first state
+        # taken, as a robot bridge numbers its states from its own start, which can be long
+        # before the game's (a robot does not wait for the players; a short run on a loaded
+        # machine began past any bound counted from 0, and every state was refused).
+        self.max_step = None if config is None or realtime else config.run.num_samples
+        self.step_span = 2 * int(config.run.duration * config.run.rate) + 1000 if config is not None and realtime else None
         self.refused_states = 0
         self.diverged = None  # the nash_cl_msgs/Divergence that ended the run, from status or diagnostics
         # Status from the coordinator's writer only (its publication sequence): a foreign
@@ -110,10 +114,12 @@ class Monitor:
             from ..graph import message_checks as checks
 
             if checks.check_state(msg.x, msg.applied_controls, self.state_dim, self.input_total, msg.time) \
-                    or msg.step > self.max_step:
+                    or (self.max_step is not None and msg.step > self.max_step):
                 self.refused_states += 1
                 return
         if self.first_state is None:
+            if self.step_span is not None:
+                self.max_step = msg.step + self.step_span
             self.first_state = (msg.step, msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
             self.first_state_wall = time.time() - msg.time  # wall time of simulated time 0, about
         if self.state is None or msg.step >= self.state.step:

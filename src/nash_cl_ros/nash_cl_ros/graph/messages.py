@@ -78,6 +78,26 @@ def subscribe_with_info(node, msg_type, topic: str, callback, qos):
     return subscription
 
 
+def take_pending(subscription, on_error=None):
+    """The messages ``subscription`` has received that the executor has not handed to its
+    callback yet, oldest first, as (msg, info). A control loop reads its inputs this way at its
+    tick, as a ros2_control hardware interface reads its command at write(): what arrived
+    before the tick is used at the tick, even while its event still waits in the executor's
+    queue behind the tick's own (the executor then finds nothing to take and skips it). A take
+    that fails (rclpy raises RuntimeError under load) ends the drain after ``on_error()``."""
+    take = subscription.handle.take_message
+    while True:
+        try:
+            taken = take(subscription.msg_type, subscription.raw)
+        except RuntimeError:
+            if on_error is not None:
+                on_error()
+            return
+        if taken is None:
+            return
+        yield taken
+
+
 def sequence_number(info):
     """The publication sequence number of a message's info, or None."""
     return None if info is None else info.get("publication_sequence_number")

@@ -6,7 +6,8 @@ samples: with run.sample_period S x run.time_step the plant holds Control k over
 and takes S Euler steps of run.time_step, run.num_samples samples in all.
 realtime: a timer at run.control_rate (default 1 / run.sample_period: a sample per tick)
 advances one sample period with the latest control of each player (zero for one never heard
-from). A sample is late for player i when the plant takes it still
+from), taking first every control that has arrived, dispatched by the executor or not
+(graph.messages.take_pending). A sample is late for player i when the plant takes it still
 holding that player's control for a state older than the one before (the control of state k
 had not arrived before state k + 1): counted in State.late_by_player, and in late_samples
 when any player was late. /clock is published in lockstep, in realtime only with
@@ -34,7 +35,7 @@ from . import message_checks as checks
 from .input_guard import InputGuard
 from .latency import LateSamples
 from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
-from .messages import doubles, now_ns, stamp, subscribe_with_info
+from .messages import doubles, now_ns, stamp, subscribe_with_info, take_pending
 from .process import run_node
 from .params import declare_game_config, declare_node_parameter, declare_peer_wait, warn_unused_overrides
 
@@ -96,7 +97,7 @@ class PlantNode(Node):
         self.state_msg = State()
         self.state_msg.header.frame_id = self.frame_id
         self.clock_msg = Clock()
-        subscribe_with_info(self, Control, topics.CONTROL, self._on_control,
+        self.control_sub = subscribe_with_info(self, Control, topics.CONTROL, self._on_control,
                             topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
@@ -208,6 +209,8 @@ class PlantNode(Node):
 
     def _on_tick(self):
         if self.diverged is None:
+            for msg, info in take_pending(self.control_sub):  # the controls that arrived before this tick
+                self._on_control(msg, info)
             self.late.take(self.plant.step, self.control_steps)
             self._advance()
 

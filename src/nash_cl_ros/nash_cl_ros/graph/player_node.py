@@ -11,14 +11,16 @@ weights of step k of all the others. k counts samples: with run.sample_period S 
 run.time_step the step of sample k is S Euler steps of run.time_step at x_k with Bundle k held
 (PlayerAgent.observe + learn), and record_every counts samples.
 
-realtime: every state is answered at once with the control from the latest actor weights (no
-control timer, nothing republished without a new state), then learned over: the laws
-integrated at run.time_step over it (and one more sample of a backlog, if any) with the latest
-bundle held (core.runs.agents.PlayerAgent.learn); at the record rate the diagnostics go out
-with the learning's lag and the latency from a state's stamp to its control's publication. A
-timer at run.learning_rate (default at most 100 Hz, RunSettings.learning_every) exchanges the
-actor weights, after catching up a backlog. Missing inputs are counted (lost_messages), never
-fatal. A player started in realtime mode first looks for its checkpoint on
+realtime: a state is answered at once with the control from the latest actor weights (no
+control timer, nothing republished without a new state); states that queued up meanwhile are
+all kept for the learning and only the newest is answered. The learning comes after whatever
+the executor has queued (the other players of the same process answer first): passes of
+PASS_SAMPLES samples, the laws integrated at run.time_step with the latest bundle held
+(core.runs.agents.PlayerAgent.learn), until every sample is learned over; at the record rate
+the diagnostics go out with the learning's lag and the latency from a state's stamp to its
+control's publication. A timer at run.learning_rate (default at most 100 Hz,
+RunSettings.learning_every) exchanges the actor weights. Missing inputs are counted
+(lost_messages), never fatal. A player started in realtime mode first looks for its checkpoint on
 ``checkpoints/player_<i>`` and, if the game is already running, resumes from it (a restarted
 player rejoining).
 
@@ -46,15 +48,15 @@ from . import message_checks as checks
 from .input_guard import InputGuard
 from .latency import LatencyMeter
 from .lifecycle import DIVERGED_EXIT, PEER_TIMEOUT_EXIT, Finisher, PeerWait
-from .messages import divergence_msg, doubles, now_ns, fill_diagnostics, stamp, subscribe_with_info
+from .messages import divergence_msg, doubles, now_ns, fill_diagnostics, stamp, subscribe_with_info, take_pending
 from .process import run_node
 from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, declare_peer_wait, \
     warn_unused_overrides
 
 
-# Samples a state's own learning pass takes at most: the new one and one of a backlog, which so
-# shrinks by one a state while the answer to the next state waits for no more than two.
-INLINE_SAMPLES = 2
+# Samples one learning pass takes: after it, whatever arrived meanwhile (the next state, another
+# node's message in the same process) is handled before the next pass.
+PASS_SAMPLES = 1
 
 
 class PlayerNode(Node):
@@ -126,10 +128,10 @@ class PlayerNode(Node):
             self.learning_lag = 0.0
             self.next_record = self.record_every  # learning step of the next diagnostics
             self.controls_sent = 0
+            self.pass_posted = False  # a learning pass waits in the executor's queue
             self.first_sample = True  # the learning's clock starts at the first sample taken
             # Latest value: a reader that was cut off or is slow gets the newest, not a backlog.
-            self.create_subscription(State, topics.STATE, functools.partial(self._on_latest, "state"),
-                                     topics.realtime_reader_qos())
+            self.state_sub = self.create_subscription(State, topics.STATE, self._on_states, topics.realtime_reader_qos())
             self.create_subscription(ActorWeightsBundle, topics.BUNDLE, functools.partial(self._on_latest, "bundle"),
                                      topics.realtime_reader_qos())
             self.create_subscription(LearningDiagnostics, topics.checkpoint_topic(index), self._on_checkpoint,
@@ -285,9 +287,20 @@ class PlayerNode(Node):
         self.diag_pub.publish(msg)
 
     # -- realtime -------------------------------------------------------------------------
+    def _on_states(self, msg: State):
+        """A state, and any that arrived behind it (this player was busy): every one observed
+        (the learning goes over each sample), only the newest answered, so that a burst is not
+        answered state by state with controls the robot no longer needs."""
+        newest = self._on_latest("state", msg)
+        for behind, _ in take_pending(self.state_sub, self._on_lost):
+            newest = self._on_latest("state", behind) or newest
+        if newest is not None:
+            self._answer(*newest)
+
     def _on_latest(self, stream: str, msg):
         """The newest State (``stream`` "state") or ActorWeightsBundle ("bundle"): checked, a
-        step jump confirmed first, steps skipped counted as lost, an older one ignored."""
+        step jump confirmed first, steps skipped counted as lost, an older one ignored. A state
+        to answer is observed and returned, (msg, x, stamp ns); None otherwise."""
         state = stream == "state"
         latest = self.latest_state if state else self.latest_bundle
         last = None if latest is None else latest[0]
@@ -300,14 +313,15 @@ class PlayerNode(Node):
         if last is not None and msg.step > last + 1:
             self.lost_messages += msg.step - last - 1
         if last is not None and msg.step <= last:
-            return
+            return None
         stamp_ns = msg.header.stamp.sec * 1000000000 + msg.header.stamp.nanosec
         if state:
             x = np.array(msg.x)
             self.latest_state = (msg.step, x, msg.time)
             self.latest_state_ns = stamp_ns
             if self.joined and not self.count_pending and not self.finisher.done:
-                self._answer(msg, x, stamp_ns)
+                self._observe(msg, x)
+                return msg, x, stamp_ns
         else:
             self.latest_bundle = (msg.step, np.array(msg.actor_weights).reshape(self.num_players, self.basis_size))
             self.latest_bundle_ns = stamp_ns
@@ -378,11 +392,8 @@ class PlayerNode(Node):
     def _on_lost(self):
         self.lost_messages += 1
 
-    def _answer(self, msg: State, x, stamp_ns: int):
-        """A new state: its control from the latest actor weights, published at once, then the
-        sample learned over (with its predecessors still pending, up to INLINE_SAMPLES), so the
-        learning's work is spread over the states instead of bunched on a timer (a bunch would
-        hold up the next state's answer). The sample's learning step is its time over
+    def _observe(self, msg: State, x):
+        """A new state kept for the learning. The sample's learning step is its time over
         run.sample_period (a plant's states: its step; a robot's: the periods since its sample
         before, taken at its state, so the laws sub-step between samples at run.time_step,
         run.sample_period / run.time_step steps a period)."""
@@ -391,14 +402,33 @@ class PlayerNode(Node):
             self.agent.continue_from(learning_step)
             self.first_sample = False
         self.agent.observe(msg.step, x, np.array(msg.applied_controls), msg.time, learning_step=learning_step)
+
+    def _answer(self, msg: State, x, stamp_ns: int):
+        """The newest state: its control from the latest actor weights, published at once; the
+        learning over the samples comes after whatever is queued already (``_post_pass``)."""
         if self._publish_control(msg.step, x, msg.time):
             latency = now_ns(self.clock) - stamp_ns
             self.latency.add(latency * 1e-9)
             if latency > self.late_ns:
                 self.late_steps += 1
             self.controls_sent += 1
-        if self.latest_bundle is not None:
-            self._learn(INLINE_SAMPLES)
+        self._post_pass()
+
+    def _post_pass(self):
+        """Queue a learning pass behind the executor's pending work: the other players hosted in
+        this process answer the same state first, and a state that arrives during a pass waits
+        for at most PASS_SAMPLES samples of learning. The passes go on, one a turn, until every
+        sample is learned over, so the work is spread over the states instead of bunched on a
+        timer (a bunch would hold up the answers)."""
+        if not self.pass_posted and self.latest_bundle is not None and len(self.agent.samples):
+            self.pass_posted = True
+            self.executor.create_task(self._on_pass)
+
+    def _on_pass(self):
+        self.pass_posted = False
+        if self.finisher.done or not self._learn(PASS_SAMPLES):
+            return
+        self._post_pass()
 
     def _learn(self, limit=None) -> bool:
         """Integrate the laws over the pending samples (at most ``limit``), the latest bundle
@@ -420,14 +450,13 @@ class PlayerNode(Node):
         return True
 
     def _on_learning_tick(self):
-        # The exchange at run.learning_rate: the actor weights out if they moved, after
-        # catching up a backlog the states' own passes left (a burst of states, the wait for
-        # the first bundle). Created with the node, not in a callback (entities made inside a
-        # callback change the executor's wait set under it); idle until joined and a bundle is held.
+        # The exchange at run.learning_rate: the actor weights out if they moved (the passes
+        # learn; one is queued here for samples that waited for the first bundle). Created with
+        # the node, not in a callback (entities made inside a callback change the executor's
+        # wait set under it); idle until joined and a bundle is held.
         if not self.joined or self.count_pending or self.latest_bundle is None or self.finisher.done:
             return
-        if len(self.agent.samples) and not self._learn():
-            return
+        self._post_pass()
         if self.agent.step != self.weights_msg.step:
             self._publish_weights()
         else:

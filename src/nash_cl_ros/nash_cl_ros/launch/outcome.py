@@ -101,7 +101,7 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
             "final_results": [bool(d.final) for d in diagnostics],  # each player's own last learning state
             "late_steps": [int(d.late_steps) for d in diagnostics],
             "lost_messages": [int(d.lost_messages) for d in diagnostics],
-            **realtime_report(config, state, diagnostics),
+            **realtime_report(config, state, diagnostics, wall),
             "startup_s": round(startup_s, 3),
             "shutdown_s": round(shutdown_s, 3),
             **rejection_report(monitor, diagnostics),
@@ -130,14 +130,17 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
                   "off): check g_i (a mass, a sign, the joints' order), or set identifier.identify_inputs: true", file=sys.stderr)
     if run_settings.mode == "realtime":
         late = summary["late_samples"]
-        print(f"late samples {late['total']}/{late['samples']} ({100 * late['fraction']:.2f} %; by player "
+        rate = summary["sample_rate"]
+        print(f"samples at {rate['kept_hz']:.0f} Hz ({100 * rate['kept']:.1f} % of the {rate['asked_hz']:g} Hz asked); "
+              f"late samples {late['total']}/{late['samples']} ({100 * late['fraction']:.2f} %; by player "
               + ", ".join(f"P{i + 1} {n}" for i, n in enumerate(late["by_player"])) + "); latency "
               + ", ".join(f"P{i + 1} mean {1e3 * x['mean']:.3f} p99 {1e3 * x['p99']:.3f} max {1e3 * x['max']:.3f} ms"
                           for i, x in enumerate(summary["latency"]))
               + "; learning lag " + ", ".join(f"P{i + 1} {lag:.3g} s" for i, lag in enumerate(summary["learning_lag"]))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
-        if late["fraction"] > 0.1:
-            print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late; this machine does not "
+        if late["fraction"] > 0.1 or rate["kept"] < 0.9:
+            print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late and {100 * rate['kept']:.0f} % "
+                  f"of the ticks kept; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate, or --one-process "
                   f"(bench realtime prints the late fraction by rate)", file=sys.stderr)
 
@@ -151,18 +154,21 @@ def euler_steps(run, state) -> int:
     return int(round(state.time / run.time_step))
 
 
-def realtime_report(config, state, diagnostics) -> dict:
+def realtime_report(config, state, diagnostics, wall: float = 0.0) -> dict:
     """Realtime: the late samples where the deadline is (the plant's or robot side's count in the
-    newest state), each player's latency from a state's stamp to its control and its
-    learning lag; empty in lockstep."""
+    newest state), the sample rate the plant or robot kept over the run's ``wall`` seconds
+    (a tick it could not keep is a sample fewer, not a late one), each player's latency from a
+    state's stamp to its control and its learning lag; empty in lockstep."""
     if config.run.mode != "realtime":
         return {}
     samples = int(state.step)
+    kept = samples / wall if wall > 0 else 0.0
     total = int(state.late_samples)
     by_player = [int(n) for n in state.late_by_player] or [0] * len(diagnostics)
     return {
         "late_samples": {"total": total, "samples": samples, "fraction": total / samples if samples else 0.0,
                          "by_player": by_player},
+        "sample_rate": {"asked_hz": float(config.run.rate), "kept_hz": kept, "kept": kept / config.run.rate},
         "latency": [{"mean": d.latency_mean, "p99": d.latency_p99, "max": d.latency_max, "count": int(d.latency_count)}
                     for d in diagnostics],
         "learning_lag": [float(d.learning_lag) for d in diagnostics],

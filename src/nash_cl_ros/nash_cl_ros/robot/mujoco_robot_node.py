@@ -8,7 +8,9 @@ matched, then steps `substeps` model timesteps per command and publishes /clock 
 joint state, so the whole run follows simulated time and is reproducible. Those timesteps span
 the robot's sample period, which must be the players' run.sample_period (default run.time_step).
 realtime: steps the model at its own timestep against the wall clock, publishes joint_states
-at `publish_rate`, holds the last command and zeroes it after `command_timeout`.
+at `publish_rate`, holds the last command and zeroes it after `command_timeout`; at each tick
+it first takes every command that has arrived (as a ros2_control hardware interface reads its
+command at write()), dispatched by the executor or not.
 The pure part (settings, clipping, timeout, noise) is ``nash_cl_ros.robot.mujoco_sim``.
 """
 from __future__ import annotations
@@ -27,6 +29,7 @@ from std_msgs.msg import Float64MultiArray
 
 from ..core.errors import ConfigError
 from ..graph import topics
+from ..graph.messages import take_pending
 from ..graph.params import declare_node_parameter
 from ..graph.process import run_node
 from .mujoco_sim import RobotSettings, SimulatedRobot, check_sample_period
@@ -107,7 +110,8 @@ class MujocoRobot(Node):
         except NameValidationException as exc:
             raise ConfigError("joint_states_topic", str(exc).splitlines()[0]) from None
         try:
-            self.create_subscription(Float64MultiArray, settings.command_topic, self._on_command, COMMAND_QOS)
+            self.command_sub = self.create_subscription(Float64MultiArray, settings.command_topic, self._on_command,
+                                                        COMMAND_QOS)
         except NameValidationException as exc:
             raise ConfigError("controller", str(exc).splitlines()[0]) from None
         self.clock_pub = self.create_publisher(Clock, topics.CLOCK, topics.CLOCK_QOS) if self.lockstep else None
@@ -157,6 +161,8 @@ class MujocoRobot(Node):
         return time.monotonic() - self._wall0
 
     def _on_tick(self) -> None:
+        for command, _ in take_pending(self.command_sub):  # the commands that arrived before this tick
+            self._on_command(command)
         due = int(self._wall() / self.robot.timestep) - self.robot.steps
         if due > 0:
             self.robot.step(due, now=self._wall())

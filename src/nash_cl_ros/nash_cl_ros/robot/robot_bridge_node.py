@@ -7,9 +7,10 @@ Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock 
 sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
 zero while its control is missing or older than control_timeout (steady clock), and the
 command is zeroed when the bridge stops. Realtime: a robot sample k + 1 that comes while a
-player's newest control is still for a state before k is late for that player (its control of
-sample k did not arrive in time), counted per player and in all in every State
-(late_by_player, late_samples). See docs/robots.md and ``nash_cl_ros.robot.bridge``.
+player's newest control (every one that has arrived, dispatched by the executor or not) is
+still for a state before k is late for that player (its control of sample k did not arrive in
+time), counted per player and in all in every State (late_by_player, late_samples), until the
+coordinator's status says the game finished. See docs/robots.md and ``nash_cl_ros.robot.bridge``.
 """
 from __future__ import annotations
 
@@ -22,10 +23,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from nash_cl_msgs.msg import Control, State
+from nash_cl_msgs.msg import Control, GameStatus, State
 
 from ..graph import topics
 from ..graph.latency import LateSamples
+from ..graph.messages import take_pending
 from ..graph.params import declare_node_parameter
 from ..graph.process import run_node
 from .bridge import BridgeConfig, ControlMixer, MissingEntry, message_type_name
@@ -127,8 +129,14 @@ class RobotBridge(Node):
         # like every lockstep stream (the robot waits for each command, so none may be lost
         # to a late match; only the newest state's step is ever sent, so history is harmless).
         self.state_pub = self.create_publisher(State, topics.STATE, topics.hot_qos(config.realtime))
-        self.create_subscription(Control, topics.CONTROL, self._on_control,
-                                 topics.LOCKSTEP_QOS if self.lockstep else CONTROL_QOS)
+        # Realtime: late samples are counted while the game runs; once the coordinator says it
+        # finished (or diverged) the players stop answering, and the samples the robot still
+        # takes until the bridge is stopped are not late ones.
+        self.game_over = False
+        if config.realtime:
+            self.create_subscription(GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
+        self.control_sub = self.create_subscription(Control, topics.CONTROL, self._on_control,
+                                                    topics.LOCKSTEP_QOS if self.lockstep else CONTROL_QOS)
         self.command_rate = 0.0 if self.lockstep else config.command_rate  # a stepped robot: once per complete set
         period = (1.0 / self.command_rate if self.command_rate > 0
                   else min(WATCHDOG_PERIOD, config.control_timeout / 4))
@@ -186,11 +194,17 @@ class RobotBridge(Node):
         out.step, out.time, out.x = self.states_published, t, x.tolist()
         out.applied_controls = applied.tolist()  # the players' identifiers learn from it
         out.header.stamp.sec, out.header.stamp.nanosec = divmod(now.nanoseconds, 1000000000)
-        if self.config.realtime and self.states_published:
+        if self.config.realtime and self.states_published and not self.game_over:
+            for control, _ in take_pending(self.control_sub):  # the controls that arrived before this sample
+                self._on_control(control)
             self.late.take(self.states_published - 1, self.mixer.steps)
             out.late_samples, out.late_by_player = self.late.total, self.late.by_player
         self.state_pub.publish(out)
         self.states_published += 1
+
+    def _on_status(self, msg: GameStatus) -> None:
+        if msg.num_players == self.mixer.num_players and msg.state in ("finished", "diverged"):
+            self.game_over = True
 
     def _on_control(self, msg: Control) -> None:
         now = self._steady_s()

@@ -140,6 +140,16 @@ class Game:
         """x' = f(x) + sum_i g_i(x) u_i (eq. Dynamics) at the first point."""
         return terms.drift[0] + self.input_effect(terms, padded_controls)
 
+    def state_derivative_at(self, state: np.ndarray, padded_controls: np.ndarray) -> np.ndarray:
+        """``state_derivative`` at one state, forming only f and g_j (a plant needs no basis
+        terms): the same products, so the same bits."""
+        if self._scalar_model:
+            drift, g = self.model.at_point(state)
+        else:
+            points = state[None, :]
+            drift, g = self.model.drift(points)[0], self._input_matrices(points)[0]
+        return drift + g.transpose(1, 0, 2).reshape(self.state_dim, -1).dot(padded_controls.ravel())
+
     def input_effect(self, terms: "PointTerms", padded_controls: np.ndarray) -> np.ndarray:
         """sum_i g_i(x) u_i at the first point: what the identifier subtracts from x'.
         (One dot of [g_1 | ... | g_N] (n, N m) with the stacked inputs: a third of einsum's cost.)"""

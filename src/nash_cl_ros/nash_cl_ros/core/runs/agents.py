@@ -76,6 +76,7 @@ class PlayerAgent:
         ends = np.cumsum(self.game.input_dims)
         self._input_slices = list(zip(ends - self.game.input_dims, ends))  # each player's part of the applied inputs
         self.bounds = RunBounds.of(config, [player])
+        self._flat_bounds = self.bounds.flat_bounds(self.game.basis_size)
         self.settle = SettleMeter(1, config.run.duration)
         self.time_step = config.run.time_step
         self.substeps = config.run.substeps  # learning steps per sample
@@ -292,6 +293,12 @@ class PlayerAgent:
 
     def _check_learning(self, time: float) -> None:
         learning = self.learning
+        # Every step: one comparison of the whole state with its bounds (a NaN fails it), the
+        # search for what left them only then.
+        theta = None if self.identifier is None else self.identifier.theta
+        if (np.abs(learning.flat) <= self._flat_bounds).all() and (
+                theta is None or not theta.size or np.abs(theta).max() <= self.bounds.theta):
+            return
         diverged = self.bounds.check_learning(time, learning.critic, learning.gamma, learning.actor,
                                               None if self.identifier is None else self.identifier.theta)
         if diverged:
@@ -361,8 +368,7 @@ class PlantAgent:
                 raise ConfigError("control", f"player {i + 1} must send {m} values, got {np.asarray(u).size}")
         padded = self.game.pad_controls(controls)
         for _ in range(self.substeps):
-            terms = self.game.point_terms(self.state[None, :])
-            self.state = self.state + self.time_step * self.game.state_derivative(terms, padded)
+            self.state = self.state + self.time_step * self.game.state_derivative_at(self.state, padded)
         self.applied = np.concatenate([np.asarray(u, dtype=float) for u in controls])
         self.step += 1
         self.measured = self._noise.measure(self.state)

@@ -94,6 +94,12 @@ class RunBounds:
             return Divergence(time, "the state |x|_inf", _finite_or_inf(value), self.state)
         return None
 
+    def flat_bounds(self, basis_size: int) -> np.ndarray:
+        """The bound of every entry of a LearnerState's flat array (critic, Gamma, actor rows of
+        the local players): the learning is inside when each |entry| is within its own."""
+        rows, square = len(self.gamma) * basis_size, basis_size * basis_size
+        return np.concatenate([np.full(rows, self.weights), np.repeat(self.gamma, square), np.full(rows, self.weights)])
+
     def check_learning(self, time: float, critic, gamma, actor, theta=None) -> Divergence | None:
         """``critic``, ``actor`` (P, p), ``gamma`` (P, p, p) of the local players; ``theta``:
         their theta_hat (any shape), or None."""

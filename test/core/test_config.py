@@ -91,6 +91,20 @@ def test_extrapolation_points_grid_random_and_list():
         ExtrapolationSpec.from_params({"kind": "list", "points": [0.0, 1.0, 2.0]}, 2, "x.extrapolation")
 
 
+def test_a_realtime_control_rate_below_the_learning_step_is_a_sample_period_of_whole_steps():
+    from nash_cl_ros.core.config.sections import RunSettings
+
+    base = {"time_step": 0.001, "duration": 1.0, "initial_state": [1.0, -1.0], "mode": "realtime"}
+    for rate, period in ((200.0, 0.005), (50.0, 0.02), (500.0, 0.002)):
+        assert RunSettings.from_params({**base, "control_rate": rate}, 2).control_sample_period == pytest.approx(period)
+    for rate in (1000.0, 300.0, 400.0, 2000.0):  # one step a sample, or not a whole number of them
+        assert RunSettings.from_params({**base, "control_rate": rate}, 2).control_sample_period is None
+    assert RunSettings.from_params(base, 2).control_sample_period is None  # no control rate given
+    assert RunSettings.from_params({**base, "mode": "lockstep", "control_rate": 200.0}, 2).control_sample_period is None
+    set_already = RunSettings.from_params({**base, "sample_period": 0.005}, 2)
+    assert set_already.control_sample_period is None and set_already.substeps == 5
+
+
 def test_learning_rate_divides_the_control_rate():
     from nash_cl_ros.core.config.sections import RunSettings
 

@@ -154,6 +154,22 @@ def test_mixer_refuses(player, u, match):
     assert mixer.rejected == 1 and mixer.received == [0, 0] and mixer.command(0.0)[0].tolist() == [0.0] * 3
 
 
+def test_a_player_never_heard_from_holds_back_the_realtime_command_only_when_every_player_is_required():
+    mixer = ControlMixer([1, 1], timeout=1.0)
+    mixer.offer(1, 3, [0.5], 0.0)
+    assert mixer.take_complete_step() is None  # lockstep: the robot steps on every player's control
+    assert mixer.take_complete_step(every_player=False) == 3  # realtime: player 1 drives, player 2's block zero
+    assert mixer.command(0.0)[0].tolist() == [0.5, 0.0]
+    mixer.offer(1, 4, [0.25], 0.0)
+    assert mixer.take_complete_step(every_player=False) == 4
+    mixer.offer(2, 4, [1.0], 0.0)  # once heard from, player 2 is part of the set
+    assert mixer.take_complete_step(every_player=False) is None  # step 4 was sent
+    mixer.offer(1, 5, [0.125], 0.0)
+    assert mixer.take_complete_step(every_player=False) is None  # player 2 still at step 4
+    mixer.offer(2, 5, [2.0], 0.0)
+    assert mixer.take_complete_step(every_player=False) == 5
+
+
 def test_mixer_complete_steps():
     mixer = ControlMixer([1, 1], timeout=1.0)
     mixer.offer(1, 5, [1.0], 0.0)

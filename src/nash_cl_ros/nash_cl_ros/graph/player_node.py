@@ -57,6 +57,8 @@ from .params import RUNTIME_GAINS, declare_game_config, declare_node_parameter, 
 # Samples one learning pass takes: after it, whatever arrived meanwhile (the next state, another
 # node's message in the same process) is handled before the next pass.
 PASS_SAMPLES = 1
+# States whose spacing is compared with run.sample_period, once, at the start of a realtime run.
+SPACING_SAMPLES = 20
 
 
 class PlayerNode(Node):
@@ -129,6 +131,7 @@ class PlayerNode(Node):
             self.next_record = self.record_every  # learning step of the next diagnostics
             self.controls_sent = 0
             self.pass_posted = False  # a learning pass waits in the executor's queue
+            self.state_times = []  # the first SPACING_SAMPLES states' times (_check_spacing)
             self.first_sample = True  # the learning's clock starts at the first sample taken
             # Latest value: a reader that was cut off or is slow gets the newest, not a backlog.
             self.state_sub = self.create_subscription(State, topics.STATE, self._on_states, topics.realtime_reader_qos())
@@ -402,6 +405,24 @@ class PlayerNode(Node):
             self.agent.continue_from(learning_step)
             self.first_sample = False
         self.agent.observe(msg.step, x, np.array(msg.applied_controls), msg.time, learning_step=learning_step)
+        if self.state_times is not None:
+            self.state_times.append(msg.time)
+            if len(self.state_times) == SPACING_SAMPLES:
+                self._check_spacing()
+
+    def _check_spacing(self):
+        """States that come further apart than run.sample_period (a robot at 200 Hz, the period
+        left at the 1 ms time step) are still learned over step by step, but each counts as one
+        sample where the identifier's windows count samples: said once, with the setting."""
+        spacing = float(np.median(np.diff(self.state_times)))
+        self.state_times = None
+        period = self.agent.period
+        if self.agent.identifier is not None and spacing > 1.5 * period:
+            ratio = spacing / period
+            self.get_logger().warning(
+                f"the states come every {1e3 * spacing:.3g} ms, run.sample_period is {1e3 * period:g} ms: the "
+                f"identifier's windows, set in steps of the sample period, span {ratio:.3g} times as long; set "
+                f"run.sample_period: {round(ratio) * period:g} (the robot's period; run_robot.sh sets it)")
 
     def _answer(self, msg: State, x, stamp_ns: int):
         """The newest state: its control from the latest actor weights, published at once; the

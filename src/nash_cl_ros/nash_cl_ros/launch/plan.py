@@ -97,6 +97,13 @@ def make_plan(args) -> Plan | int:
     config_path = os.path.abspath(args.config)
     try:
         config = load_params_file(config_path, options.run_overrides())  # fail fast, before any process
+        robot_period = config.run.control_sample_period if getattr(args, "robot", False) else None
+        if robot_period is not None:
+            # The robot samples at the control rate: each sample is that many learning steps,
+            # and the identifiers' windows count them (unset, a 200 Hz sample would count as one
+            # 1 ms step and a 50-step window would span 250 ms).
+            options.sample_period = robot_period
+            config = load_params_file(config_path, options.run_overrides())
         game = config.game.build()
         # a learning step the laws cannot take (the players learn over their buffered samples at run.time_step)
         step_warning = check_graph_learning_step(config, game, buffered=True)

@@ -435,9 +435,12 @@ class ControlMixer:
             np.clip(u, -self.limit, self.limit, out=u)
         return u, status
 
-    def take_complete_step(self) -> Optional[int]:
-        """Step k if every player's latest control is of step k and k was not taken before."""
-        steps = set(self.steps)
+    def take_complete_step(self, every_player: bool = True) -> Optional[int]:
+        """Step k if every player's latest control is of step k and k was not taken before.
+        ``every_player`` False (a robot in real time): a player never heard from does not hold
+        the command back (its block is zero meanwhile), so the arm is driven from the first
+        player's first control, not left free until the last one has started."""
+        steps = set(self.steps if every_player else (s for s in self.steps if s is not None))
         if len(steps) != 1 or None in steps:
             return None
         (k,) = steps

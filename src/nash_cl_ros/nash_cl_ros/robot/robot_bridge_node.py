@@ -216,7 +216,7 @@ class RobotBridge(Node):
         if not known:
             self.get_logger().info(f"player {msg.player}: first control (step {msg.step})")
         if self.command_rate == 0:
-            k = self.mixer.take_complete_step()
+            k = self.mixer.take_complete_step(every_player=not self.config.realtime)
             # Lockstep: only the newest state's step moves the robot (never a replayed one).
             if k is not None and (not self.lockstep or k == self.states_published - 1):
                 self._publish_command(now)

@@ -274,6 +274,18 @@ class RunSettings:
         return 1 if self.sample_period is None else int(round(self.sample_period / self.time_step))
 
     @property
+    def control_sample_period(self) -> Optional[float]:
+        """Realtime, run.sample_period unset: the period of samples taken at run.control_rate,
+        when it is a whole number (2 or more) of time steps; else None. A robot samples at its
+        own rate against the wall clock, so this is its sample period (the launcher sets it for
+        the simulated robot): a plant's tick advances run.sample_period of simulated time."""
+        if self.mode != "realtime" or self.sample_period is not None or self.control_rate is None:
+            return None
+        steps = 1.0 / (self.control_rate * self.time_step)
+        whole = round(steps)
+        return whole * self.time_step if whole >= 2 and abs(steps - whole) <= 1e-6 * steps else None
+
+    @property
     def num_samples(self) -> int:
         """Samples of the run (each ``substeps`` learning steps); = num_steps at the default sample period."""
         return self.num_steps if self.sample_period is None else int(round(self.duration / self.sample_period))

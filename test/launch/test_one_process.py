@@ -60,6 +60,11 @@ def test_a_realtime_run_in_one_process_reports_late_samples_latency_and_lag(ros_
     # every sample learned over, none dropped: the learning steps reach the samples' count
     assert all(abs(steps - late["samples"]) <= 2 for steps in summary["learning_steps"]), summary["learning_steps"]
     assert re.search(r"late samples \d+/\d+ \(\d+\.\d+ %; by player P1 \d+, P2 \d+\); latency P1 mean", proc.stdout), proc.stdout
+    # the rate the plant kept: its samples over the wall time their stamps span, against the rate asked
+    rate = summary["sample_rate"]
+    assert rate["asked_hz"] == 200.0 and rate["kept_hz"] == pytest.approx(late["samples"] / summary["wall_time_s"])
+    assert rate["kept"] == pytest.approx(rate["kept_hz"] / 200.0) and 0 < rate["kept"]
+    assert re.search(r"samples at \d+ Hz \(\d+\.\d % of the 200 Hz asked\)", proc.stdout), proc.stdout
 
 
 def _log_dir(first_line: str) -> Path:

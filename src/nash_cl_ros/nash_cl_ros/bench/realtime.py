@@ -3,7 +3,8 @@
 For the plant graph (the default game) and the robot graph (config/robot_two_link_arm.yaml on
 the simulated MuJoCo arm, run_robot's plan), at 200, 500 and 1000 Hz, in separate processes
 and in one process (``--one-process``; the recorder is left out of both): the late fraction
-where the deadline is (the plant's or bridge's count), lost messages, the learning lag, and
+where the deadline is (the plant's or bridge's count), the share of the asked rate the plant or
+robot kept (a saturated process takes fewer ticks: fewer samples, not late ones), lost messages, the learning lag, and
 the CPU per tick of every process (/proc/<pid>/stat over the middle of the run), as one table
 beside the floor loop's (bench.floor_loop: the same rate, three processes or one) and the
 graph's CPU per tick as a multiple of it. Then the recorded lockstep run of the default game
@@ -133,7 +134,8 @@ def realtime_row(graph: str, rate: float, one_process: bool, seconds: float, run
     late = summary["late_samples"]
     tick_rate = late["samples"] / seconds  # the ticks the plant or robot side really took
     per_node = cpu_per_tick(cpu, seconds, tick_rate)
-    row.update(late=late["fraction"], samples=late["samples"], lost=sum(summary["lost_messages"]),
+    row.update(late=late["fraction"], samples=late["samples"], kept=summary["sample_rate"]["kept"],
+               lost=sum(summary["lost_messages"]),
                lag=max(summary["learning_lag"]), latency_p99=max(x["p99"] for x in summary["latency"]),
                cpu=per_node, cpu_total=sum(per_node.values()))
     return row
@@ -162,7 +164,7 @@ def run(args) -> int:
     seconds = 2.0 if quick else 5.0
     print(f"realtime benchmark: the game graphs against the floor loop ({seconds:g} s runs, recorder left out); "
           f"{_loadavg()} at the start")
-    print(f"{'graph':<6} {'processes':<9} {'Hz':>5} {'late %':>7} {'lost':>5} {'lag s':>6} {'p99 ms':>7} "
+    print(f"{'graph':<6} {'processes':<9} {'Hz':>5} {'late %':>7} {'kept %':>7} {'lost':>5} {'lag s':>6} {'p99 ms':>7} "
           f"{'CPU us/tick':>11} {'floor':>6} {'x floor':>7}  per process (us/tick)")
     floors = {}
     number = 0
@@ -179,7 +181,7 @@ def run(args) -> int:
                     print(f"{graph:<6} {row['processes']:<9} {rate:>5} no result", flush=True)
                     continue
                 per_node = ", ".join(f"{name} {value:.0f}" for name, value in sorted(row["cpu"].items()))
-                print(f"{graph:<6} {row['processes']:<9} {rate:>5} {100 * row['late']:>7.2f} {row['lost']:>5} "
+                print(f"{graph:<6} {row['processes']:<9} {rate:>5} {100 * row['late']:>7.2f} {100 * row['kept']:>7.1f} {row['lost']:>5} "
                       f"{row['lag']:>6.3f} {1e3 * row['latency_p99']:>7.2f} {row['cpu_total']:>11.0f} {floor:>6.0f} "
                       f"{row['cpu_total'] / floor if floor else float('nan'):>7.2f}  {per_node}", flush=True)
     duration = 2.0 if quick else 10.0

@@ -138,11 +138,14 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
                           for i, x in enumerate(summary["latency"]))
               + "; learning lag " + ", ".join(f"P{i + 1} {lag:.3g} s" for i, lag in enumerate(summary["learning_lag"]))
               + "; lost messages " + ", ".join(f"P{i + 1} {d.lost_messages}" for i, d in enumerate(diagnostics)))
-        if late["fraction"] > 0.1 or rate["kept"] < 0.9:
-            print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late and {100 * rate['kept']:.0f} % "
-                  f"of the ticks kept; this machine does not "
+        if late["fraction"] > 0.1:
+            print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate, or --one-process "
-                  f"(bench realtime prints the late fraction by rate)", file=sys.stderr)
+                  f"(bench realtime prints the late fraction and the rate kept by rate)", file=sys.stderr)
+        elif rate["kept"] < 0.9:
+            print(f"run_game: warning: the plant or robot kept {100 * rate['kept']:.0f} % of the {run_settings.rate:g} Hz "
+                  f"asked: the process that hosts it could not keep up; lower it with --control-rate (bench realtime "
+                  f"prints the late fraction and the rate kept by rate)", file=sys.stderr)
 
 
 def euler_steps(run, state) -> int:

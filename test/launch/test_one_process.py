@@ -60,6 +60,10 @@ def test_a_realtime_run_in_one_process_reports_late_samples_latency_and_lag(ros_
     # every sample learned over, none dropped: the learning steps reach the samples' count
     assert all(abs(steps - late["samples"]) <= 2 for steps in summary["learning_steps"]), summary["learning_steps"]
     assert re.search(r"late samples \d+/\d+ \(\d+\.\d+ %; by player P1 \d+, P2 \d+\); latency P1 mean", proc.stdout), proc.stdout
+    # a plant tick is one 1 ms step at 200 Hz: the samples end far short of the run's last tenth, where
+    # the players judge their settling, so no verdict is given (a "not settled" would say nothing)
+    assert summary["t_final"] < 0.9 * 1.0
+    assert all(player["settled"] is None for player in summary["players"]) and "settled " not in proc.stdout
     # the rate the plant kept: its samples over the wall time their stamps span, against the rate asked
     rate = summary["sample_rate"]
     assert rate["asked_hz"] == 200.0 and rate["kept_hz"] == pytest.approx(late["samples"] / summary["wall_time_s"])

@@ -10,6 +10,7 @@ import sys
 import numpy as np
 
 from ..core.results.summary import format_table, summarize, unsettled_warning, write_json
+from ..core.learning.settling import SETTLE_WINDOW
 from ..core.runs.divergence import Divergence
 from ..graph.message_checks import merge_counts
 from .plan import Plan
@@ -82,6 +83,10 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
             events["finished_seen"] = monitor.finished_time
         print("run_game timeline: " + ", ".join(f"{k} {v - command_wall:+.3f}" for k, v in sorted(events.items(), key=lambda kv: kv[1])),
               file=sys.stderr)
+    # Whether the samples reached the last tenth of the run, where a player judges its settling
+    # (core.learning.settling): a realtime plant that could not keep its rate ends short of it,
+    # and its players' "not settled" would say nothing of their learning.
+    reached_window = state.time >= (1.0 - SETTLE_WINDOW) * config.run.duration - config.run.period
     return summarize(
         config, plan.game, critic, actor, np.asarray(state.x), state.time, euler_steps(config.run, state), wall,
         cx=[d.cx for d in diagnostics],
@@ -89,7 +94,7 @@ def _summary(plan: Plan, monitor: Monitor, diagnostics, diverged, marks: dict, c
         input_gains_hat=[np.asarray(d.input_gains_hat) if d.input_gains_identified and len(d.input_gains_hat) else None
                          for d in diagnostics],
         diverged=diverged, settle_rate=[d.settle_rate for d in diagnostics],
-        settled=[d.settled if d.final else None for d in diagnostics],
+        settled=[d.settled if d.final and reached_window else None for d in diagnostics],
         extra={
             "mode": config.run.mode,
             "integrator": "euler",

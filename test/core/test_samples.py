@@ -275,3 +275,13 @@ def test_passes_of_a_few_samples_learn_exactly_what_one_pass_over_all_learns():
     assert [(p.samples, p.lag_samples) for p in passes] == [(2, 6), (2, 4), (2, 2), (1, 0)]
     assert parts.step == whole.step == 7 and not len(parts.samples)
     np.testing.assert_array_equal(parts.learning.flat, whole.learning.flat)
+
+
+def test_states_further_apart_than_the_sample_period_are_said_with_the_setting():
+    from nash_cl_ros.core.runs.samples import spacing_warning
+
+    robot = 0.005 * np.arange(20) + np.random.default_rng(0).uniform(-5e-4, 5e-4, 20)  # 200 Hz, jittered
+    line = spacing_warning(robot, 0.001)
+    assert line is not None and "run.sample_period: 0.005" in line and "run.sample_period is 1 ms" in line
+    assert spacing_warning(robot, 0.005) is None  # the period set to the robot's
+    assert spacing_warning(0.001 * np.arange(20), 0.001) is None  # a plant's sample a step

@@ -41,6 +41,7 @@ from rclpy.node import Node
 from . import topics
 from ..core.runs.agents import PlayerAgent
 from ..core.runs.divergence import DivergedError
+from ..core.runs.samples import spacing_warning
 from ..core.runs.step_limit import check_graph_learning_step
 from ..core.errors import ConfigError
 from ..core.learning.identifier import identifier_warnings
@@ -411,18 +412,12 @@ class PlayerNode(Node):
                 self._check_spacing()
 
     def _check_spacing(self):
-        """States that come further apart than run.sample_period (a robot at 200 Hz, the period
-        left at the 1 ms time step) are still learned over step by step, but each counts as one
-        sample where the identifier's windows count samples: said once, with the setting."""
-        spacing = float(np.median(np.diff(self.state_times)))
+        """States further apart than run.sample_period: said once, with the setting (an
+        identifier's windows count samples of the period)."""
+        warning = spacing_warning(self.state_times, self.agent.period)
         self.state_times = None
-        period = self.agent.period
-        if self.agent.identifier is not None and spacing > 1.5 * period:
-            ratio = spacing / period
-            self.get_logger().warning(
-                f"the states come every {1e3 * spacing:.3g} ms, run.sample_period is {1e3 * period:g} ms: the "
-                f"identifier's windows, set in steps of the sample period, span {ratio:.3g} times as long; set "
-                f"run.sample_period: {round(ratio) * period:g} (the robot's period; run_robot.sh sets it)")
+        if warning and self.agent.identifier is not None:
+            self.get_logger().warning(warning)
 
     def _answer(self, msg: State, x, stamp_ns: int):
         """The newest state: its control from the latest actor weights, published at once; the

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 LAG_WARNING_S = 0.1  # seconds of samples pending at the start of a pass beyond which the pass says so
+SPACING_FACTOR = 1.5  # samples further apart than this many periods (median): spacing_warning
 
 
 @dataclass(frozen=True)
@@ -78,3 +79,17 @@ class LearningPass:
             return None
         return (f"the learning is {self.lag_s:.3g} s ({self.lag_samples} samples) behind the newest sample; "
                 f"it catches up from its buffer (no sample is dropped)")
+
+
+def spacing_warning(times, period: float) -> str | None:
+    """A line when the samples at ``times`` come further apart than the sample period ``period``
+    (median spacing above SPACING_FACTOR periods: a robot at 200 Hz with run.sample_period left
+    at a 1 ms time step). They are still learned over step by step, but an identifier's windows
+    count samples of the period, so they span that many times what they are set to."""
+    spacing = float(np.median(np.diff(np.asarray(times, dtype=float))))
+    if not spacing > SPACING_FACTOR * period:
+        return None
+    ratio = spacing / period
+    return (f"the states come every {1e3 * spacing:.3g} ms, run.sample_period is {1e3 * period:g} ms: the "
+            f"identifier's windows, set in steps of the sample period, span {ratio:.3g} times as long; set "
+            f"run.sample_period: {round(ratio) * period:g} (the robot's period; run_robot.sh sets it)")

@@ -97,8 +97,9 @@ class PlantNode(Node):
         self.state_msg = State()
         self.state_msg.header.frame_id = self.frame_id
         self.clock_msg = Clock()
-        self.control_sub = subscribe_with_info(self, Control, topics.CONTROL, self._on_control,
-                            topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
+        self.control_sub = subscribe_with_info(
+            self, Control, topics.CONTROL, self._on_control,
+            topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
         self.diverged = None  # the core.runs.divergence.Divergence of the state, once it left its bound

@@ -22,5 +22,6 @@ def test_a_realtime_row_of_the_plant_graph_in_one_process(ros_domain):
     row = realtime.realtime_row("plant", 200, True, 1.0, 0)
     assert row["processes"] == "one" and "late" in row, row
     assert 0 <= row["late"] <= 1 and row["samples"] > 0 and row["lost"] >= 0 and row["lag"] >= 0
-    assert 0 < row["kept"] < 2  # the share of the 200 Hz asked that the plant took
+    # the share of the 200 Hz asked that the plant took (None: the launcher timed too few states)
+    assert row["kept"] is None or 0 < row["kept"] < 2
     assert set(row["cpu"]) == {"host"} and row["cpu_total"] > 0

@@ -65,10 +65,15 @@ def test_a_realtime_run_in_one_process_reports_late_samples_latency_and_lag(ros_
     assert summary["t_final"] < 0.9 * 1.0
     assert all(player["settled"] is None for player in summary["players"]) and "settled " not in proc.stdout
     # the rate the plant kept: its samples over the wall time their stamps span, against the rate asked
+    # (unknown when the watch, which looks at the state a few times a second, took only one)
     rate = summary["sample_rate"]
-    assert rate["asked_hz"] == 200.0 and rate["kept_hz"] == pytest.approx(late["samples"] / summary["wall_time_s"])
-    assert rate["kept"] == pytest.approx(rate["kept_hz"] / 200.0) and 0 < rate["kept"]
-    assert re.search(r"samples at \d+ Hz \(\d+\.\d % of the 200 Hz asked\)", proc.stdout), proc.stdout
+    assert rate["asked_hz"] == 200.0
+    if summary["wall_time_s"] > 0:
+        assert rate["kept_hz"] == pytest.approx(late["samples"] / summary["wall_time_s"])
+        assert rate["kept"] == pytest.approx(rate["kept_hz"] / 200.0) and 0 < rate["kept"]
+        assert re.search(r"samples at \d+ Hz \(\d+\.\d % of the 200 Hz asked\)", proc.stdout), proc.stdout
+    else:
+        assert rate["kept_hz"] is None and rate["kept"] is None and "samples at" not in proc.stdout
 
 
 def _log_dir(first_line: str) -> Path:

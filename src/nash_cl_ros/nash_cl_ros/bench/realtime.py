@@ -181,7 +181,8 @@ def run(args) -> int:
                     print(f"{graph:<6} {row['processes']:<9} {rate:>5} no result", flush=True)
                     continue
                 per_node = ", ".join(f"{name} {value:.0f}" for name, value in sorted(row["cpu"].items()))
-                print(f"{graph:<6} {row['processes']:<9} {rate:>5} {100 * row['late']:>7.2f} {100 * row['kept']:>7.1f} {row['lost']:>5} "
+                kept = "—" if row["kept"] is None else f"{100 * row['kept']:.1f}"
+                print(f"{graph:<6} {row['processes']:<9} {rate:>5} {100 * row['late']:>7.2f} {kept:>7} {row['lost']:>5} "
                       f"{row['lag']:>6.3f} {1e3 * row['latency_p99']:>7.2f} {row['cpu_total']:>11.0f} {floor:>6.0f} "
                       f"{row['cpu_total'] / floor if floor else float('nan'):>7.2f}  {per_node}", flush=True)
     duration = 2.0 if quick else 10.0

@@ -136,8 +136,9 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
     if run_settings.mode == "realtime":
         late = summary["late_samples"]
         rate = summary["sample_rate"]
-        print(f"samples at {rate['kept_hz']:.0f} Hz ({100 * rate['kept']:.1f} % of the {rate['asked_hz']:g} Hz asked); "
-              f"late samples {late['total']}/{late['samples']} ({100 * late['fraction']:.2f} %; by player "
+        print((f"samples at {rate['kept_hz']:.0f} Hz ({100 * rate['kept']:.1f} % of the {rate['asked_hz']:g} Hz asked); "
+               if rate["kept"] is not None else "")
+              + f"late samples {late['total']}/{late['samples']} ({100 * late['fraction']:.2f} %; by player "
               + ", ".join(f"P{i + 1} {n}" for i, n in enumerate(late["by_player"])) + "); latency "
               + ", ".join(f"P{i + 1} mean {1e3 * x['mean']:.3f} p99 {1e3 * x['p99']:.3f} max {1e3 * x['max']:.3f} ms"
                           for i, x in enumerate(summary["latency"]))
@@ -147,7 +148,7 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
             print(f"run_game: warning: {100 * late['fraction']:.0f} % of the samples were late; this machine does not "
                   f"sustain {run_settings.rate:g} Hz with this graph: lower it with --control-rate, or --one-process "
                   f"(bench realtime prints the late fraction and the rate kept by rate)", file=sys.stderr)
-        elif rate["kept"] < 0.9:
+        elif rate["kept"] is not None and rate["kept"] < 0.9:
             print(f"run_game: warning: the plant or robot kept {100 * rate['kept']:.0f} % of the {run_settings.rate:g} Hz "
                   f"asked: the process that hosts it could not keep up; lower it with --control-rate (bench realtime "
                   f"prints the late fraction and the rate kept by rate)", file=sys.stderr)
@@ -170,13 +171,14 @@ def realtime_report(config, state, diagnostics, wall: float = 0.0) -> dict:
     if config.run.mode != "realtime":
         return {}
     samples = int(state.step)
-    kept = samples / wall if wall > 0 else 0.0
+    kept = samples / wall if wall > 0 else None  # None: the watch took too few states to time them
     total = int(state.late_samples)
     by_player = [int(n) for n in state.late_by_player] or [0] * len(diagnostics)
     return {
         "late_samples": {"total": total, "samples": samples, "fraction": total / samples if samples else 0.0,
                          "by_player": by_player},
-        "sample_rate": {"asked_hz": float(config.run.rate), "kept_hz": kept, "kept": kept / config.run.rate},
+        "sample_rate": {"asked_hz": float(config.run.rate), "kept_hz": kept,
+                        "kept": None if kept is None else kept / config.run.rate},
         "latency": [{"mean": d.latency_mean, "p99": d.latency_p99, "max": d.latency_max, "count": int(d.latency_count)}
                     for d in diagnostics],
         "learning_lag": [float(d.learning_lag) for d in diagnostics],

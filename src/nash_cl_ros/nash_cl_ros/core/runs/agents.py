@@ -299,8 +299,7 @@ class PlayerAgent:
         if (np.abs(learning.flat) <= self._flat_bounds).all() and (
                 theta is None or not theta.size or np.abs(theta).max() <= self.bounds.theta):
             return
-        diverged = self.bounds.check_learning(time, learning.critic, learning.gamma, learning.actor,
-                                              None if self.identifier is None else self.identifier.theta)
+        diverged = self.bounds.check_learning(time, learning.critic, learning.gamma, learning.actor, theta)
         if diverged:
             raise DivergedError(diverged)
 

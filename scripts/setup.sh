@@ -21,7 +21,7 @@ run() {  # run a step quietly; on failure show the end of the log
 if [ "${ROS_DISTRO:-}" = jazzy ]; then
   # Python modules the project needs beside ROS (module:pip-name:debian-package).
   missing=()
-  for spec in numpy:numpy:python3-numpy scipy:scipy:python3-scipy mcap:mcap: \
+  for spec in numpy:numpy:python3-numpy scipy:scipy:python3-scipy numba:numba:python3-numba mcap:mcap: \
               mcap_ros2:mcap-ros2-support: matplotlib:matplotlib:python3-matplotlib \
               pytest:pytest:python3-pytest yaml:PyYAML:python3-yaml; do
     IFS=: read -r mod pipname deb <<<"$spec"
@@ -74,3 +74,7 @@ say "building the two packages (nash_cl_msgs, nash_cl_ros) with colcon"
 started=$SECONDS
 run colcon build --symlink-install
 [ $((SECONDS - started)) -lt 5 ] || echo "setup.sh: built in $((SECONDS - started)) s" >&2
+# Compiled once here into numba's on-disk cache, so no run of a user waits for the compiler
+# (a no-op when the cache is current).
+say "compiling the learning laws (numba; cached for every run after)"
+run bash -c '. install/setup.bash && python3 -c "from nash_cl_ros.core.learning import kernels; kernels.warm_up()"'

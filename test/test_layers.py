@@ -40,7 +40,7 @@ CORE_LAYERS = {
     "__init__": 5,
 }
 # Third-party packages the pure layer may use; anything else there is a ROS leak.
-CORE_ALLOWED = {"numpy", "scipy", "yaml"}
+CORE_ALLOWED = {"numpy", "scipy", "yaml", "numba"}  # numba: the compiled laws (core.learning.kernels)
 
 
 def layer_of(module: str) -> str:

@@ -84,10 +84,11 @@ def test_two_varied_parameters_give_a_heat_map_and_samples_are_drawn_in_their_ra
 
 
 def test_ctrl_c_keeps_the_finished_runs(tmp_path):
-    """SIGINT while a sweep runs in one process: exit 130, the CSV holds the finished runs. So
-    many runs that a loaded machine cannot finish them all between two looks at the CSV (with
-    40, one loaded run was over before its SIGINT)."""
-    RUNS = 400
+    """SIGINT while a sweep runs in one process: exit 130, the CSV holds the finished runs. The
+    signal goes once the CSV holds two finished runs (a process started on a loaded machine,
+    its imports and first run, can take minutes to get there), and there are so many runs that
+    the rest cannot be over before it lands."""
+    RUNS = 2000  # about 0.1 s each here: minutes of runs left when the signal is sent
     out = tmp_path / "out"
     process = subprocess.Popen(
         [sys.executable, "-m", "nash_cl_ros", "sweep", str(CONFIG), "--set", "learner.eta_a1=" + ",".join(["5"] * RUNS),
@@ -95,18 +96,24 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         csv_path = out / "results.csv"
-        for _ in range(1200):  # until two rows are written (or the process ended)
-            if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3 or process.poll() is not None:
-                break
+        deadline = time.monotonic() + 600.0
+        # The header and two rows, flushed as each run finishes; the file is rewritten only at
+        # the end, so a partial read can only be short.
+        while not (csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3):
+            assert process.poll() is None, f"the sweep ended ({process.returncode}) before two runs were in its CSV"
+            assert time.monotonic() < deadline, "no two finished runs in the sweep's CSV within 600 s"
             try:
                 process.wait(timeout=0.05)
             except subprocess.TimeoutExpired:
                 pass
         process.send_signal(signal.SIGINT)
-        stdout, stderr = process.communicate(timeout=60)
+        # What is left after the signal: the run under way is given up, the CSV and the summary
+        # written, two plots drawn.
+        stdout, stderr = process.communicate(timeout=300)
     finally:
         if process.poll() is None:
             process.kill()
+            process.communicate()
     assert process.returncode == 130, stderr
     rows = read_rows(out / "results.csv")
     assert 2 <= len(rows) < RUNS

@@ -3,11 +3,10 @@
 
 Runs of one batch share the game, the time step, the number of steps and each player's number
 of extrapolation points; their gains, initial state, initial weights, probing and the points
-themselves may differ. A step of R runs is a fixed number of numpy calls: where the runs share
-their extrapolation points (a sweep of gains, seeds or initial states) the points' part of
-omega_i, delta_i and the actor's coupling are matrix products over the runs (R x C by C x M p),
-otherwise one stacked product per run. Slot 0, the trajectory point, is evaluated for every run
-at once (``Game.point_terms`` over the R states).
+themselves may differ. A step of R runs is one call of the compiled laws
+(``core.learning.kernels.evaluate_runs``, the ones ``simulate`` calls) over the runs; what they
+read at the extrapolation points is formed once, shared where the runs share their points (a
+sweep of gains, seeds or initial states).
 
 The bounds, their check every ``CHECK_EVERY`` steps, the settling window and the samples of c_x
 and of the critic error (every ``run.record_every`` steps) are those of the simulator, so a run's
@@ -28,7 +27,7 @@ from ..config.sections import GameConfig
 from .divergence import Divergence, RunBounds
 from ..errors import ConfigError
 from ..games.game import Game
-from ..learning.learner import _vecdot
+from ..learning import kernels
 from .assemble import build_learner, initial_learner_state
 from .simulator import CHECK_EVERY, Simulator
 from ..learning.settling import SETTLE_WINDOW
@@ -67,16 +66,6 @@ class RunOutcome:
     @property
     def finished(self) -> bool:
         return self.diverged is None and self.error is None and self.refused is None
-
-
-def _rowdot(a, b):
-    """a . b over the last (short) axis: one product per column, contiguous passes."""
-    if a.shape[-1] > 8:
-        return _vecdot(a, b)
-    total = a[..., 0] * b[..., 0]
-    for column in range(1, a.shape[-1]):
-        total += a[..., column] * b[..., column]
-    return total
 
 
 def batch_key(config: GameConfig):
@@ -135,39 +124,30 @@ class BatchedRuns:
         for c in configs[1:] if self.shared_points else ():
             for i, s in enumerate(c.players):
                 s.gains.validate(f"player_{i + 1}.learner")
-        K = learners[0].regressor.shape[1]
-        self.K, self.num_points = K, learners[0].num_points.copy()
-        C, D = 1 + N * p, 1 + p * N * p
-        # The points' tables of the serial learner (slots 1..K-1), as matrices over the runs.
-        if self.shared_points:
-            reg = learners[0].regressor[:, 1:].reshape(-1, C)  # (P Kp p, C)
-            self._reg_t = np.ascontiguousarray(reg.T)
-            self._cost_t = np.ascontiguousarray(learners[0].cost_terms[:, 1:].reshape(-1, D).T)  # (D, P Kp)
-            self._cost_coupling = np.ascontiguousarray(learners[0].cost_terms[:, 1:, 1:])  # (P, Kp, p N p)
-        else:
-            self._reg = np.ascontiguousarray(np.stack([l.regressor[:, 1:].reshape(-1, C) for l in learners]))  # (R, P Kp p, C)
-            self._cost = np.ascontiguousarray(np.stack([l.cost_terms[:, 1:].reshape(-1, D) for l in learners]))  # (R, P Kp, D)
-            self._cost_coupling = np.stack([l.cost_terms[:, 1:, 1:] for l in learners])  # (R, P, Kp, p N p)
-        self._state_costs = np.stack(game.state_costs)  # (N, n, n)
-        self._input_costs = game.input_cost_padded  # (N, N, m, m): R_ij padded
+        first_learner = self._laws = learners[0]
+        K = first_learner.slot_weights.shape[1]
+        self.K, self.num_points = K, first_learner.num_points.copy()
+        # What the laws read at the points (slots 1..K-1; slot 0 is the trajectory's): one set
+        # shared by the runs, or one a run.
+        self._point_arrays = {
+            name: np.ascontiguousarray(np.stack([getattr(l, "_point_" + name) for l in learners]))
+            for name in ("jacobians", "drift", "g", "state_cost")}
         gains = [[s.gains for s in c.players] for c in configs]
 
         def per_run(name):
             return np.array([[getattr(g, name) for g in run] for run in gains], dtype=float)  # (R, N)
 
         eta_c1, eta_c2 = per_run("eta_c1"), per_run("eta_c2")
-        self.eta_c1 = eta_c1
-        self.slot_weights = np.zeros((R, N, K - 1))  # the points' slots: eta_c2 / M_i, 0 on padding
+        self.slot_weights = np.zeros((R, N, K))  # eta_c1 on the trajectory, eta_c2 / M_i on the points, 0 on padding
+        self.slot_weights[:, :, 0] = eta_c1
         for i, M in enumerate(self.num_points):
             if M:
-                self.slot_weights[:, i, :M] = (eta_c2[:, i] / M)[:, None]
-        self.sqrt_eta_c1 = np.sqrt(eta_c1)
-        self.eta_a1 = per_run("eta_a1")[:, :, None]
-        self.eta_a12 = (per_run("eta_a1") + per_run("eta_a2"))[:, :, None]
-        self.beta = per_run("beta")[:, :, None, None]
-        self.nu = per_run("nu")[:, :, None]
+                self.slot_weights[:, i, 1 : 1 + M] = (eta_c2[:, i] / M)[:, None]
+        self.gains = {"nu": per_run("nu"), "beta": per_run("beta"), "sqrt_eta_c1": np.sqrt(eta_c1),
+                      "eta_a1": per_run("eta_a1"), "eta_a12": per_run("eta_a1") + per_run("eta_a2"),
+                      "gamma_max_squared": per_run("gamma_max") ** 2}
         self.gamma_max = per_run("gamma_max")
-        self.point_mask = np.zeros((N, K - 1), dtype=bool)
+        self.point_mask = np.zeros((N, K - 1), dtype=bool)  # the points' slots 1..K-1
         for i, M in enumerate(self.num_points):
             self.point_mask[i, :M] = True
         probes = [[s.probing for s in c.players] for c in configs]
@@ -192,74 +172,30 @@ class BatchedRuns:
         return critic, gamma, actor
 
     def evaluate(self, t, x, flat, arrays):
-        """Controls, x' and the learners' rates (eqs. CriticUpdate, ActorUpdate) of the active runs.
-
-        Slot 0 (the trajectory point) and the points' slots are kept apart: the points' omega and
-        delta are matrix products over the runs, slot 0 is one small product per run."""
-        game, N, p, K = self.game, self.N, self.p, self.K
+        """Controls, x' and the learners' rates (eqs. CriticUpdate, ActorUpdate) of the active
+        runs: one call of the compiled laws (``core.learning.kernels.evaluate_runs``)."""
+        game, laws, N, K = self.game, self._laws, self.N, self.K
         R = x.shape[0]
-        critic, gamma, actor = self._views(flat)
-        terms = game.point_terms(x)
-        jac = terms.jacobians[:, 0]  # (R, p, n), one basis for all players
-        policy_gain, sigma_g = terms.policy_gain, terms.sigma_g  # (R, N, p, m)
-        # u_j = (sigma_j' h_j)' W_aj (eq. Vu) and s_j = (sigma_j' g_j)' W_aj, (R, N, m)
-        controls = (actor[:, :, None, :] @ policy_gain)[:, :, 0]
-        s = (actor[:, :, None, :] @ sigma_g)[:, :, 0]
-        # Slot 0: omega = sigma' f - 1/2 sum_j sigma' G_j sigma_j'^T W_aj = sigma' f + sum_j (sigma' h_j) s_j,
-        # the same for every player (one basis) (eq. deltaiHat), (R, p)
-        omega0 = (jac @ terms.drift[:, :, None])[..., 0] + np.einsum("rjam,rjm->ra", policy_gain, s)
-        # R_ij u_j, (R, N_i, N_j, m): 1/4 W_aj' sigma_j' G_ij sigma_j'^T W_aj = u_j' R_ij u_j
-        r_u = (self._input_costs[None] @ controls[:, None, :, :, None])[..., 0]
-        cost0 = np.einsum("rn,inl,rl->ri", x, self._state_costs, x) + np.einsum("rjm,rijm->ri", controls, r_u)
-        coupling = np.einsum("rjam,rijm->ria", policy_gain, r_u)  # 1/4 sum_j sigma_j' G_ij sigma_j'^T W_aj
-        critic_term0 = (critic @ omega0[:, :, None])[..., 0]  # omega' W_ci, (R, N)
-        delta0 = critic_term0 + cost0  # eq. deltaiHat on the trajectory
-        gamma_omega0 = gamma @ omega0[:, None, :, None]  # Gamma_i omega, (R, N, p, 1)
-        rho0 = 1.0 + arrays["nu"][:, :, 0] * (omega0[:, None, None, :] @ gamma_omega0)[:, :, 0, 0]
-        gamma_omega0 = gamma_omega0[..., 0]
-        normalised0 = arrays["eta_c1"] / rho0
+        drift, g = game.model.drift(x), game._input_matrices(x)
         rates = np.empty_like(flat)
-        d_critic, d_gamma, d_actor = self._views(rates)
-        # eq. CriticUpdate: -eta_c1 Gamma omega delta / rho - eta_c2 / M sum_k Gamma omega^k delta^k / rho^k
-        np.multiply(-(normalised0 * delta0)[:, :, None], gamma_omega0, out=d_critic)
-        coupling *= (normalised0 * critic_term0)[:, :, None]
-        points = None
-        if K > 1:
-            augmented = arrays["augmented"][:R]
-            augmented[:, 1:] = actor.reshape(R, -1)
-            outer = arrays["outer"][:R]
-            outer[:, 1:] = (actor.transpose(0, 2, 1)[:, :, :, None] * actor[:, None]).reshape(R, -1)  # [a, j, b]
-            if self.shared_points:
-                omega = (augmented @ self._reg_t).reshape(R, N, K - 1, p)
-                cost = (outer @ self._cost_t).reshape(R, N, K - 1)
-            else:
-                omega = (arrays["reg"] @ augmented[:, :, None]).reshape(R, N, K - 1, p)
-                cost = (arrays["cost"] @ outer[:, :, None]).reshape(R, N, K - 1)
-            critic_term = (omega @ critic[:, :, :, None])[..., 0]  # (R, N, Kp)
-            delta = critic_term + cost
-            gamma_omega = omega @ gamma
-            rho = 1.0 + arrays["nu"] * _rowdot(omega, gamma_omega)
-            normalised = arrays["slot_weights"] / rho  # eta_c2 / M_i, 0 on padding
-            d_critic -= ((normalised * delta)[:, :, None, :] @ gamma_omega)[:, :, 0]
-            weights = normalised * critic_term
-            if self.shared_points:
-                table = (weights.transpose(1, 0, 2) @ self._cost_coupling).transpose(1, 0, 2)  # (R, N, p N p)
-            else:
-                table = (weights[:, :, None, :] @ arrays["cost_coupling"])[:, :, 0]
-            coupling += (table.reshape(R, N, p, N * p) @ augmented[:, None, 1:, None])[..., 0]
-            points = (omega, rho, delta)
-        # eq. CriticUpdate: Gamma' = (beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2) 1{||Gamma|| <= Gamma_bar}
-        trajectory = gamma_omega0 * (arrays["sqrt_eta_c1"] / rho0)[:, :, None]
-        np.subtract(arrays["beta"] * gamma, trajectory[:, :, :, None] * trajectory[:, :, None, :], out=d_gamma)
-        failed = self._freeze_saturated(gamma, d_gamma, arrays)
-        # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai
-        #   + 1/4 sum_j [sum_k w_k (omega_k' W_ci / rho_k) sigma_j' G_ij sigma_j'^T] W_aj
-        np.add(arrays["eta_a1"] * critic - arrays["eta_a12"] * actor, coupling, out=d_actor)
+        omega, rho, delta = np.empty((R, N, K, self.p)), np.empty((R, N, K)), np.empty((R, N, K))
+        controls, over = np.empty((R, N, self.m)), np.empty(R, dtype=np.bool_)
+        points = arrays["points"]
+        kernels.evaluate_runs(
+            x, drift, g, laws._exponents, laws._basis_of, laws._own_basis, points["jacobians"], points["drift"],
+            points["g"], points["state_cost"], laws.num_points, laws._state_costs, laws._input_costs, laws._half_inverse,
+            arrays["slot_weights"], arrays["nu"], arrays["beta"], arrays["sqrt_eta_c1"], arrays["eta_a1"],
+            arrays["eta_a12"], arrays["gamma_max_squared"], flat, rates, omega, rho, delta, controls, over)
+        failed = None
+        if over.any() or arrays["frozen"].any():  # eq. CriticUpdate's 1{||Gamma_i||_2 <= Gamma_bar_i}
+            _, gamma, _ = self._views(flat)
+            failed = self._freeze_saturated(gamma, self._views(rates)[1], arrays)
         if self._probed:
             controls = controls + self._probe_signal(t, arrays["probe_index"])
         # x' = f(x) + sum_j g_j(x) u_j (eq. Dynamics)
-        xdot = terms.drift + np.einsum("rjnm,rjm->rn", terms.g, controls)
-        return xdot, rates, points, delta0, failed
+        xdot = drift + np.einsum("rjnm,rjm->rn", g, controls)
+        points = (omega[:, :, 1:], rho[:, :, 1:], delta[:, :, 1:]) if K > 1 else None
+        return xdot, rates, points, delta[:, :, 0], failed
 
     def _probe_signal(self, t, index):
         values = np.array([pr.signal(t, 1)[0] for pr in self._probes])
@@ -308,16 +244,13 @@ class BatchedRuns:
         R, N, h, steps, every = self.R, self.N, self.h, self.steps, self.every
         ideal = _Ideal(ideal, N, self.p)
         arrays = {
-            "augmented": np.ones((R, 1 + N * self.p)), "outer": np.ones((R, 1 + self.p * N * self.p)),
-            "slot_weights": self.slot_weights, "eta_c1": self.eta_c1, "sqrt_eta_c1": self.sqrt_eta_c1, "beta": self.beta,
-            "eta_a1": self.eta_a1, "eta_a12": self.eta_a12, "nu": self.nu, "gamma_max": self.gamma_max,
-            "gamma_max_squared": self.gamma_max ** 2, "probe_index": self._probe_index,
-            "state_bound": self.state_bound, "weight_bound": self.weight_bound, "gamma_bound": self.gamma_bound,
-            "settle_tolerance": self.settle_tolerance, "frozen": np.zeros((R, N), dtype=bool),
+            "slot_weights": self.slot_weights, **self.gains, "gamma_max": self.gamma_max,
+            "probe_index": self._probe_index, "state_bound": self.state_bound, "weight_bound": self.weight_bound,
+            "gamma_bound": self.gamma_bound, "settle_tolerance": self.settle_tolerance,
+            "frozen": np.zeros((R, N), dtype=bool),
         }
-        if not self.shared_points:
-            arrays.update(reg=self._reg, cost=self._cost, cost_coupling=self._cost_coupling)
-        per_run = [k for k in arrays if k not in ("augmented", "outer")]
+        per_run = list(arrays)
+        arrays["points"] = self._point_arrays  # shared (a leading axis of 1) or one set a run, kept below
         active = np.arange(R)  # batch positions of the runs still going
         x, flat = self.x.copy(), self.flat.copy()
         settle_start = (1.0 - SETTLE_WINDOW) * steps * h
@@ -364,8 +297,7 @@ class BatchedRuns:
                         keep = ~bad
                         active, x, flat = active[keep], x[keep], flat[keep]
                         max_rate, cx_min, below = max_rate[keep], cx_min[keep], below[keep]
-                        for key in per_run:
-                            arrays[key] = arrays[key][keep]
+                        self._keep(arrays, per_run, keep)
                         if not len(active):
                             break
                 xdot, rates, points, delta0, failed = self.evaluate(t, x, flat, arrays)
@@ -384,8 +316,7 @@ class BatchedRuns:
                     keep[failed] = False
                     active, x, flat, xdot, rates = active[keep], x[keep], flat[keep], xdot[keep], rates[keep]
                     max_rate, cx_min, below = max_rate[keep], cx_min[keep], below[keep]
-                    for key in per_run:
-                        arrays[key] = arrays[key][keep]
+                    self._keep(arrays, per_run, keep)
                     if not len(active):
                         break
                 if t >= settle_start - 1e-12:  # core.learning.settling.SettleMeter.observe
@@ -395,6 +326,13 @@ class BatchedRuns:
                 x = x + h * xdot
                 flat += h * rates
         return outcomes
+
+    def _keep(self, arrays, per_run, keep):
+        """The arrays of the runs that go on (``keep`` a mask over the active runs)."""
+        for key in per_run:
+            arrays[key] = arrays[key][keep]
+        if not self.shared_points:
+            arrays["points"] = {name: table[keep] for name, table in arrays["points"].items()}
 
     def _out_of_bounds(self, x, flat, arrays):
         """Runs outside any bound (core.runs.divergence.RunBounds; NaN counts as outside), (R,)."""

@@ -44,7 +44,10 @@ def test_the_diverging_game_diverges_in_an_independent_transcription_and_with_a_
     escape = _naive_euler_escape(load_params_file(path), 3.0)
     assert escape is not None and 2.0 < escape < 3.0, escape
     ours = Simulator(load_params_file(path)).run().diverged
-    assert abs(ours.time - escape) <= 8e-3  # checked every 8 steps
+    # Checked every 8 steps, and the escape is as sensitive as a diverging run is: x1(0) moved
+    # by 1e-15 moves the transcription's escape by 10 ms (2.521 s to 2.511 s), so two correct
+    # implementations that round differently escape some 10 ms apart.
+    assert abs(ours.time - escape) <= 8e-3 + 0.02
     rk4 = Simulator(load_params_file(path, {"integrator": "rk4"})).run().diverged
     assert rk4 is not None and 2.0 < rk4.time < 3.5
 

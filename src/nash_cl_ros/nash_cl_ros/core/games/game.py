@@ -148,12 +148,20 @@ class Game:
         else:
             points = state[None, :]
             drift, g = self.model.drift(points)[0], self._input_matrices(points)[0]
-        return drift + g.transpose(1, 0, 2).reshape(self.state_dim, -1).dot(padded_controls.ravel())
+        return self.state_derivative_from(drift, g, padded_controls)
+
+    def state_derivative_from(self, drift: np.ndarray, g: np.ndarray, padded_controls: np.ndarray) -> np.ndarray:
+        """x' = f(x) + sum_i g_i(x) u_i from f(x) (n,) and g (N, n, m) padded (eq. Dynamics)."""
+        return drift + self.input_effect_from(g, padded_controls)
 
     def input_effect(self, terms: "PointTerms", padded_controls: np.ndarray) -> np.ndarray:
         """sum_i g_i(x) u_i at the first point: what the identifier subtracts from x'.
         (One dot of [g_1 | ... | g_N] (n, N m) with the stacked inputs: a third of einsum's cost.)"""
-        return terms.g[0].transpose(1, 0, 2).reshape(self.state_dim, -1).dot(padded_controls.ravel())
+        return self.input_effect_from(terms.g[0], padded_controls)
+
+    def input_effect_from(self, g: np.ndarray, padded_controls: np.ndarray) -> np.ndarray:
+        """``input_effect`` from g (N, n, m) padded at one state."""
+        return g.transpose(1, 0, 2).reshape(self.state_dim, -1).dot(padded_controls.ravel())
 
     def pad_controls(self, controls) -> np.ndarray:
         padded = np.zeros((self.num_players, self.max_input_dim))

@@ -84,6 +84,13 @@ class Evaluation:
     omega: np.ndarray  # (P, K, p)
     rho: np.ndarray  # (P, K)
     delta: np.ndarray  # (P, K) approximate Bellman errors, slot 0 on the trajectory
+    controls: np.ndarray | None = None  # (N, m_max) every player's u_j at x with the bundle (eq. Vu)
+
+
+def kernel_gains(gains: LearnerGains) -> np.ndarray:
+    """One player's row of the compiled laws' gains (``kernels.GAIN_COLUMNS``)."""
+    return np.array([gains.nu, gains.beta, np.sqrt(gains.eta_c1), gains.eta_a1, gains.eta_a1 + gains.eta_a2,
+                     gains.gamma_max ** 2])
 
 
 def drift_regressor_at(model, state: np.ndarray) -> np.ndarray:
@@ -124,14 +131,14 @@ class Learner:
                                                dtype=np.int64)
         self._basis_of = np.zeros(N, dtype=np.int64) if shared else np.arange(N, dtype=np.int64)
         self._own_basis = self._basis_of[self.players].copy()
-        self._jacobian_scratch = np.empty((len(self._exponents), p, n))
+        self._jacobian_scratch = np.empty((1, 1, len(self._exponents), p, n))
+        self._work = np.empty(kernels.work_size(N, n, m, p))
         self._state_costs = np.ascontiguousarray(np.stack([game.state_costs[i] for i in self.players]))
         self._input_costs = np.ascontiguousarray(game.input_cost_padded[self.players])  # R_ij, (P, N, m, m)
         self._half_inverse = np.ascontiguousarray(game.half_input_cost_inv)  # -1/2 R_jj^-1, (N, m, m)
         # Slot weights: eta_c1 on the trajectory, eta_c2 / M_i on each point, 0 on padding.
         self.slot_weights = np.zeros((P, K))
-        self.eta_c1, self.nu, self.beta = np.zeros(P), np.zeros(P), np.zeros(P)
-        self.sqrt_eta_c1, self.eta_a1, self.eta_a12 = np.zeros(P), np.zeros(P), np.zeros(P)
+        self.gains = np.zeros((P, len(kernels.GAIN_COLUMNS)))  # the laws' gains, a row a player
         self.gamma_max = np.zeros(P)
         for k, gain in enumerate(gains):
             self._write_gains(k, gain)
@@ -156,14 +163,9 @@ class Learner:
 
     def _write_gains(self, local: int, gains: LearnerGains) -> None:
         M = int(self.num_points[local])
-        self.eta_c1[local] = gains.eta_c1
         self.slot_weights[local, 0] = gains.eta_c1
         self.slot_weights[local, 1 : 1 + M] = gains.eta_c2 / M if M else 0.0
-        self.sqrt_eta_c1[local] = np.sqrt(gains.eta_c1)
-        self.eta_a1[local] = gains.eta_a1
-        self.eta_a12[local] = gains.eta_a1 + gains.eta_a2
-        self.beta[local] = gains.beta
-        self.nu[local] = gains.nu
+        self.gains[local] = kernel_gains(gains)
         self.gamma_max[local] = gains.gamma_max
         self._gamma_max_squared = self.gamma_max ** 2
 
@@ -210,27 +212,41 @@ class Learner:
         self._write_gains(local, gains)
         self._saturation_cache = None
 
-    def _trajectory_point(self, state, terms: PointTerms | None):
-        """f(x) (n,) and g_j(x) (N, n, m) at the trajectory point, from ``terms`` when given."""
-        if terms is not None:
-            return terms.drift[0], terms.g[0]
+    def trajectory_point(self, state: np.ndarray):
+        """f(x) (n,) and g_j(x) (N, n, m) padded at one state: what ``evaluate`` and ``policy``
+        need there (the model's scalar path where it has one; no basis terms)."""
         if self.game._scalar_model:
             return self.game.model.at_point(state)
-        terms = self.game.point_terms(state[None, :])
-        return terms.drift[0], terms.g[0]
+        points = state[None, :]
+        return self.game.model.drift(points)[0], self.game._input_matrices(points)[0]
 
-    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, terms: PointTerms | None = None,
-                 theta: np.ndarray | None = None, regressor: np.ndarray | None = None) -> Evaluation:
-        """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state.
+    def new_evaluation(self) -> Evaluation:
+        """Arrays for ``evaluate(..., out=...)``: a loop that keeps one allocates nothing a step."""
+        P, K = self.slot_weights.shape
+        p, N, m = self.game.basis_size, self.game.num_players, self.game.max_input_dim
+        rate = LearnerState.from_flat(np.empty(P * (2 * p + p * p)), P, p)
+        return Evaluation(rate, np.empty((P, K, p)), np.empty((P, K)), np.empty((P, K)), np.empty((N, m)))
+
+    def evaluate(self, state: np.ndarray, learner_state: LearnerState, all_actor: np.ndarray, point=None,
+                 theta: np.ndarray | None = None, regressor: np.ndarray | None = None,
+                 out: Evaluation | None = None) -> Evaluation:
+        """Right-hand sides of eqs. CriticUpdate and ActorUpdate at x = state, and every
+        player's u_j there with the bundle (``Evaluation.controls``).
 
         ``all_actor`` (N, p) holds every player's actor weights W_aj (the coordinator's bundle);
-        the rows of the local players must equal ``learner_state.actor``. ``terms`` are the
-        game's point terms at ``state`` when the caller has them already. With identified
-        players, ``theta``: one row theta_hat per identified player, or one (q,) estimate that
-        all of them share; and optionally the drift regressor Y(state) (n, q).
+        the rows of the local players must equal ``learner_state.actor``. ``point``: (f(x), g(x))
+        of ``trajectory_point``, or the game's ``PointTerms`` at ``state``, when the caller has
+        them already. With identified players, ``theta``: one row theta_hat per identified
+        player, or one (q,) estimate that all of them share; and optionally the drift regressor
+        Y(state) (n, q). ``out``: an evaluation of ``new_evaluation`` to fill (and return).
         """
         state = np.asarray(state, dtype=float)
-        drift, g = self._trajectory_point(state, terms)
+        if point is None:
+            drift, g = self.trajectory_point(state)
+        elif isinstance(point, PointTerms):
+            drift, g = point.drift[0], point.g[0]
+        else:
+            drift, g = point
         if len(self.identified):
             if theta is None:
                 raise ValueError("identified players need theta_hat")
@@ -239,23 +255,28 @@ class Learner:
             self._theta[self.identified] = theta
         else:
             regressor = self._no_regressor
-        critic, gamma, actor = learner_state.critic, learner_state.gamma, learner_state.actor
-        P, p = actor.shape
-        K = self.slot_weights.shape[1]
-        rate = LearnerState.from_flat(np.empty(learner_state.flat.size), P, p)
-        omega, rho, delta = np.empty((P, K, p)), np.empty((P, K)), np.empty((P, K))
+        evaluation = self.new_evaluation() if out is None else out
+        rate = evaluation.rate
         over = kernels.evaluate_laws(
             state, drift, g, regressor, self._theta, self._identified_mask, self._exponents, self._basis_of,
             self._own_basis, self._point_jacobians, self._point_drift, self._point_regressors, self._point_g,
             self._point_state_cost, self.num_points, self._state_costs, self._input_costs, self._half_inverse,
-            self.slot_weights, self.nu, self.beta, self.sqrt_eta_c1, self.eta_a1, self.eta_a12, self._gamma_max_squared,
-            critic, gamma, actor, np.ascontiguousarray(all_actor, dtype=float), rate.critic, rate.gamma, rate.actor,
-            omega, rho, delta)
+            self.slot_weights, self.gains, learner_state.flat, np.ascontiguousarray(all_actor, dtype=float), rate.flat,
+            evaluation.omega, evaluation.rho, evaluation.delta, evaluation.controls, self._work)
         if over:  # eq. CriticUpdate's 1{||Gamma_i||_2 <= Gamma_bar_i}: a saturated gain is frozen
-            frozen = self._frozen_gains(gamma)
+            frozen = self._frozen_gains(learner_state.gamma)
             if frozen is not None:
                 rate.gamma *= frozen
-        return Evaluation(rate, omega, rho, delta)
+        return evaluation
+
+    def policy(self, state: np.ndarray, g: np.ndarray, actor: np.ndarray, players: np.ndarray) -> np.ndarray:
+        """u_j at x = state of the players ``players`` (int64, 0-based) with their actor weights
+        ``actor`` (one row each) and g_j(x) ``g`` (N, n, m) padded: (len(players), m_max) (eq. Vu).
+        The laws' own code, so a player's control and the laws' u_j are the same bits."""
+        out = np.empty((len(players), self.game.max_input_dim))
+        kernels.policy_at(state, g, self._half_inverse, self._exponents, self._basis_of, actor, players,
+                          self._jacobian_scratch, self._work, out)
+        return out
 
     def _frozen_gains(self, gamma: np.ndarray):
         """None when every ||Gamma_i||_2 <= Gamma_bar_i, else the indicator 1{||Gamma_i||_2 <= Gamma_bar_i}

@@ -66,7 +66,8 @@ class PlayerAgent:
         self.learning = initial_learner_state(config, [player])
         self.probing = config.players[player].probing
         self.step = 0
-        self._terms = (None, None)  # (state bytes, point terms): control and update of a step share them
+        self._terms = (None, None)  # (state bytes, (f, g) there): control and update of a step share them
+        self._me = np.array([player], dtype=np.int64)
         self.identifier = build_identifier(config, self.game, player, self.learner, self._input_basis)
         if self.identifier is not None:
             settings = config.players[player].identifier.excitation
@@ -125,14 +126,14 @@ class PlayerAgent:
                 if self._input_basis is not None:  # U(x_k, u_k) and, for the trapezoid rule, U(x_k+1, u_k)
                     inputs = self._input_basis.regressor(last[1], padded)
                     next_inputs = inputs if self._input_basis.constant else self._input_basis.regressor(state, padded)
-                effect = None if self._identify_inputs else self.game.input_effect(last[3], padded)
+                effect = None if self._identify_inputs else self.game.input_effect_from(last[3][1], padded)
                 self.identifier.observe(last[1], last[2], effect, state, duration, self._drift_regressor(state),
                                         inputs, next_inputs)
             else:
                 self.identifier.reset_window()
         elif last is not None:
             self.identifier.reset_window()
-        self._last_sample = (step, state, self._drift_regressor(state), self._point_terms(state), time)
+        self._last_sample = (step, state, self._drift_regressor(state), self._point(state), time)
 
     def _drift_regressor(self, state: np.ndarray):
         key = state.tobytes()
@@ -187,10 +188,11 @@ class PlayerAgent:
             self.learner.input_gains_changed()
             self._terms = (None, None)
 
-    def _point_terms(self, state: np.ndarray):
+    def _point(self, state: np.ndarray):
+        """(f(x), g(x)) at ``state`` (``Learner.trajectory_point``): a step's control and update share it."""
         key = state.tobytes()
         if self._terms[0] != key:
-            self._terms = (key, self.game.point_terms(state[None, :]))
+            self._terms = (key, self.learner.trajectory_point(state))
         return self._terms[1]
 
     def control(self, state, time: float) -> np.ndarray:
@@ -200,9 +202,9 @@ class PlayerAgent:
         soon as x_k arrives, before the bundle of step k).
         """
         self._sync_input_gains()
-        terms = self._point_terms(np.asarray(state, dtype=float))
+        state = np.asarray(state, dtype=float)
         i = self.player
-        u = (self.actor_weights @ terms.policy_gain[0, i])[: self.game.input_dims[i]]
+        u = self.learner.policy(state, self._point(state)[1], self.learning.actor, self._me)[0, : self.game.input_dims[i]]
         since = time - (self.time_origin or 0.0)  # since the first sample
         u = u + self.probing.signal(since, u.size)
         if self.identifier is not None:
@@ -315,7 +317,7 @@ class PlayerAgent:
         theta = regressor = None
         if self.identifier is not None:
             theta, regressor = self.identifier.theta, self._drift_regressor(state)
-        return self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point_terms(state), theta, regressor)
+        return self.learner.evaluate(state, self.learning, self._checked_bundle(all_actor), self._point(state), theta, regressor)
 
     def _diagnostics(self, evaluation, cx, rank, rms) -> PlayerDiagnostics:
         identifier = self.identifier

@@ -28,6 +28,7 @@ from .divergence import Divergence, RunBounds
 from ..errors import ConfigError
 from ..games.game import Game
 from ..learning import kernels
+from ..learning.learner import kernel_gains
 from .assemble import build_learner, initial_learner_state
 from .simulator import CHECK_EVERY, Simulator
 from ..learning.settling import SETTLE_WINDOW
@@ -132,6 +133,7 @@ class BatchedRuns:
         self._point_arrays = {
             name: np.ascontiguousarray(np.stack([getattr(l, "_point_" + name) for l in learners]))
             for name in ("jacobians", "drift", "g", "state_cost")}
+        self._f_known = kernels.f_known(N, K, n)
         gains = [[s.gains for s in c.players] for c in configs]
 
         def per_run(name):
@@ -143,9 +145,7 @@ class BatchedRuns:
         for i, M in enumerate(self.num_points):
             if M:
                 self.slot_weights[:, i, 1 : 1 + M] = (eta_c2[:, i] / M)[:, None]
-        self.gains = {"nu": per_run("nu"), "beta": per_run("beta"), "sqrt_eta_c1": np.sqrt(eta_c1),
-                      "eta_a1": per_run("eta_a1"), "eta_a12": per_run("eta_a1") + per_run("eta_a2"),
-                      "gamma_max_squared": per_run("gamma_max") ** 2}
+        self.gains = np.array([[kernel_gains(g) for g in run] for run in gains])  # (R, N, 6)
         self.gamma_max = per_run("gamma_max")
         self.point_mask = np.zeros((N, K - 1), dtype=bool)  # the points' slots 1..K-1
         for i, M in enumerate(self.num_points):
@@ -184,8 +184,8 @@ class BatchedRuns:
         kernels.evaluate_runs(
             x, drift, g, laws._exponents, laws._basis_of, laws._own_basis, points["jacobians"], points["drift"],
             points["g"], points["state_cost"], laws.num_points, laws._state_costs, laws._input_costs, laws._half_inverse,
-            arrays["slot_weights"], arrays["nu"], arrays["beta"], arrays["sqrt_eta_c1"], arrays["eta_a1"],
-            arrays["eta_a12"], arrays["gamma_max_squared"], flat, rates, omega, rho, delta, controls, over)
+            arrays["slot_weights"], arrays["gains"], flat, rates, omega, rho, delta, controls, over, self._f_known,
+            laws._work)
         failed = None
         if over.any() or arrays["frozen"].any():  # eq. CriticUpdate's 1{||Gamma_i||_2 <= Gamma_bar_i}
             _, gamma, _ = self._views(flat)
@@ -244,7 +244,8 @@ class BatchedRuns:
         R, N, h, steps, every = self.R, self.N, self.h, self.steps, self.every
         ideal = _Ideal(ideal, N, self.p)
         arrays = {
-            "slot_weights": self.slot_weights, **self.gains, "gamma_max": self.gamma_max,
+            "slot_weights": self.slot_weights, "gains": self.gains, "gamma_max": self.gamma_max,
+            "gamma_max_squared": self.gamma_max ** 2,
             "probe_index": self._probe_index, "state_bound": self.state_bound, "weight_bound": self.weight_bound,
             "gamma_bound": self.gamma_bound, "settle_tolerance": self.settle_tolerance,
             "frozen": np.zeros((R, N), dtype=bool),

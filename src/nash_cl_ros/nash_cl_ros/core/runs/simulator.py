@@ -101,14 +101,15 @@ class Simulator:
             if warning:
                 self.warnings.append(warning)
 
-    def derivatives(self, t: float, state: np.ndarray, learner_state: LearnerState):
-        """x' (eq. Dynamics) and the learners' rates (eqs. CriticUpdate, ActorUpdate) at one instant."""
-        terms = self.game.point_terms(state[None, :])
-        controls = self.game.policy(terms, learner_state.actor)  # padded (N, m_max)
+    def derivatives(self, t: float, state: np.ndarray, learner_state: LearnerState, out: Evaluation | None = None):
+        """x' (eq. Dynamics), the learners' rates (eqs. CriticUpdate, ActorUpdate) and the
+        controls at one instant. ``out``: an evaluation to fill (``Learner.new_evaluation``)."""
+        point = self.learner.trajectory_point(state)
+        evaluation = self.learner.evaluate(state, learner_state, learner_state.actor, point, out=out)
+        controls = evaluation.controls  # u_j (eq. Vu), padded (N, m_max)
         if self._probed:
             controls = controls + np.stack([probe.signal(t, controls.shape[1]) for probe in self.probing])
-        evaluation = self.learner.evaluate(state, learner_state, learner_state.actor, terms)
-        return self.game.state_derivative(terms, controls), evaluation, controls
+        return self.game.state_derivative_from(*point, controls), evaluation, controls
 
     def run(self, duration: float | None = None, record_every: int | None = None, progress=None) -> Trajectory:
         """``progress(t, delta, critic)``, if given, is called at every recorded sample."""
@@ -119,7 +120,9 @@ class Simulator:
         steps, every = self._steps(duration, record_every)
         state = np.array(run.initial_state, dtype=float)
         learner_state = initial_learner_state(self.config)
-        sampled = None  # S > 1: (x_k, its point terms, the controls held over the period, the actors at x_k)
+        # Explicit Euler a step at a time: one evaluation's arrays serve every step.
+        buffer = self.learner.new_evaluation() if S == 1 and run.integrator == "euler" else None
+        sampled = None  # S > 1: (x_k, the controls held over the period, the actors at x_k)
         samples = {key: [] for key in SAMPLED}
         bounds, settle = RunBounds.of(self.config), SettleMeter(self.game.num_players, steps * h)
         diverged = None
@@ -133,13 +136,13 @@ class Simulator:
                     diverged = bounds.check_state(t, state) or bounds.check_learning(
                         t, learner_state.critic, learner_state.gamma, learner_state.actor)
                 if S == 1:
-                    xdot, evaluation, controls = self.derivatives(t, state, learner_state)
+                    xdot, evaluation, controls = self.derivatives(t, state, learner_state, buffer)
                 elif k % S == 0:  # a sample: the controls at x_k, held over the period
                     xdot, evaluation, controls = self.derivatives(t, state, learner_state)
-                    sampled = (state, self.game.point_terms(state[None, :]), controls, learner_state.actor.copy())
+                    sampled = (state, controls, learner_state.actor.copy())
                 else:  # the plant moves on under the held controls; the laws at the sample's state
-                    xdot = self.game.state_derivative(self.game.point_terms(state[None, :]), controls)
-                    evaluation = self._held_evaluation(sampled[0], learner_state, sampled[3], sampled[1])
+                    xdot = self.game.state_derivative_at(state, controls)
+                    evaluation = self._held_evaluation(sampled[0], learner_state, sampled[2])
                 if k % (every * S) == 0 or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     if progress is not None:
@@ -155,7 +158,8 @@ class Simulator:
         return _trajectory(samples, k, time.perf_counter() - started, state, learner_state, diverged,
                            settle, run.settle_tolerance)
 
-    def _held_evaluation(self, state, learner_state: LearnerState, held: np.ndarray, terms, theta=None, regressor=None):
+    def _held_evaluation(self, state, learner_state: LearnerState, held: np.ndarray, point=None, theta=None,
+                         regressor=None):
         """The laws of every player between two samples: player i's with its own W_ai as it is
         and the others' W_aj held at the sample (the bundle of sample k a graph's player holds
         over the period), row i of an evaluation with that bundle (eqs. CriticUpdate, ActorUpdate)."""
@@ -163,7 +167,7 @@ class Simulator:
         for i in range(held.shape[0]):
             bundle = held.copy()
             bundle[i] = learner_state.actor[i]
-            evaluations.append(self.learner.evaluate(state, learner_state, bundle, terms, theta, regressor))
+            evaluations.append(self.learner.evaluate(state, learner_state, bundle, point, theta, regressor))
         first = evaluations[0]
         rate = LearnerState.from_flat(np.empty(learner_state.flat.size), *learner_state.critic.shape)
         omega, rho, delta = first.omega.copy(), first.rho.copy(), first.delta.copy()
@@ -244,6 +248,7 @@ class Simulator:
         measured = noise.measure(state)
         learner_state = initial_learner_state(self.config)
         N, m = game.num_players, game.max_input_dim
+        everyone = np.arange(N, dtype=np.int64)
         samples = {key: [] for key in SAMPLED + ("theta", "lambda_min", "excitation")}
         previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk, U(x~_k, u_k)) of the last step
         basis = self.input_basis
@@ -268,8 +273,8 @@ class Simulator:
                             INPUT_GAIN_RESOLUTION * max(1.0, np.abs(shared.input_gains).max()):
                         player_game.model.set_input_gains(shared.input_gains)  # g_hat_j: the policy, the Bellman errors
                         self.learner.input_gains_changed()
-                    terms = player_game.point_terms(measured[None, :])
-                    controls = game.policy(terms, learner_state.actor)
+                    point = self.learner.trajectory_point(measured)  # f, and the g_j (or g_hat_j) the players use
+                    controls = self.learner.policy(measured, point[1], learner_state.actor, everyone)
                     if self._probed:
                         controls = controls + np.stack([probe.signal(t, m) for probe in self.probing])
                     if identified and any([e.probing(t) for e in distinct]):
@@ -282,9 +287,9 @@ class Simulator:
                         theta[row] = identifiers[i].theta
                 if sample:
                     held = learner_state.actor.copy()  # the actors of sample k: the bundle the players hold over it
-                    evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, terms, theta, regressor)
+                    evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, point, theta, regressor)
                 else:
-                    evaluation = self._held_evaluation(measured, learner_state, held, terms, theta, regressor)
+                    evaluation = self._held_evaluation(measured, learner_state, held, point, theta, regressor)
                 if (sample and k % (every * S) == 0) or k == steps or diverged:
                     self._sample(samples, t, state, controls, learner_state, evaluation)
                     status = [None if e is None else e.status() for e in identifiers]
@@ -301,11 +306,11 @@ class Simulator:
                         evaluation.rate.flat[:] = 0.0
                 settle.observe(t, evaluation.rate.critic, evaluation.rate.actor)
                 if sample:  # g at the measured state, as a player has it (the plant's g, not the players' estimate)
-                    effect = game.input_effect(terms, controls) if player_game is game else None
+                    effect = game.input_effect_from(point[1], controls) if player_game is game else None
                 if noise.sigma == 0.0 and sample and player_game is game:  # the players measure the true state: one g u serves both
-                    state = state + h * (terms.drift[0] + effect)  # = state_derivative, term for term
+                    state = state + h * (point[0] + effect)  # = state_derivative_at, term for term
                 else:
-                    state = state + h * game.state_derivative(game.point_terms(state[None, :]), controls)
+                    state = state + h * game.state_derivative_at(state, controls)
                 learner_state.flat += h * evaluation.rate.flat
                 for identifier in distinct:
                     identifier.advance(h)

@@ -54,6 +54,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from . import identifier_kernels
 
 STABILITY_LIMIT = 2.0  # explicit Euler on theta' = -k Gamma S theta is stable for h k lambda_max(Gamma S) < 2
 AUTO_REGULARISATION = 1e-6  # mu of the auto gain (S + mu lambda_max I)^-1: directions of S weaker than mu lambda_max are left alone
@@ -147,7 +148,9 @@ class Identifier:
         self._law_matrix = np.zeros((q, q))  # k Gamma S, the law is theta' = b - A theta
         self._law_vector = np.zeros(q)  # k Gamma b
         self._set_step()
-        self._eigenvalues = np.zeros(q)
+        self._stack_eigenvalues = np.zeros(q)  # of S_stack, formed when asked for (None: S changed since)
+        self._top_vector = np.ones(q)  # lambda_max's eigenvector estimate: the auto gain's power iteration starts there
+        self._factor, self._right = np.zeros((q, q)), np.zeros((q, q + 1))  # its Cholesky factor and solves
         self.pairs_refused = 0
         self._stack_size = M
         # Window accumulators: start state, sum Y and sum g u in units of h, steps so far.
@@ -194,6 +197,8 @@ class Identifier:
 
     def rate(self) -> np.ndarray:
         """theta_hat' = k Gamma (b - S theta_hat): one q x q product a step."""
+        if self._law_matrix is None:  # the auto gain keeps its Euler step: k Gamma S = (I - step) / h
+            self._law_matrix = (self._identity - self._step_matrix) / self.time_step
         return self._law_vector - self._law_matrix @ self.estimate
 
     def advance(self, time_step: float) -> None:
@@ -259,33 +264,19 @@ class Identifier:
         # step), and each time the ring comes round the sums are formed afresh from its rows,
         # so rounding cannot build up over a long run.
         W = self.window_samples
-        sample = (np.asarray(state, dtype=float), np.asarray(regressor, dtype=float), np.asarray(input_term, dtype=float))
+        sample = (np.asarray(state, dtype=float), np.ascontiguousarray(regressor, dtype=float),
+                  np.asarray(input_term, dtype=float))
         if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
             self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
             self._sliding_sums = [np.zeros_like(sample[1]), np.zeros_like(sample[2])]
             self._sliding_count = self._sliding_head = 0
         states, regressors, inputs = self._sliding
         sums = self._sliding_sums
-        slot = self._sliding_head
-        if self._sliding_count == W:  # the oldest step, in this slot, leaves
-            sums[0] -= regressors[slot]
-            sums[1] -= inputs[slot]
-        else:
-            self._sliding_count += 1
-        states[slot], regressors[slot], inputs[slot] = sample
-        self._sliding_head = (slot + 1) % W
-        if self._sliding_head == 0:
-            sums[0], sums[1] = regressors.sum(axis=0), inputs.sum(axis=0)
-        else:
-            sums[0] += sample[1]
-            sums[1] += sample[2]
-        self._since_pair += 1
-        if self._sliding_count < W or self._since_pair < self._stride:
-            return False
-        self._since_pair = 0
-        h = self.time_step
-        oldest = states[self._sliding_head]  # the window's first state: the slot written next
-        return self._pair(h * sums[0], np.asarray(next_state, dtype=float) - oldest, h * sums[1])
+        pair = (np.empty_like(sample[1]), np.empty_like(sample[2]), np.empty_like(sample[2]))
+        self._sliding_head, self._sliding_count, self._since_pair, made = identifier_kernels.slide(
+            states, regressors, inputs, sums[0], sums[1], self._sliding_head, self._sliding_count, self._since_pair,
+            self._stride, *sample, np.asarray(next_state, dtype=float), self.time_step, *pair)
+        return made and self._pair(*pair)
 
     def reset_window(self) -> None:
         """Forget a window in progress (a gap in the data: a lost or missing step)."""
@@ -343,8 +334,10 @@ class Identifier:
 
     def _offer(self, regressor: np.ndarray, target: np.ndarray) -> bool:
         """Put a pair into the stack (append, or replace where it raises lambda_min most)."""
-        information = regressor.T @ regressor
-        information_target = regressor.T @ target
+        q = regressor.shape[1]
+        information, information_target = np.empty((q, q)), np.empty(q)
+        identifier_kernels.pair_information(np.ascontiguousarray(regressor), np.ascontiguousarray(target),
+                                            information, information_target)
         if self.settings.stack == "accumulate":
             candidate = self._information + information
             if not self._stable_with(candidate, information):
@@ -389,10 +382,17 @@ class Identifier:
         self._refresh()
         return True
 
+    @property
+    def _eigenvalues(self) -> np.ndarray:
+        """lambda(S_stack), ascending: formed once for each S that something asks about."""
+        if self._stack_eigenvalues is None:
+            self._stack_eigenvalues = np.linalg.eigvalsh(self._information)
+        return self._stack_eigenvalues
+
     def _refresh(self) -> None:
         """The law's matrices, eigenvalues and excitation state from the stack's S and b."""
         information, information_target = self._information, self._information_target
-        self._eigenvalues = np.linalg.eigvalsh(information)
+        self._stack_eigenvalues = None
         latest_information, latest_target = self._latest
         k_inst = self.settings.instantaneous_gain
         if k_inst == 0.0:  # the stack alone: its eigenvalues are those just formed
@@ -405,14 +405,15 @@ class Identifier:
             # auto: the stack's regularised least-squares gain Gamma = (S + mu lambda_max I)^-1 and
             # k = step_fraction / h, so every eigenvalue of h k Gamma S lies in [0, step_fraction):
             # stable at any step and as fast in the stack's weak directions as in its strong ones.
-            top = float(self._eigenvalues[-1] if k_inst == 0.0 else np.linalg.eigvalsh(total)[-1])
-            if top <= 0.0:
-                self._law_matrix, self._law_vector = np.zeros_like(total), np.zeros_like(total_target)
-                self._set_step()
-                self._update_excitation()
-                return
-            gamma = np.linalg.inv(total + AUTO_REGULARISATION * top * self._identity)
-            gain = self.settings.step_fraction / self.time_step
+            # Compiled: the Euler step's (I - h k Gamma S, h k Gamma b) from one factorisation.
+            rate = self.settings.step_fraction / self.time_step
+            self._step_matrix, self._step_vector = np.empty_like(total), np.empty_like(total_target)
+            identifier_kernels.auto_step(total, total_target, AUTO_REGULARISATION, rate, self.time_step, self._top_vector,
+                                         self._step_matrix, self._step_vector, self._factor, self._right)
+            self._law_matrix = None  # k Gamma S, formed from the step if rate() is asked for
+            self._law_vector = self._step_vector / self.time_step
+            self._update_excitation()
+            return
         self._law_matrix = gain * (gamma @ total)
         self._law_vector = gain * (gamma @ total_target)
         self._set_step()

@@ -337,6 +337,9 @@ def f_known(players: int, slots: int, state_dim: int):
 def warm_up() -> None:
     """Compile (or load from the cache) every kernel with the types the package calls them with."""
     require_compiler()
+    from . import identifier_kernels  # (it builds on this module)
+
+    identifier_kernels.warm_up()
     P, N, n, m, p, K, q, B, R = 1, 1, 1, 1, 1, 2, 1, 1, 1
     f8 = np.zeros
     exponents = np.full((B, p, n), 2, dtype=np.int64)

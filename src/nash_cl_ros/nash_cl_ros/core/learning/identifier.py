@@ -49,6 +49,7 @@ it stops for good once lambda_min/lambda_max reaches the threshold, or at the ma
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -269,10 +270,10 @@ class Identifier:
         if self._sliding_count == 0 or any(b.shape[1:] != v.shape for b, v in zip(self._sliding, sample)):
             self._sliding = tuple(np.zeros((W,) + v.shape) for v in sample)
             self._sliding_sums = [np.zeros_like(sample[1]), np.zeros_like(sample[2])]
+            self._sliding_pair = (np.empty_like(sample[1]), np.empty_like(sample[2]), np.empty_like(sample[2]))
             self._sliding_count = self._sliding_head = 0
         states, regressors, inputs = self._sliding
-        sums = self._sliding_sums
-        pair = (np.empty_like(sample[1]), np.empty_like(sample[2]), np.empty_like(sample[2]))
+        sums, pair = self._sliding_sums, self._sliding_pair  # the pair's arrays: read at once, never kept
         self._sliding_head, self._sliding_count, self._since_pair, made = identifier_kernels.slide(
             states, regressors, inputs, sums[0], sums[1], self._sliding_head, self._sliding_count, self._since_pair,
             self._stride, *sample, np.asarray(next_state, dtype=float), self.time_step, *pair)
@@ -303,6 +304,8 @@ class Identifier:
     def _pair(self, regressor: np.ndarray, change: np.ndarray, input_term: np.ndarray) -> bool:
         """A pair from the data: the regressor (n, q, or q + r with the input columns), the
         state's change over the window (or x') and the given g's share of it."""
+        if self.settings.stack == "accumulate" and self.settings.gain <= 0.0:
+            return self._accumulate(regressor, change, input_term)
         if self.identify_inputs:
             return self._offer(regressor, change)
         if regressor.shape[1] > self.drift_size:  # the joint pair of the given gains' check
@@ -311,6 +314,25 @@ class Identifier:
             self._check_cache = None
             regressor = regressor[:, : self.drift_size]
         return self._offer(regressor, change - input_term)
+
+    def _accumulate(self, regressor: np.ndarray, change: np.ndarray, input_term: np.ndarray) -> bool:
+        """``_pair`` into accumulated sums with the auto gain (always stable): one compiled call
+        for the check's joint sums and the stack's S and b."""
+        checking = not self.identify_inputs and regressor.shape[1] > self.drift_size
+        if checking:
+            self._check_cache = None
+        elif self.identify_inputs:
+            input_term = np.zeros_like(change)  # the g_j are among the unknowns
+        q = self.num_params
+        latest = (np.empty((q, q)), np.empty(q))
+        identifier_kernels.accumulate_pair(
+            np.ascontiguousarray(regressor, dtype=float), np.asarray(change, dtype=float), np.asarray(input_term, dtype=float),
+            q, checking, self._check_information if checking else latest[0], self._check_target if checking else latest[1],
+            self._information, self._information_target, *latest)
+        self._count += 1
+        self._latest = latest
+        self._refresh()
+        return True
 
     def input_gain_check(self):
         """(the data's fit of theta_g, per player |given - fit| / |fit|, a hint) once the joint
@@ -573,15 +595,24 @@ class ExcitationSignal:
         rng = np.random.default_rng([settings.seed, player])
         K = len(settings.frequencies)
         scales = rng.uniform(0.7, 1.4, (size, K))
-        self._frequencies = np.asarray(settings.frequencies, dtype=float)[None, :] * scales
-        self._phases = rng.uniform(0.0, 2.0 * np.pi, (size, K))
+        frequencies = np.asarray(settings.frequencies, dtype=float)[None, :] * scales
+        phases = rng.uniform(0.0, 2.0 * np.pi, (size, K))
+        # per input component, its (frequency, phase) pairs as floats: a few math.sin calls a
+        # sample cost a tenth of the numpy expression's dispatch on arrays this small
+        self._terms = [list(zip(frequencies[c].tolist(), phases[c].tolist())) for c in range(size)]
         self._scale = settings.amplitude / np.sqrt(K)
         self._zeros = np.zeros(size)
 
     def value(self, time: float, active: bool) -> np.ndarray:
         if not active:
             return self._zeros
-        return self._scale * np.sin(self._frequencies * time + self._phases).sum(axis=1)
+        values = []
+        for terms in self._terms:
+            total = 0.0
+            for frequency, phase in terms:
+                total += math.sin(frequency * time + phase)
+            values.append(self._scale * total)
+        return np.array(values)
 
 
 def _mismatch_hint(fitted, given, tolerance) -> str:

@@ -89,6 +89,39 @@ def pair_information(regressor, target, information, information_target):
 
 
 @_compiled
+def accumulate_pair(regressor, change, input_term, drift_size, checking, check_information, check_target,
+                    information, information_target, latest_information, latest_target):
+    """A pair into accumulated sums. ``checking``: first the joint pair's sums for the check of
+    given input gains, [Y | U]' [Y | U] and [Y | U]' (x_k+W - x_k). Then the pair of the stack:
+    Y = regressor[:, :drift_size], y = change - input_term; latest = (Y'Y, Y'y), added to S and b."""
+    n, columns = regressor.shape
+    if checking:
+        for a in range(columns):
+            total = 0.0
+            for l in range(n):
+                total += regressor[l, a] * change[l]
+            check_target[a] += total
+            for b in range(columns):
+                total = 0.0
+                for l in range(n):
+                    total += regressor[l, a] * regressor[l, b]
+                check_information[a, b] += total
+    q = drift_size
+    for a in range(q):
+        total = 0.0
+        for l in range(n):
+            total += regressor[l, a] * (change[l] - input_term[l])
+        latest_target[a] = total
+        information_target[a] += total
+        for b in range(q):
+            total = 0.0
+            for l in range(n):
+                total += regressor[l, a] * regressor[l, b]
+            latest_information[a, b] = total
+            information[a, b] += total
+
+
+@_compiled
 def largest_eigenvalue(matrix, vector, product):
     """lambda_max of a symmetric positive semi-definite matrix by power iteration from
     ``vector`` (overwritten with the eigenvector's estimate, the next call's start); product:
@@ -181,5 +214,7 @@ def warm_up() -> None:
     slide(np.zeros((W, n)), np.zeros((W, n, q)), np.zeros((W, n)), np.zeros((n, q)), np.zeros(n), 0, 0, 0, 1,
           np.zeros(n), np.zeros((n, q)), np.zeros(n), np.zeros(n), 1.0, np.zeros((n, q)), np.zeros(n), np.zeros(n))
     pair_information(np.zeros((n, q)), np.zeros(n), np.zeros((q, q)), np.zeros(q))
+    accumulate_pair(np.zeros((n, q)), np.zeros(n), np.zeros(n), q, True, np.zeros((q, q)), np.zeros(q),
+                    np.zeros((q, q)), np.zeros(q), np.zeros((q, q)), np.zeros(q))
     auto_step(np.eye(q), np.zeros(q), 1e-6, 1.0, 1.0, np.ones(q), np.zeros((q, q)), np.zeros(q), np.zeros((q, q)),
               np.zeros((q, q + 1)))

@@ -208,3 +208,14 @@ def test_joint_state_by_name_in_any_order_and_array_commands():
         FieldMap(array, ["data[shoulder]"], "command_fields", writable=True)
     with pytest.raises(ConfigError, match="named twice"):
         FieldMap(array, ["data[0]", "data[0]"], "command_fields", writable=True)
+
+
+def test_a_lockstep_steps_command_holds_every_players_control_however_late_it_came():
+    # Player 1's control of step 0 came 5 s before player 2's (started late, or a loaded
+    # machine): the step's command is both controls, as the in-process run applies them.
+    mixer = ControlMixer([1, 1], timeout=0.5)
+    mixer.offer(1, 0, [0.5], now=0.0)
+    mixer.offer(2, 0, [-0.25], now=5.0)
+    assert mixer.take_complete_step() == 0
+    assert mixer.command(5.0, timeout=False)[0].tolist() == [0.5, -0.25]
+    assert mixer.command(5.0)[0].tolist() == [0.0, -0.25]  # realtime: player 1 is stale

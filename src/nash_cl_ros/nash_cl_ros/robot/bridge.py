@@ -424,12 +424,14 @@ class ControlMixer:
         self._stale = stale
         return MixerStatus(missing, tuple(sorted(stale)), newly_stale, newly_fresh)
 
-    def command(self, now: float) -> tuple[np.ndarray, MixerStatus]:
-        """The command vector at ``now`` and the players' status."""
+    def command(self, now: float, timeout: bool = True) -> tuple[np.ndarray, MixerStatus]:
+        """The command vector at ``now`` and the players' status. ``timeout`` False (a lockstep
+        step, every player's control of it in hand): no block is zeroed for its age, so what a
+        step commands never depends on how long its controls took to come."""
         status = self.status(now)
         u = np.zeros(self.offsets[-1])
         for i, latest in enumerate(self.latest):
-            if latest is not None and (i + 1) not in status.stale:
+            if latest is not None and (not timeout or (i + 1) not in status.stale):
                 u[self.offsets[i]:self.offsets[i + 1]] = latest
         if self.limit > 0:
             np.clip(u, -self.limit, self.limit, out=u)

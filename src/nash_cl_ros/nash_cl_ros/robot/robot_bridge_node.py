@@ -4,9 +4,10 @@ robot --<state_type on state_topic>--> bridge --State on `state`--> players
 players --Control on `control`--> bridge --<command_type on command_topic>--> robot
 
 Each robot sample becomes one State (step 0, 1, 2, ...; time from the ROS clock since the first
-sample). The players' latest controls, u_1 first, go into the command fields; a player's block is
-zero while its control is missing or older than control_timeout (steady clock), and the
-command is zeroed when the bridge stops. Realtime: a robot sample k + 1 that comes while a
+sample). The players' latest controls, u_1 first, go into the command fields; in realtime a
+player's block is zero while its control is missing or older than control_timeout (steady
+clock; in lockstep a step's command holds every player's control of that step, so no clock
+changes what a step computes), and the command is zeroed when the bridge stops. Realtime: a robot sample k + 1 that comes while a
 player's newest control (every one that has arrived, dispatched by the executor or not) is
 still for a state before k is late for that player (its control of sample k did not arrive in
 time), counted per player and in all in every State (late_by_player, late_samples), until the
@@ -219,7 +220,7 @@ class RobotBridge(Node):
             k = self.mixer.take_complete_step(every_player=not self.config.realtime)
             # Lockstep: only the newest state's step moves the robot (never a replayed one).
             if k is not None and (not self.lockstep or k == self.states_published - 1):
-                self._publish_command(now)
+                self._publish_command(now, timeout=not self.lockstep)
 
     def _on_timer(self) -> None:
         now = self._steady_s()
@@ -234,16 +235,19 @@ class RobotBridge(Node):
         if self.command_rate > 0:
             self._publish_command(now)
             return
+        if self.lockstep:
+            # A stepped robot waits for its next command and does not move meanwhile: no zero
+            # command (it would be a step of its own), and a slow player is only slow.
+            return
         status = self.mixer.status(now)
         self._log_transitions(status)
-        # Lockstep: a stepped robot waits for its next command and does not move meanwhile,
-        # so no zero command (it would be a step of its own).
-        if status.newly_stale and self._last_command_nonzero and not self.lockstep:
+        if status.newly_stale and self._last_command_nonzero:
             self._publish_command(now)
 
-    def _publish_command(self, now: float) -> None:
-        u, status = self.mixer.command(now)
-        self._log_transitions(status)
+    def _publish_command(self, now: float, timeout: bool = True) -> None:
+        u, status = self.mixer.command(now, timeout)
+        if timeout:
+            self._log_transitions(status)
         if self.robot_silent:
             u = np.zeros_like(u)
         self._publish(u)

@@ -99,3 +99,17 @@ def test_probing_excites_the_baseline_only_as_documented():
     k = int(np.argmin(np.abs(baseline.time - 2.0)))
     for i, column in ((0, 1), (1, 3)):
         assert f"{np.abs(baseline.critic[k, i] - ideal[i]).max():.2e}" == f"{probed[2.0][column]:.2e}"
+
+
+def test_a_run_in_which_no_player_learned_is_an_outcome_not_a_table(tmp_path):
+    # identify_inputs with the excitation off: the critics wait for a model of the g_i that
+    # the data never give (the stack over [theta; theta_g] stays rank-deficient).
+    config = tmp_path / "idle.yaml"
+    text = (ROOT / "config" / "two_player_unknown_inputs.yaml").read_text()
+    config.write_text(text.replace("mode: auto ", 'mode: "off"'))
+    assert text.count("mode: auto ") == 2
+    out = tmp_path / "idle.json"
+    code, stdout, stderr = run_cli("simulate", "--config", str(config), "--duration", "1", "--json", str(out))
+    assert code == 1 and "simulate: NO LEARNING: no player learned" in stderr and "critic" not in stdout
+    players = json.loads(out.read_text())["players"]
+    assert [(p["settled"], p["never_started"]) for p in players] == [(False, True), (False, True)]

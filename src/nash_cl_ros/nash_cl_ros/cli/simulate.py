@@ -11,7 +11,7 @@ from ..core.analysis.references import ideal_weights
 from ..core.learning.identifier import identifier_warnings
 from ..core.results.progress import ProgressLine, progress_text
 from ..core.runs.simulator import Simulator
-from ..core.results.summary import format_table, summarize, unsettled_warning, write_json
+from ..core.results.summary import format_table, no_learning, summarize, unsettled_warning, write_json
 
 
 def add_arguments(parser) -> None:
@@ -68,10 +68,16 @@ def run(args) -> int:
         if args.json:
             write_json(summary, args.json)
         return 1
+    idle = no_learning(summary)
+    if idle:  # an outcome, not a result: one line, no table
+        print(f"simulate: NO LEARNING: {idle}", file=sys.stderr)
+        if args.json:
+            write_json(summary, args.json)
+        return 1
     print(format_table(summary))
     warning = unsettled_warning(summary)
-    if warning:
-        print(f"warning: {warning}", file=sys.stderr)
+    for line in (warning.splitlines() if warning else ()):
+        print(f"warning: {line}", file=sys.stderr)
     for line in identifier_warnings(trajectory.final_identifiers):
         print(f"warning: {line}", file=sys.stderr)
     if args.json:

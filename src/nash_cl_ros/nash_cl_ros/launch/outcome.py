@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 
-from ..core.results.summary import format_table, summarize, unsettled_warning, write_json
+from ..core.results.summary import format_table, no_learning, summarize, unsettled_warning, write_json
 from ..core.learning.settling import SETTLE_WINDOW
 from ..core.runs.divergence import Divergence
 from ..graph.message_checks import merge_counts
@@ -54,6 +54,12 @@ def outcome(plan: Plan, watched: Watched, marks: dict, command_wall: float) -> i
         if args.json:
             write_json({**summary, "finished": False}, args.json)
         return 130 if interrupted else 1
+    idle = no_learning(summary)
+    if idle:  # an outcome, not a result: one line, no table; --json has the players' states
+        print(f"run_game: NO LEARNING: {idle}", file=sys.stderr)
+        if args.json:
+            write_json(summary, args.json)
+        return 1
     print(format_table(summary))
     _warnings(summary, diagnostics, run_settings, [p.identifier.input_gain_tolerance for p in plan.config.players])
     if args.json:
@@ -118,8 +124,8 @@ def _warnings(summary: dict, diagnostics, run_settings, gain_tolerances=None) ->
     """What a finished run's table needs said beside it: unsettled players, rows that are not
     final, an identifier that did not identify, realtime late steps."""
     warning = unsettled_warning(summary)
-    if warning:
-        print(f"run_game: warning: {warning}", file=sys.stderr)
+    for line in (warning.splitlines() if warning else ()):
+        print(f"run_game: warning: {line}", file=sys.stderr)
     not_final = [i + 1 for i, d in enumerate(diagnostics) if not d.final]
     if not_final:
         print(f"run_game: warning: no final diagnostics of player(s) {not_final}: their rows are their last "

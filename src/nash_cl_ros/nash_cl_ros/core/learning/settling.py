@@ -33,6 +33,21 @@ class SettleMeter:
         np.maximum(self.max_rate, rates, out=self.max_rate)
 
     def result(self, critic, tolerance: float = SETTLE_TOLERANCE):
-        """(max_rate (P,), settled (P,) bool); not settled where the window was never reached."""
-        scale = np.maximum(1.0, np.max(np.abs(np.asarray(critic, dtype=float)), axis=-1))
-        return self.max_rate.copy(), (self.max_rate <= tolerance * scale) & self.seen
+        """(max_rate (P,), settled (P,) bool); not settled where the window was never reached,
+        nor where no weight moved in it at all (``never_started``)."""
+        return self.max_rate.copy(), settled_of(self.max_rate, critic, tolerance, self.seen)
+
+
+def settled_of(max_rate, critic, tolerance, seen):
+    """Settled: the window was reached, its largest rate was below tolerance * max(1, |W_c|_inf),
+    and it was not exactly zero. A rate of exactly zero over the whole window is a learner that
+    never started (its critic waited for its identifier's model all run, or every law was zero),
+    not one that converged: a learning one's rates do not vanish to the last bit."""
+    scale = np.maximum(1.0, np.max(np.abs(np.asarray(critic, dtype=float)), axis=-1))
+    max_rate = np.asarray(max_rate, dtype=float)
+    return (max_rate <= tolerance * scale) & seen & ~never_started(max_rate)
+
+
+def never_started(max_rate) -> np.ndarray:
+    """Per player: no weight moved over the settling window (its largest rate exactly zero)."""
+    return np.asarray(max_rate, dtype=float) == 0.0

@@ -51,6 +51,9 @@ def summarize(config, game, critic, actor, final_state, t_final, steps, wall_tim
             "settled": None if settled is None or settled[i] is None or diverged is not None else bool(settled[i]),
             "settle_rate": None if settle_rate is None or settle_rate[i] is None else float(settle_rate[i]),
         }
+        # core.learning.settling.never_started: not one weight moved over the settling window
+        entry["never_started"] = None if entry["settled"] is None or entry["settle_rate"] is None else \
+            bool(entry["settle_rate"] == 0.0)
         identified_gains = None if input_gains_hat is None else input_gains_hat[i]
         if identified_gains is not None and len(identified_gains):
             entry["input_gains_hat"] = [float(v) for v in identified_gains]
@@ -109,19 +112,40 @@ def format_table(summary: dict) -> str:
         if entry.get("input_gains_hat") is not None:  # identified g_i against the game's own
             lines.append(f"{'':>6}  {'g^':8} {_fmt(entry['input_gains_hat']):<40} {err('input_gains_error'):>12}")
         if entry.get("settled") is not None:
-            verdict = "yes" if entry["settled"] else "NO, still learning"
+            verdict = "yes" if entry["settled"] else (NEVER_STARTED if entry.get("never_started") else "NO, still learning")
             lines.append(f"{'':>6}  {'settled':8} {verdict} (max |dW/dt| over the last 10 % of the run "
                          f"{entry['settle_rate']:.2e}/s, tolerance {summary['settle_tolerance']:g} x max(1, |W_c|))")
     return "\n".join(lines)
 
 
+NEVER_STARTED = ("NO, never started: no weight moved (its critic waited for the identifier's model all run, "
+                 "or every law was zero)")
+
+
 def unsettled_warning(summary: dict) -> str | None:
-    """One line naming the players still learning at the end, or None."""
-    players = [entry["player"] for entry in summary["players"] if entry.get("settled") is False]
-    if not players:
+    """One line naming the players still learning at the end, and one naming those that never
+    started, or None."""
+    players = [entry["player"] for entry in summary["players"]
+               if entry.get("settled") is False and not entry.get("never_started")]
+    idle = [entry["player"] for entry in summary["players"] if entry.get("never_started")]
+    lines = []
+    if players:
+        lines.append(f"player(s) {players} had not settled by the end of the run (still learning): the table is not a "
+                     "converged result; a longer run.duration helps")
+    if idle:
+        lines.append(f"player(s) {idle} never started learning (no weight moved): with identify_inputs the critic "
+                     "waits for a model of the g_i, which needs inputs that move (identifier.excitation.mode: on)")
+    return "\n".join(lines) or None
+
+
+def no_learning(summary: dict) -> str | None:
+    """The one line of a run in which no player learned (every one never started), or None."""
+    entries = summary["players"]
+    if not entries or not all(entry.get("never_started") for entry in entries):
         return None
-    return (f"player(s) {players} had not settled by the end of the run (still learning): the table is not a "
-            "converged result; a longer run.duration helps")
+    return ("no player learned: no weight moved all run (with identify_inputs the critics wait for a model of the "
+            "g_i, which needs inputs that move: identifier.excitation.mode: on); the weights are their initial ones, "
+            "not a result")
 
 
 def write_json(summary: dict, path) -> None:

@@ -31,7 +31,7 @@ from ..learning import kernels
 from ..learning.learner import kernel_gains
 from .assemble import build_learner, initial_learner_state
 from .simulator import CHECK_EVERY, Simulator
-from ..learning.settling import SETTLE_WINDOW
+from ..learning.settling import SETTLE_WINDOW, settled_of
 from .step_limit import check_learning_step, smaller_time_step
 
 # c_x (an eigenvalue problem per player and run) is sampled every CX_SAMPLES_APART samples of
@@ -270,9 +270,8 @@ class BatchedRuns:
                                      actor=actor[row].copy(), gamma=gamma[row].copy(),
                                      diverged=None if diverged is None else diverged[row], error=error,
                                      wall_time_s=time.perf_counter() - started)
-                scale = np.maximum(1.0, np.abs(critic[row]).max(axis=-1))
                 outcome.settle_rate = max_rate[row].copy()
-                outcome.settled = (max_rate[row] <= arrays["settle_tolerance"][row] * scale) & seen & outcome.finished
+                outcome.settled = settled_of(max_rate[row], critic[row], arrays["settle_tolerance"][row], seen) & outcome.finished
                 if delta0 is not None and outcome.finished:
                     outcome.bellman_error = delta0[row].copy()
                     delta = np.zeros((self.N, 0)) if points is None else points[2][row]

@@ -52,6 +52,7 @@ def test_lockstep_on_the_robot_twice_identical_and_tools(ros_domain, tmp_path):
     ra, rb = load_recording(first), load_recording(second)
     assert sorted(ra.states) == sorted(rb.states) == list(range(101))
     assert all(np.array_equal(ra.states[k][1], rb.states[k][1]) for k in ra.states)
+    _assert_the_robots_own_topics_recorded(first)
     # report and nash-gap take minutes on a policy this far from Nash (numerical best responses);
     # test_mujoco_game runs the nash gap of a learned policy, docs/robots.md the tools on a 10 s run.
     for command in (["relearn", "--player", "1", str(first)], ["relearn", "--player", "2", str(first)], ["info", str(first)]):
@@ -94,3 +95,21 @@ def test_a_50hz_robot_through_the_bridge_is_the_in_process_robot_game(ros_domain
         assert inline.critic[i].tolist() == pa["critic_weights"] and inline.actor[i].tolist() == pa["actor_weights"]
         assert inline.theta_hat[i].tolist() == pa["theta_hat"]
         assert np.abs(inline.critic[i] - np.asarray(config.players[i].critic_initial)).max() > 1e-6  # it learned
+
+
+def _assert_the_robots_own_topics_recorded(bag_dir):
+    """The robot's /joint_states and its command topic beside the graph's, decoded by Foxglove's
+    own MCAP libraries (mcap, mcap_ros2) from the schemas in the file."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    (path,) = Path(bag_dir).glob("*.mcap")
+    seen = {}
+    with open(path, "rb") as handle:
+        for schema, channel, message, decoded in make_reader(handle, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+                topics=["/joint_states", "/effort_controller/commands"]):
+            seen.setdefault(channel.topic, []).append(decoded)
+    assert len(seen.get("/joint_states", [])) >= 100, {k: len(v) for k, v in seen.items()}
+    assert list(seen["/joint_states"][-1].name) == ["shoulder", "elbow"]
+    assert len(seen.get("/effort_controller/commands", [])) >= 100
+    assert len(seen["/effort_controller/commands"][-1].data) == 2

@@ -102,6 +102,7 @@ class PlantNode(Node):
             topics.realtime_reader_qos(self.num_players) if self.realtime else topics.LOCKSTEP_QOS)
         subscribe_with_info(self, GameStatus, topics.STATUS, self._on_status, topics.MONITOR_QOS)
         self.started = False
+        self._seen_waiting = set()  # the subscribers' node names seen while waiting to start
         self.diverged = None  # the core.runs.divergence.Divergence of the state, once it left its bound
         self.diverged_wall = None
         # Made here, not in the callback that finds a divergence (entities made inside a callback
@@ -130,9 +131,14 @@ class PlantNode(Node):
             seen = [info.node_name for info in self.get_subscriptions_info_by_topic(topic)]
         except Exception:  # noqa: BLE001 - a graph query during shutdown
             seen = []
-        absent = [name for name in self.subscriber_names if name not in seen]
+        self._seen_waiting.update(seen)
+        # A peer that was matched and left (its own wait gave up first) is named as gone, not
+        # as never seen: "not seen: player_1" of a player that was there misleads.
+        gone = [name for name in self.subscriber_names if name not in seen and name in self._seen_waiting]
+        absent = [name for name in self.subscriber_names if name not in seen and name not in self._seen_waiting]
+        notes = ([f"not seen: {', '.join(absent)}"] if absent else []) + ([f"seen, then gone: {', '.join(gone)}"] if gone else [])
         return (f"{self.expected_subscribers} subscribers of {topic}, {matched} matched"
-                + (f" (not seen: {', '.join(absent)})" if absent else ""))
+                + (f" ({'; '.join(notes)})" if notes else ""))
 
     def _try_start(self):
         if self.state_pub.get_subscription_count() < self.expected_subscribers:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..core.config.params_file import normalised_copy
-from ..core.config.sections import load_params_file
+from ..core.config.sections import load_params_file, read_params_file
 from ..core.errors import ConfigError
 from ..core.runs.step_limit import check_graph_learning_step
 from ..graph.dds import use_discovery
@@ -45,6 +45,23 @@ def local_nodes(text, num_players: int, robot: bool = False) -> set:
         else:
             raise ConfigError("--nodes", f"no node {name!r} in this game; the nodes are {', '.join(known)} (or players)")
     return chosen
+
+
+def robot_topics(config_path: str) -> list[str]:
+    """The robot's own topics a robot run records beside the graph's, as the recorder's
+    ``robot_topics`` entries ``TOPIC=pkg/msg/Type:reliability``: the bridge's state topic (with
+    the reliability it subscribes with, so the recorder matches the same publishers) and its
+    command topic (reliable, as the bridge publishes)."""
+    from ..robot.robot_bridge_node import PARAMETERS  # its defaults, for the keys the file leaves out
+
+    _, nodes = read_params_file(config_path)
+    given = nodes.get("robot_bridge", {})
+
+    def value(key):
+        return given.get(key, PARAMETERS[key][0])
+
+    return [f"{value('state_topic')}={value('state_type')}:{value('state_reliability')}",
+            f"{value('command_topic')}={value('command_type')}:reliable"]
 
 
 def robot_nodes(config_path: str, options: RunOptions) -> list:
@@ -146,6 +163,10 @@ def make_plan(args) -> Plan | int:
     nodes.append(("plant", executable("plant") + ["--ros-args", "--params-file", config_path, "--"] + plant_options.to_argv()))
     if getattr(args, "robot", False):
         nodes = nodes[:-1] + robot_nodes(config_path, options)
+        if record:  # the robot's own topics too: what a user replays in Foxglove beside the graph's
+            entries = ",".join(f'"{entry}"' for entry in robot_topics(config_path))
+            nodes = [(name, command + ["--ros-args", "-p", f"robot_topics:=[{entries}]", "--"] if name == "recorder"
+                      else command) for name, command in nodes]
     nodes = [(name, command) for name, command in nodes if name in here]
     if getattr(args, "one_process", False):
         nodes = one_process(nodes, config_path, plant_options)

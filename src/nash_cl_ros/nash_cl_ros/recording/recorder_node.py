@@ -94,11 +94,15 @@ class RecorderNode(Node):
         self.callback_s = 0.0
         self.writer_busy_s = 0.0
         self._resolved = {}
-        for name, (msg_type, qos) in GRAPH_TOPICS.items():
+        self._topics = {**GRAPH_TOPICS, **self._robot_topics()}
+        self._stamped = {}  # topic -> its messages begin with a std_msgs/Header (their publish time)
+        for name, (msg_type, qos) in self._topics.items():
             resolved = self.resolve_topic_name(name)
             self._resolved[name] = resolved
             type_name = f"{msg_type.__module__.split('.')[0]}/msg/{msg_type.__name__}"
             self.bag.add_topic(resolved, type_name, [qos_dict(qos)])
+            fields = list(msg_type.get_fields_and_field_types().items())
+            self._stamped[resolved] = name != CLOCK and bool(fields) and fields[0] == ("header", "std_msgs/Header")
         # rclpy's EventsExecutor (experimental in Jazzy) takes messages about twice as fast as
         # the SingleThreadedExecutor (bench recorder); the latter is the fallback.
         self.executor_kind = str(self._param("executor", "events"))
@@ -113,12 +117,12 @@ class RecorderNode(Node):
         # The plant starts when every expected `state` subscriber is matched: subscribe to
         # everything else first, so that no step is missed on the other topics.
         self._raw_subscriptions = []
-        for name, (msg_type, qos) in sorted(GRAPH_TOPICS.items(), key=lambda item: item[0] == STATE):
+        for name, (msg_type, qos) in sorted(self._topics.items(), key=lambda item: item[0] == STATE):
             request = copy.copy(qos)
             request.depth = max(qos.depth, MIN_DEPTH)
             self._raw_subscriptions.append(self.create_subscription(
                 msg_type, name, self._make_callback(self._resolved[name]), request, raw=True))
-        self.get_logger().info(f"recording {len(GRAPH_TOPICS)} topics into {output_dir}")
+        self.get_logger().info(f"recording {len(self._topics)} topics into {output_dir}")
         # What graph.process looks at: throughput, not latency (a recorder that wakes for every
         # message must not preempt the graph's nodes each time, see lifecycle.batch_scheduling);
         # the queue written between spins, at least every 50 ms.
@@ -141,9 +145,34 @@ class RecorderNode(Node):
             return self.get_parameter(name).value
         return self.declare_parameter(name, default).value
 
+    def _robot_topics(self) -> dict:
+        """``robot_topics``: a robot's own topics to record beside the graph's, each
+        ``TOPIC=pkg/msg/Type:reliability`` (reliability best_effort or reliable, the publisher's
+        or weaker); a robot run's launcher gives the bridge's state and command topics."""
+        from rclpy.parameter import Parameter
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+        if self.has_parameter("robot_topics"):
+            entries = self.get_parameter("robot_topics").value or []
+        else:
+            entries = self.declare_parameter("robot_topics", Parameter.Type.STRING_ARRAY).value or []
+        topics = {}
+        for entry in entries:
+            try:
+                name, rest = str(entry).split("=", 1)
+                type_name, reliability = rest.rsplit(":", 1)
+                package, kind, message = type_name.split("/")
+                msg_type = getattr(__import__(f"{package}.{kind}", fromlist=[message]), message)
+                policy = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}[reliability]
+            except (ValueError, ImportError, AttributeError, KeyError):
+                raise BagError(f"robot_topics: {entry!r} is not TOPIC=pkg/msg/Type:reliable|best_effort of an "
+                               "installed message type") from None
+            topics[name] = (msg_type, QoSProfile(depth=100, reliability=policy))
+        return topics
+
     def _make_callback(self, topic: str):
         append, clock = self.queue.append, time.time_ns
-        stamped = topic != CLOCK
+        stamped = self._stamped[topic]
 
         def callback(data: bytes) -> None:
             append((topic, data, clock(), stamped))

@@ -217,6 +217,57 @@ def _point_laws(i, k, jacobians, f, g, state_cost, half_inverse, input_costs, ba
     return rho, delta
 
 
+@_compiled_inline
+def _trajectory_slot(x, g, exponents, state_costs, point_jacobians, point_g, point_state_cost):
+    """Slot 0 of every local player: x(t)'s sigma_b', g_j and x'Q_i x."""
+    P, _, B, _, n = point_jacobians.shape
+    N, _, m = g.shape
+    for i in range(P):
+        for b in range(B):
+            basis_jacobian(x, exponents[b], point_jacobians[i, 0, b])
+        for j in range(N):
+            for l in range(n):
+                for c in range(m):
+                    point_g[i, 0, j, l, c] = g[j, l, c]
+        total = 0.0
+        for l in range(n):
+            for c in range(n):
+                total += x[l] * state_costs[i, l, c] * x[c]
+        point_state_cost[i, 0] = total
+
+
+@_compiled_inline
+def _slot_drift(i, k, identified, drift, regressor, point_drift, point_regressors, theta, f):
+    """f at slot k of player i: f(x_k), or f_hat = Y(x_k) theta_hat_i for an identified player."""
+    for l in range(f.shape[0]):
+        if identified[i]:
+            total = 0.0
+            for c in range(theta.shape[1]):
+                total += (regressor[l, c] if k == 0 else point_regressors[i, k, l, c]) * theta[i, c]
+            f[l] = total
+        else:
+            f[l] = drift[l] if k == 0 else point_drift[i, k, l]
+
+
+@_compiled_inline
+def _gamma_rate(i, rho, gain, state, gamma_omega, rates):
+    """eq. CriticUpdate: Gamma_i' = beta Gamma_i - eta_c1 Gamma_i omega omega' Gamma_i / rho^2 (the
+    trajectory's omega; gamma_omega = Gamma_i omega, scaled here). Returns ||Gamma_i||_F^2."""
+    p = gamma_omega.shape[0]
+    P = rates.shape[0] // (2 * p + p * p)
+    factor = gain[SQRT_ETA_C1] / rho
+    for a in range(p):
+        gamma_omega[a] *= factor
+    frobenius = 0.0
+    offset = P * p + i * p * p
+    for a in range(p):
+        for b in range(p):
+            value = state[offset + a * p + b]
+            rates[offset + a * p + b] = gain[BETA] * value - gamma_omega[a] * gamma_omega[b]
+            frobenius += value * value
+    return frobenius
+
+
 @_compiled
 def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
                   point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs, input_costs,
@@ -237,65 +288,31 @@ def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of
     ||Gamma_i||_F exceeds Gamma_bar_i (then the caller decides the spectral norm's indicator)."""
     P, K, B, p, n = point_jacobians.shape
     N, m = g.shape[0], g.shape[2]
-    q = regressor.shape[1]
     f, v, h, u, s, ru, z, gamma_omega = _scratch(work, N, n, m, p)
     over = False
     for r in range(rates.shape[0]):
         rates[r] = 0.0
-    for i in range(P):  # slot 0: x(t), its sigma', g_j and x'Q_i x
-        for b in range(B):
-            basis_jacobian(x, exponents[b], point_jacobians[i, 0, b])
-        for j in range(N):
-            for l in range(n):
-                for c in range(m):
-                    point_g[i, 0, j, l, c] = g[j, l, c]
-        total = 0.0
-        for l in range(n):
-            for c in range(n):
-                total += x[l] * state_costs[i, l, c] * x[c]
-        point_state_cost[i, 0] = total
-    critics, gammas = P * p, P * p * p
+    _trajectory_slot(x, g, exponents, state_costs, point_jacobians, point_g, point_state_cost)
     for i in range(P):
         gain = gains[i]
-        for k in range(num_points[i] + 1):
-            for l in range(n):  # f at slot k: f(x_k), or f_hat = Y(x_k) theta_hat_i
-                if identified[i]:
-                    total = 0.0
-                    for c in range(q):
-                        total += (regressor[l, c] if k == 0 else point_regressors[i, k, l, c]) * theta[i, c]
-                    f[l] = total
-                else:
-                    f[l] = drift[l] if k == 0 else point_drift[i, k, l]
-            rho_k, delta_k = _point_laws(i, k, point_jacobians, f, point_g, point_state_cost, half_inverse, input_costs,
-                                         basis_of, own_basis, state, all_actor, gain[NU], slot_weights[i, k], v, h, u, s,
-                                         ru, z, omega, gamma_omega, rates)
-            rho[i, k] = rho_k
-            delta[i, k] = delta_k
-            if k == 0 and i == 0:
+        for k in range(num_points[i] + 1):  # slot 0 the trajectory, then the points
+            _slot_drift(i, k, identified, drift, regressor, point_drift, point_regressors, theta, f)
+            rho[i, k], delta[i, k] = _point_laws(
+                i, k, point_jacobians, f, point_g, point_state_cost, half_inverse, input_costs, basis_of, own_basis,
+                state, all_actor, gain[NU], slot_weights[i, k], v, h, u, s, ru, z, omega, gamma_omega, rates)
+            if k == 0 and i == 0:  # the policies at x(t): what the plant is driven with
                 for j in range(N):
                     for c in range(m):
                         controls[j, c] = u[j, c]
-            if k == 0:
-                # eq. CriticUpdate: Gamma' = beta Gamma - eta_c1 Gamma omega omega' Gamma / rho^2 (trajectory only)
-                factor = gain[SQRT_ETA_C1] / rho_k
-                for a in range(p):
-                    gamma_omega[a] *= factor
-                frobenius = 0.0
-                offset = critics + i * p * p
-                for a in range(p):
-                    for b in range(p):
-                        value = state[offset + a * p + b]
-                        rates[offset + a * p + b] = gain[BETA] * value - gamma_omega[a] * gamma_omega[b]
-                        frobenius += value * value
-                if frobenius > gain[GAMMA_MAX_SQUARED]:
-                    over = True
+            if k == 0 and _gamma_rate(i, rho[i, 0], gain, state, gamma_omega, rates) > gain[GAMMA_MAX_SQUARED]:
+                over = True
         for k in range(num_points[i] + 1, K):  # padding slots of a player with fewer points
             for a in range(p):
                 omega[i, k, a] = 0.0
             rho[i, k] = 1.0
             delta[i, k] = 0.0
         # eq. ActorUpdate: -eta_a1 (W_ai - W_ci) - eta_a2 W_ai + the coupling summed above
-        actor0 = critics + gammas + i * p
+        actor0 = P * p + P * p * p + i * p
         for a in range(p):
             rates[actor0 + a] += gain[ETA_A1] * state[i * p + a] - gain[ETA_A12] * state[actor0 + a]
     return over

@@ -38,9 +38,9 @@ def key_paths(tree, prefix=()):
             yield from key_paths(value, prefix + (key,))
 
 
-def shortened(path: Path) -> dict:
+def shortened(path: Path, duration: float = 0.01) -> dict:
     document = yaml.safe_load(path.read_text())
-    document["/**"]["ros__parameters"]["run"]["duration"] = 0.01
+    document["/**"]["ros__parameters"]["run"]["duration"] = duration
     return document
 
 
@@ -91,6 +91,8 @@ def check(code, stderr) -> str:
         return "" if not lines else f"exit 0 with stderr {lines}"
     if code == 1 and len(lines) == 1 and lines[0].startswith("simulate: DIVERGED: diverged at t = "):
         return ""  # a run that diverged: an outcome, said in one line (core.runs.divergence)
+    if code == 1 and len(lines) == 1 and lines[0].startswith("simulate: NO LEARNING: "):
+        return ""  # no weight moved (10 ms: an identifier's first window is not over): an outcome in one line
     if len(lines) != 1 or not lines[0].startswith("error: "):
         return f"exit {code} with stderr {lines}"
     return ""
@@ -99,7 +101,13 @@ def check(code, stderr) -> str:
 def test_the_shipped_files_run_cleanly(tmp_path):
     for path in GAME_FILES:
         target = tmp_path / path.name
-        target.write_text(yaml.safe_dump(shortened(path)))
+        # Past the first window of the identifiers (50 ms on the arm), whose first pair starts
+        # the learning (before it theta_hat = 0 and every rate is zero); with identify_inputs
+        # past the excitation (2 s on the arm), before which the critics wait for the g_i's model.
+        document = shortened(path, 0.1)
+        if "identify_inputs: true" in path.read_text():
+            document = shortened(path, 2.2)
+        target.write_text(yaml.safe_dump(document))
         code, _, err = run_cli(["simulate", "--config", str(target)])
         assert code == 0, (path.name, err)
 

@@ -120,3 +120,32 @@ def test_the_excitation_lasts_its_duration_from_the_players_first_sample():
     resumed.restore(2500, from_zero.learning.critic[0], from_zero.learning.gamma[0], from_zero.actor_weights)
     resumed.observe(2500, x, applied, 2.5)
     np.testing.assert_array_equal(resumed.control(x, 2.7), plain.control(x, 2.7))  # no second second of probing
+
+
+def test_a_compiled_learning_pass_is_the_step_by_step_euler_steps_bit_for_bit():
+    """learn() over buffered samples (one compiled pass a sample) against update() (one Euler
+    step at a time in Python) on the arm, f identified: the weights, the identifier's estimate
+    and the settling meter's rates the same bits, across a lost sample (two steps at one state)
+    and into the settling window."""
+    from support.paths import ARM
+
+    config = load_params_file(ARM, {"duration": 0.06})
+    compiled, stepped = PlayerAgent(config, 0), PlayerAgent(config, 0)
+    rng = np.random.default_rng(4)
+    bundle = np.array([compiled.actor_weights, rng.normal(size=compiled.game.basis_size) * 0.1])
+    x, h = np.array(config.run.initial_state, dtype=float), config.run.time_step
+    for k in range(60):
+        x = x + h * rng.normal(size=4)
+        applied = rng.normal(size=2) * 0.1
+        if k == 30:
+            continue  # a lost sample: the next one is learned over two periods
+        for agent in (compiled, stepped):
+            agent.observe(k, x, applied)
+        compiled.learn(bundle, diagnostics=False)
+        for _ in range(2 if k == 31 else 1):
+            stepped.update(x, bundle, h, diagnostics=False)
+        assert compiled.step == stepped.step
+        assert compiled.learning.flat.tobytes() == stepped.learning.flat.tobytes(), k
+        assert compiled.identifier.estimate.tobytes() == stepped.identifier.estimate.tobytes(), k
+    assert compiled.settle.seen and compiled.settle.max_rate.tobytes() == stepped.settle.max_rate.tobytes()
+    assert compiled.settle.max_rate[0] > 0

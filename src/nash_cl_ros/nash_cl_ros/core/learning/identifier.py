@@ -206,9 +206,16 @@ class Identifier:
         """One explicit Euler step of theta_hat (with the learner's step): theta + h (b - A theta),
         as (I - h A) theta + h b with both factors formed when the stack changes."""
         if time_step == self.time_step:
-            self.estimate = self._step_matrix @ self.estimate + self._step_vector
+            self.estimate = self.law_step(self._step_matrix, self._step_vector)
         else:
             self.estimate = self.estimate + time_step * self.rate()
+
+    def law_step(self, step_matrix: np.ndarray, step_vector: np.ndarray) -> np.ndarray:
+        """The estimate after one Euler step of the law (step_matrix, step_vector) (``step_law``'s
+        pair, now or a buffered sample's): compiled, the same code wherever the step is taken."""
+        out = np.empty_like(self.estimate)
+        identifier_kernels.law_step(step_matrix, step_vector, self.estimate, out)
+        return out
 
     def step_law(self) -> tuple:
         """(I - h A, h b): the Euler step ``advance`` takes with the stack as it is now, for a

@@ -208,6 +208,18 @@ def auto_step(total, total_target, regularisation, rate, time_step, vector, step
     return top
 
 
+@_compiled
+def law_step(step_matrix, step_vector, estimate, out):
+    """theta_hat(t + h) = (I - h k Gamma S) theta_hat + h k Gamma b: out = step_matrix estimate +
+    step_vector (``out`` may not be ``estimate``). The one code of this step, wherever it is taken."""
+    q = estimate.shape[0]
+    for a in range(q):
+        total = step_vector[a]
+        for b in range(q):
+            total += step_matrix[a, b] * estimate[b]
+        out[a] = total
+
+
 def warm_up() -> None:
     """Compile (or load from the cache) the identifier's kernels."""
     W, n, q = 2, 1, 1
@@ -218,3 +230,4 @@ def warm_up() -> None:
                     np.zeros((q, q)), np.zeros(q), np.zeros((q, q)), np.zeros(q))
     auto_step(np.eye(q), np.zeros(q), 1e-6, 1.0, 1.0, np.ones(q), np.zeros((q, q)), np.zeros(q), np.zeros((q, q)),
               np.zeros((q, q + 1)))
+    law_step(np.eye(q), np.zeros(q), np.zeros(q), np.zeros(q))

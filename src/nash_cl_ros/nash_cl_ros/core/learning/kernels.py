@@ -319,6 +319,56 @@ def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of
 
 
 @_compiled
+def learning_pass(count, time_step, x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis,
+                  point_jacobians, point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs,
+                  input_costs, half_inverse, slot_weights, gains, state, all_actor, local_players, rates, omega, rho,
+                  delta, controls, work, law_matrix, law_vector, estimate, next_estimate, settle_from, max_rate):
+    """``count`` explicit Euler steps of the local players' laws at one sample x (a player's
+    learning over a buffered sample, core.runs.agents): each step ``evaluate_laws`` with the
+    bundle all_actor (the local players' rows, ``local_players``, kept equal to their weights in
+    ``state``), then W(t + h) = W(t) + h W' in place, and, with an identifier (law_matrix (q, q)
+    and law_vector (q,); q = 0 without), its estimate's step (``identifier_kernels.law_step``'s
+    arithmetic) whose first theta.shape[1] entries are the identified players' theta_hat.
+    From step ``settle_from`` on, max_rate (P,) takes each player's max(|W_c'|_inf, |W_a'|_inf)
+    (core.learning.settling). The arrays of the last step's evaluation stay filled.
+
+    Returns the steps taken: fewer than ``count`` where a step's ||Gamma_i||_F exceeded
+    Gamma_bar_i (that step is not taken: its caller decides the spectral norm's indicator)."""
+    P, p = omega.shape[0], omega.shape[2]
+    critics, actors = P * p, P * p + P * p * p
+    q_drift, q = theta.shape[1], law_vector.shape[0]
+    for step in range(count):
+        if evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
+                         point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs, input_costs,
+                         half_inverse, slot_weights, gains, state, all_actor, rates, omega, rho, delta, controls, work):
+            return step
+        if step >= settle_from:
+            for i in range(P):
+                largest = max_rate[i]
+                for a in range(p):
+                    largest = max(largest, abs(rates[i * p + a]), abs(rates[actors + i * p + a]))
+                max_rate[i] = largest
+        for a in range(state.shape[0]):
+            state[a] += time_step * rates[a]
+        for i in range(P):
+            for a in range(p):
+                all_actor[local_players[i], a] = state[actors + i * p + a]
+        if q > 0:
+            for a in range(q):  # theta_hat(t + h) = step_matrix theta_hat + step_vector
+                total = law_vector[a]
+                for b in range(q):
+                    total += law_matrix[a, b] * estimate[b]
+                next_estimate[a] = total
+            for a in range(q):
+                estimate[a] = next_estimate[a]
+            for i in range(P):
+                if identified[i]:
+                    for c in range(q_drift):
+                        theta[i, c] = estimate[c]
+    return count
+
+
+@_compiled
 def evaluate_runs(x, drift, g, exponents, basis_of, own_basis, point_jacobians, point_drift, point_g, point_state_cost,
                   num_points, state_costs, input_costs, half_inverse, slot_weights, gains, flat, rates, omega, rho,
                   delta, controls, over, f_known, work):
@@ -372,6 +422,12 @@ def warm_up() -> None:
                   f8((P, K)), num_points, f8((P, n, n)), f8((P, N, m, m)), f8((N, m, m)), f8((P, K)),
                   f8((P, len(GAIN_COLUMNS))), f8(size), f8((N, p)), f8(size), f8((P, K, p)), f8((P, K)), f8((P, K)),
                   f8((N, m)), work)
+    for identified, q_law in ((False, 0), (True, q)):
+        learning_pass(1, 1.0, f8(n), f8(n), f8((N, n, m)), f8((n, q)), f8((P, q)), np.full(P, identified), exponents,
+                      basis_of, players, f8((P, K, B, p, n)), f8((P, K, n)), f8((P, K, n, q)), f8((P, K, N, n, m)),
+                      f8((P, K)), num_points, f8((P, n, n)), f8((P, N, m, m)), f8((N, m, m)), f8((P, K)),
+                      f8((P, len(GAIN_COLUMNS))), f8(size), f8((N, p)), players, f8(size), f8((P, K, p)), f8((P, K)),
+                      f8((P, K)), f8((N, m)), work, f8((q_law, q_law)), f8(q_law), f8(q_law), f8(q_law), 0, f8(P))
     evaluate_runs(f8((R, n)), f8((R, n)), f8((R, N, n, m)), exponents, basis_of, players, f8((R, P, K, B, p, n)),
                   f8((R, P, K, n)), f8((R, P, K, N, n, m)), f8((R, P, K)), num_points, f8((P, n, n)),
                   f8((P, N, m, m)), f8((N, m, m)), f8((R, P, K)), f8((R, P, len(GAIN_COLUMNS))), f8((R, size)),

@@ -132,6 +132,8 @@ class Learner:
         self._basis_of = np.zeros(N, dtype=np.int64) if shared else np.arange(N, dtype=np.int64)
         self._own_basis = self._basis_of[self.players].copy()
         self._jacobian_scratch = np.empty((1, 1, len(self._exponents), p, n))
+        self._local = np.array(self.players, dtype=np.int64)
+        self._no_law, self._no_rates = (np.zeros((0, 0)), np.zeros(0)), np.zeros(P)
         self._work = np.empty(kernels.work_size(N, n, m, p))
         self._state_costs = np.ascontiguousarray(np.stack([game.state_costs[i] for i in self.players]))
         self._input_costs = np.ascontiguousarray(game.input_cost_padded[self.players])  # R_ij, (P, N, m, m)
@@ -268,6 +270,34 @@ class Learner:
             if frozen is not None:
                 rate.gamma *= frozen
         return evaluation
+
+    def learning_pass(self, count: int, time_step: float, state: np.ndarray, learner_state: LearnerState,
+                      bundle: np.ndarray, point, out: Evaluation, theta=None, regressor=None, law=None, estimate=None,
+                      settle_from: int = 0, max_rate=None) -> int:
+        """``count`` Euler steps of the laws at one sample ``state`` with the bundle held
+        (``kernels.learning_pass``): ``learner_state`` advanced in place, ``bundle`` (N, p),
+        float, contiguous, its local rows kept equal to the weights. ``point``: (f(x), g(x)).
+        With identified players: ``theta`` and ``regressor`` as ``evaluate`` takes them, and the
+        identifier's Euler step ``law`` (step_matrix, step_vector) taken on ``estimate`` (its
+        theta_hat, in place) each step. ``max_rate`` (P,): the settling meter's largest rates,
+        raised from step ``settle_from`` on. ``out`` holds the last step's evaluation. Returns the
+        steps taken: fewer where a step's gain Gamma_i may be saturated (``evaluate`` takes it)."""
+        drift, g = point
+        if len(self.identified):
+            if regressor is None:
+                regressor = drift_regressor_at(self.game.model, state)
+            self._theta[self.identified] = theta
+        else:
+            regressor = self._no_regressor
+        law_matrix, law_vector = (self._no_law if law is None else law)
+        estimate = self._no_law[1] if estimate is None else estimate
+        return kernels.learning_pass(
+            count, time_step, state, drift, g, regressor, self._theta, self._identified_mask, self._exponents,
+            self._basis_of, self._own_basis, self._point_jacobians, self._point_drift, self._point_regressors,
+            self._point_g, self._point_state_cost, self.num_points, self._state_costs, self._input_costs,
+            self._half_inverse, self.slot_weights, self.gains, learner_state.flat, bundle, self._local, out.rate.flat,
+            out.omega, out.rho, out.delta, out.controls, self._work, law_matrix, law_vector, estimate,
+            np.empty_like(estimate), settle_from, self._no_rates if max_rate is None else max_rate)
 
     def policy(self, state: np.ndarray, g: np.ndarray, actor: np.ndarray, players: np.ndarray) -> np.ndarray:
         """u_j at x = state of the players ``players`` (int64, 0-based) with their actor weights

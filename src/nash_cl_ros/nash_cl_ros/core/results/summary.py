@@ -133,8 +133,9 @@ def unsettled_warning(summary: dict) -> str | None:
         lines.append(f"player(s) {players} had not settled by the end of the run (still learning): the table is not a "
                      "converged result; a longer run.duration helps")
     if idle:
-        lines.append(f"player(s) {idle} never started learning (no weight moved): with identify_inputs the critic "
-                     "waits for a model of the g_i, which needs inputs that move (identifier.excitation.mode: on)")
+        lines.append(f"player(s) {idle} never started learning (no weight moved): its identifier's first pair or, "
+                     "with identify_inputs, its model of the g_i never came (a longer run, inputs that move: "
+                     "identifier.excitation.mode: on)")
     return "\n".join(lines) or None
 
 
@@ -143,9 +144,9 @@ def no_learning(summary: dict) -> str | None:
     entries = summary["players"]
     if not entries or not all(entry.get("never_started") for entry in entries):
         return None
-    return ("no player learned: no weight moved all run (with identify_inputs the critics wait for a model of the "
-            "g_i, which needs inputs that move: identifier.excitation.mode: on); the weights are their initial ones, "
-            "not a result")
+    return ("no player learned: no weight moved all run (an identifier's first pair or, with identify_inputs, its "
+            "model of the g_i never came: a run longer than identifier.window and identifier.excitation.duration, "
+            "and inputs that move, identifier.excitation.mode: on); the weights are their initial ones, not a result")
 
 
 def write_json(summary: dict, path) -> None:

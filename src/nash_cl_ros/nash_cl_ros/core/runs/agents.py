@@ -64,6 +64,7 @@ class PlayerAgent:
             self.game = estimated_game(config, self.game, self._input_basis, player)
         self.learner = build_learner(config, self.game, [player])
         self.learning = initial_learner_state(config, [player])
+        self._pass_evaluation = self.learner.new_evaluation()  # a compiled pass's last step
         self.probing = config.players[player].probing
         self.step = 0
         self._terms = (None, None)  # (state bytes, (f, g) there): control and update of a step share them
@@ -238,9 +239,13 @@ class PlayerAgent:
             if count <= 0:
                 continue
             first = self.step * S
-            for j in range(count):
-                time = (first + j) * h
-                evaluation, _ = self._euler_step(sample.state, all_actor, h, time, False, sample.identifier_law)
+            if self._identify_inputs:  # g_hat follows the estimate, and the laws wait for a model: step by step
+                for j in range(count):
+                    evaluation, _ = self._euler_step(sample.state, all_actor, h, (first + j) * h, False,
+                                                     sample.identifier_law)
+            else:
+                evaluation = self._compiled_steps(sample, all_actor, count, first)
+            time = (first + count - 1) * h
             self.step = sample.step + 1
             self._check_learning(time + h)
             taken, steps = taken + 1, steps + count
@@ -250,6 +255,45 @@ class PlayerAgent:
             learning_pass.diagnostics = self._diagnostics(evaluation, cx, rank, self.learner.extrapolation_rms(evaluation))
             learning_pass.diagnostics.learning_lag = learning_pass.lag_s
         return learning_pass
+
+    def _compiled_steps(self, sample, all_actor, count: int, first: int):
+        """``_euler_step`` ``count`` times at the sample, as one compiled pass
+        (``Learner.learning_pass``): the same steps, bit for bit, without Python between them; a
+        step whose gain Gamma may be saturated is taken by ``_euler_step``. Returns the last
+        step's evaluation."""
+        h, state, law = self.time_step, sample.state, sample.identifier_law
+        diverged = self.bounds.check_state(first * h, state)
+        if diverged:
+            raise DivergedError(diverged)
+        point, bundle = self._point(state), self._checked_bundle(all_actor)
+        regressor = None if self.identifier is None else self._drift_regressor(state)
+        if self.identifier is not None and law is None:
+            law = self.identifier.step_law()
+        settle_from = self._settle_from(first, count)
+        evaluation, done = self._pass_evaluation, 0
+        while done < count:
+            identifier = self.identifier
+            done += self.learner.learning_pass(
+                count - done, h, state, self.learning, bundle, point, evaluation,
+                None if identifier is None else identifier.theta, regressor, law,
+                None if identifier is None else identifier.estimate, max(settle_from - done, 0), self.settle.max_rate)
+            if done < count:  # Gamma near its bound: the spectral norm's indicator in Python
+                evaluation, _ = self._euler_step(state, bundle, h, (first + done) * h, False, law)
+                bundle[self.player] = self.actor_weights
+                done += 1
+        self.settle.seen = self.settle.seen or settle_from < count
+        return evaluation
+
+    def _settle_from(self, first: int, count: int) -> int:
+        """The first of ``count`` steps from step ``first`` inside the settling window
+        (SettleMeter.observe's test), or ``count``."""
+        h, start = self.time_step, self.settle.start_time - 1e-12
+        if (first + count - 1) * h < start:
+            return count
+        for j in range(count):
+            if (first + j) * h >= start:
+                return j
+        return count
 
     def update(self, state, all_actor, time_step: float, diagnostics: bool = True, time: float | None = None):
         """One Euler step of eqs. CriticUpdate and ActorUpdate from x_k (taken at ``time``,
@@ -290,7 +334,7 @@ class PlayerAgent:
             if law is None:
                 self.identifier.advance(time_step)
             else:  # = advance(h) with the stack as it stood at the sample
-                self.identifier.estimate = law[0] @ self.identifier.estimate + law[1]
+                self.identifier.estimate = self.identifier.law_step(*law)
         return evaluation, extra
 
     def _check_learning(self, time: float) -> None:

@@ -366,3 +366,29 @@ def test_the_window_counts_learning_steps_so_pairs_span_the_same_time_at_any_sam
     np.testing.assert_allclose(sub_stepped._information, at_sample_rate._information, rtol=1e-12)
     np.testing.assert_allclose(sub_stepped._information_target, at_sample_rate._information_target, rtol=1e-12)
     assert Identifier(settings, 4, h, 0).window_samples == 50  # a sample every step: as before
+
+
+def test_auto_excitation_identifies_a_four_player_games_unknown_a_and_b_and_the_critics_learn_nash():
+    """A random four-player LQ game (n = 4) with A and every B_i unknown, identify_inputs and
+    the excitation at its default (auto): 32 unknowns against a stack of 30 pairs. The decision
+    to excite is taken once the stack is full, and a rank-deficient stack takes the pairs that
+    raise its rank: the identifier reaches full rank and every critic comes within 2e-2 of the
+    coupled-Riccati W* (relative, Euclidean); none reads settled while it had not learned."""
+    from nash_cl_ros.core.analysis.references import ideal_weights
+    from nash_cl_ros.core.config.generated import lq_game_sections
+    from nash_cl_ros.core.config.sections import GameConfig
+    from nash_cl_ros.core.runs.simulator import Simulator
+
+    shared, nodes = lq_game_sections(4, 4, 25, 20.0, 1)
+    for tree in nodes.values():
+        tree.setdefault("learner", {})["identifier"] = {"enabled": True, "identify_inputs": True}
+    config = GameConfig.from_sections(shared, nodes, source="four-player LQ, A and B unknown")
+    assert all(s.identifier.excitation.mode == "auto" for s in config.players)
+    simulator = Simulator(config)
+    trajectory = simulator.run()
+    ideal = ideal_weights(config.game, simulator.game)
+    for i, status in enumerate(trajectory.final_identifiers):
+        assert status.rank == status.theta.size + status.input_gains.size == 32
+        critic = trajectory.final_learner.critic[i]
+        assert np.linalg.norm(critic - ideal[i]) / np.linalg.norm(ideal[i]) < 2e-2
+    assert trajectory.settled.all()

@@ -389,9 +389,14 @@ class Identifier:
         else:
             stored = np.einsum("snq,snr->sqr", self._stack_regressors, self._stack_regressors)
             candidates = self._information[None] - stored + information[None]
-            smallest = np.linalg.eigvalsh(candidates)[:, 0]
-            slot = int(np.argmax(smallest))
-            if smallest[slot] <= self._eigenvalues[0]:
+            eigenvalues = np.linalg.eigvalsh(candidates)
+            # the replacement that raises the stack's rank most, then its lambda_min: a stack
+            # that is rank-deficient has lambda_min 0 whatever one pair does, and by lambda_min
+            # alone it would never take the pairs that the excitation brings
+            ranks = (eigenvalues > eigenvalues[:, -1:] * self.num_params * 1e-13).sum(axis=1)
+            smallest = eigenvalues[:, 0]
+            slot = int(np.lexsort((smallest, ranks))[-1])
+            if (ranks[slot], smallest[slot]) <= (self.rank(), self._eigenvalues[0]):
                 if self.settings.instantaneous_gain > 0.0:  # the latest pair still enters the law
                     self._latest = (information, information_target)
                     self._refresh()
@@ -490,9 +495,13 @@ class Identifier:
         well_conditioned = self._full_rank() and self.status_ratio() >= excitation.threshold
         if not self._excitation_decided:
             # The first moment the stack could identify theta: q pairs, or with sliding windows
-            # as many steps of data as q disjoint windows span (consecutive windows overlap).
+            # as many steps of data as q disjoint windows span (consecutive windows overlap); or
+            # a select stack full, which holds no more (with identify_inputs q can exceed
+            # stack_size: 32 unknowns of a 4-state game against 30 pairs, and the decision,
+            # waiting for a 32nd pair, was never taken: the inputs were never excited).
             spanned = self._count * self._stride / self.window_samples if self._stride else self._count
-            if spanned >= self.num_params:
+            full = self.settings.stack == "select" and self._count >= self._stack_size
+            if spanned >= self.num_params or full:
                 self._excitation_decided = True
                 self._probing = not well_conditioned
         elif well_conditioned:

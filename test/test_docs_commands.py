@@ -39,7 +39,7 @@ OUTPUT_REWRITES = {"docs/report.png": "report.png"}
 # python -m nash_cl_ros commands that start rclpy: run as a process, not inside the test's interpreter.
 AS_PROCESS = ("replay", "bench")
 # Blocks of a whole game or more, over 10 s on a quiet machine: marked slow.
-SLOW_BLOCKS = ("README.md:72", "README.md:112")
+SLOW_BLOCKS = ("README.md:72", "README.md:113")
 # Of those, the ones that start DDS participants (``bench core`` and ``bench sweep`` do not).
 STARTS_DDS = (("replay",), ("bench", "graph"), ("bench", "recorder"), ("bench", "messages"))
 SUBPROCESS_TIMEOUT_S = 300

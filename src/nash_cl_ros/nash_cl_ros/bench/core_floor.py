@@ -87,14 +87,8 @@ def _identifier_samples(states, regressors, inputs, next_states, ring_states, ri
             information_target += pair_target
             identifier_kernels.auto_step(information, information_target, regularisation, rate, time_step, vector,
                                          step_matrix, step_vector, factor, right)
-        q = estimate.shape[0]
-        for a in range(q):  # theta_hat(t + h) = (I - h k Gamma S) theta_hat + h k Gamma b
-            total = step_vector[a]
-            for b in range(q):
-                total += step_matrix[a, b] * estimate[b]
-            scratch[a] = total
-        for a in range(q):
-            estimate[a] = scratch[a]
+        identifier_kernels.law_step(step_matrix, step_vector, estimate, scratch)  # theta_hat's Euler step
+        estimate[:] = scratch
 
 
 def identifier_floor(samples, window: int, time_step: float, step_fraction: float, regularisation: float) -> float:

@@ -22,10 +22,10 @@ from ..core.runs.simulator import Simulator
 
 @numba.njit(nogil=True)
 def _euler_step(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
-                point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs, input_costs,
+                point_drift, point_regressors, point_products, point_state_cost, num_points, state_costs, input_costs,
                 half_inverse, slot_weights, gains, flat, actor, rates, omega, rho, delta, controls, work, time_step):
     kernels.evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
-                          point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs,
+                          point_drift, point_regressors, point_products, point_state_cost, num_points, state_costs,
                           input_costs, half_inverse, slot_weights, gains, flat, actor, rates, omega, rho, delta,
                           controls, work)
     N, n, m = g.shape
@@ -56,7 +56,7 @@ def laws_floor(config, steps: int) -> float:
     x = np.array(config.run.initial_state, dtype=float)
     h = config.run.time_step
     fixed = (learner._identified_mask, learner._exponents, learner._basis_of, learner._own_basis,
-             learner._point_jacobians, learner._point_drift, learner._point_regressors, learner._point_g,
+             learner._point_jacobians, learner._point_drift, learner._point_regressors, learner._point_products,
              learner._point_state_cost, learner.num_points, learner._state_costs, learner._input_costs,
              learner._half_inverse, learner.slot_weights, learner.gains, flat, actor, rates, omega, rho, delta,
              controls, learner._work, h)

@@ -64,25 +64,21 @@ NU, BETA, SQRT_ETA_C1, ETA_A1, ETA_A12, GAMMA_MAX_SQUARED = range(6)
 
 
 def work_size(num_players: int, state_dim: int, input_dim: int, basis_size: int) -> int:
-    """The scratch (float64) ``evaluate_laws`` and ``policy_at`` need: f, z (n), v_j (N n),
-    h_j (N n m), u_j, s_j, R_ij u_j (N m each), Gamma omega (p)."""
+    """The scratch (float64) ``evaluate_laws`` and ``policy_at`` need: f, z (n), u_j, s_j, R_ij u_j
+    (N m each), Gamma omega (p)."""
     N, n, m, p = num_players, state_dim, input_dim, basis_size
-    return 2 * n + N * n + N * n * m + 3 * N * m + p
+    return 2 * n + 3 * N * m + p
 
 
 @_compiled_inline
 def _scratch(work, N, n, m, p):
-    """The views of ``work_size``'s scratch: f, v, h, u, s, ru, z, gamma_omega."""
+    """The views of ``work_size``'s scratch: f, u, s, ru, z, gamma_omega."""
     f = work[:n]
-    v = work[n : n + N * n].reshape((N, n))
-    at = n + N * n
-    h = work[at : at + N * n * m].reshape((N, n, m))
-    at += N * n * m
-    u = work[at : at + N * m].reshape((N, m))
-    s = work[at + N * m : at + 2 * N * m].reshape((N, m))
-    ru = work[at + 2 * N * m : at + 3 * N * m].reshape((N, m))
-    at += 3 * N * m
-    return f, v, h, u, s, ru, work[at : at + n], work[at + n : at + n + p]
+    u = work[n : n + N * m].reshape((N, m))
+    s = work[n + N * m : n + 2 * N * m].reshape((N, m))
+    ru = work[n + 2 * N * m : n + 3 * N * m].reshape((N, m))
+    at = n + 3 * N * m
+    return f, u, s, ru, work[at : at + n], work[at + n : at + n + p]
 
 
 @_compiled
@@ -104,70 +100,94 @@ def basis_jacobian(x, exponents, out):
 
 
 @_compiled_inline
-def _policy(i, k, j, jacobians, g, half_inverse, basis_of, actor_row, v, h, u, s):
-    """Player j's policy at slot k of player i (eq. Vu): v_j = sigma_j'^T W_aj, h_j = -1/2 g_j
-    R_jj^-1, u_j = h_j' v_j and s_j = g_j' v_j. One code for the laws and for a player's
-    control, so the two give the same bits."""
-    n, m = g.shape[3], g.shape[4]
+def _slot_products(i, k, jacobians, g, half_inverse, basis_of, half_gain, policy_gain, sigma_g):
+    """What the laws read at slot k of player i that no weight changes, from g_j there (g
+    (N, n, m) padded): h_j = -1/2 g_j R_jj^-1, sigma_j' h_j and sigma_j' g_j (p x m each)."""
+    N, n, m = g.shape
     p = jacobians.shape[3]
-    b = basis_of[j]
-    for l in range(n):
-        total = 0.0
+    for j in range(N):
+        b = basis_of[j]
+        for l in range(n):
+            for c in range(m):
+                total = 0.0
+                for e in range(m):
+                    total += g[j, l, e] * half_inverse[j, e, c]
+                half_gain[i, k, j, l, c] = total
         for a in range(p):
-            total += jacobians[i, k, b, a, l] * actor_row[a]
-        v[j, l] = total
-    for l in range(n):
-        for c in range(m):
-            total = 0.0
-            for e in range(m):
-                total += g[i, k, j, l, e] * half_inverse[j, e, c]
-            h[j, l, c] = total
+            for c in range(m):
+                total_h = 0.0
+                total_g = 0.0
+                for l in range(n):
+                    total_h += jacobians[i, k, b, a, l] * half_gain[i, k, j, l, c]
+                    total_g += jacobians[i, k, b, a, l] * g[j, l, c]
+                policy_gain[i, k, j, a, c] = total_h
+                sigma_g[i, k, j, a, c] = total_g
+
+
+@_compiled
+def form_point_products(point_jacobians, point_g, half_inverse, basis_of, num_points, half_gain, policy_gain, sigma_g):
+    """``_slot_products`` at every extrapolation point (slots 1..num_points[i]): once, and again
+    when the g_j the players use change (identify_inputs)."""
+    for i in range(point_jacobians.shape[0]):
+        for k in range(1, num_points[i] + 1):
+            _slot_products(i, k, point_jacobians, point_g[i, k], half_inverse, basis_of, half_gain, policy_gain, sigma_g)
+
+
+@_compiled_inline
+def _policy(i, k, j, policy_gain, sigma_g, actor_row, u, s):
+    """Player j's policy at slot k of player i (eq. Vu): u_j = (sigma_j' h_j)' W_aj, and
+    s_j = (sigma_j' g_j)' W_aj = g_j' sigma_j'^T W_aj. One code for the laws and for a player's
+    control, so the two give the same bits."""
+    p, m = policy_gain.shape[3], policy_gain.shape[4]
     for c in range(m):
         total_u = 0.0
         total_s = 0.0
-        for l in range(n):
-            total_u += h[j, l, c] * v[j, l]
-            total_s += g[i, k, j, l, c] * v[j, l]
+        for a in range(p):
+            total_u += policy_gain[i, k, j, a, c] * actor_row[a]
+            total_s += sigma_g[i, k, j, a, c] * actor_row[a]
         u[j, c] = total_u
         s[j, c] = total_s
 
 
 @_compiled
-def policy_at(x, g, half_inverse, exponents, basis_of, actor, players, jacobians, work, out):
-    """u_j = h_j' sigma_j'^T W_aj (eq. Vu) at x of the players ``players`` (int64): g (N, n, m)
+def policy_at(x, g, half_inverse, exponents, basis_of, actor, players, jacobians, half_gain, policy_gain, sigma_g,
+              work, out):
+    """u_j = (sigma_j' h_j)' W_aj (eq. Vu) at x of the players ``players`` (int64): g (N, n, m)
     padded, half_inverse (N, m, m) = -1/2 R_jj^-1 padded, exponents (B, p, n) of the bases
     (basis_of[j] the one of player j), actor (len(players), p) their weights; jacobians
-    (1, 1, B, p, n) and work (``work_size``) scratch; out (len(players), m)."""
+    (1, 1, B, p, n), half_gain (1, 1, N, n, m), policy_gain and sigma_g (1, 1, N, p, m) and work
+    (``work_size``) scratch; out (len(players), m)."""
     N, n, m = g.shape
     p = actor.shape[1]
     for b in range(exponents.shape[0]):
         basis_jacobian(x, exponents[b], jacobians[0, 0, b])
-    _, v, h, u, s, _, _, _ = _scratch(work, N, n, m, p)
-    g_at = g.reshape((1, 1, N, n, m))
+    _slot_products(0, 0, jacobians, g, half_inverse, basis_of, half_gain, policy_gain, sigma_g)
+    _, u, s, _, _, _ = _scratch(work, N, n, m, p)
     for row in range(players.shape[0]):
         j = players[row]
-        _policy(0, 0, j, jacobians, g_at, half_inverse, basis_of, actor[row], v, h, u, s)
+        _policy(0, 0, j, policy_gain, sigma_g, actor[row], u, s)
         for c in range(m):
             out[row, c] = u[j, c]
 
 
 @_compiled_inline
-def _point_laws(i, k, jacobians, f, g, state_cost, half_inverse, input_costs, basis_of, own_basis, state, all_actor,
-                nu, weight, v, h, u, s, ru, z, omega, gamma_omega, rates):
+def _point_laws(i, k, jacobians, half_gain, policy_gain, sigma_g, f, state_cost, input_costs, own_basis, state,
+                all_actor, nu, weight, u, s, ru, z, omega, gamma_omega, rates):
     """Slot k of local player i: omega, rho, delta (eq. deltaiHat) and its terms of eqs.
     CriticUpdate and ActorUpdate, added into the rates. jacobians[i, k, b] = sigma_b'(x_k),
-    g[i, k] = g_j(x_k) padded, f = f(x_k) (or f_hat); state and rates are flat
-    [W_c | Gamma | W_a] (``LearnerState.flat``). Returns (rho, delta); gamma_omega holds Gamma_i omega."""
-    P, K, N, n, m = g.shape
+    half_gain, policy_gain, sigma_g: ``_slot_products`` there, f = f(x_k) (or f_hat); state and
+    rates are flat [W_c | Gamma | W_a] (``LearnerState.flat``). Returns (rho, delta);
+    gamma_omega holds Gamma_i omega."""
+    P, K, N, n, m = half_gain.shape
     p = omega.shape[2]
     critic0, gamma0, actor0 = i * p, P * p + i * p * p, P * p + P * p * p + i * p
-    for j in range(N):  # u_j, and the n-vectors the couplings factor through
-        _policy(i, k, j, jacobians, g, half_inverse, basis_of, all_actor[j], v, h, u, s)
+    for j in range(N):  # u_j and s_j: the m-vectors the couplings factor through
+        _policy(i, k, j, policy_gain, sigma_g, all_actor[j], u, s)
     for l in range(n):  # z = f + sum_j h_j s_j: x' under the policies
         total = f[l]
         for j in range(N):
             for c in range(m):
-                total += h[j, l, c] * s[j, c]
+                total += half_gain[i, k, j, l, c] * s[j, c]
         z[l] = total
     own = own_basis[i]
     critic_term = 0.0
@@ -202,33 +222,24 @@ def _point_laws(i, k, jacobians, f, g, state_cost, half_inverse, input_costs, ba
     # eq. ActorUpdate's coupling: sum_k w_k (omega_k' W_ci / rho_k) 1/4 sum_j sigma_j' G_ij sigma_j'^T W_aj,
     # with 1/4 sigma_j' G_ij sigma_j'^T W_aj = sigma_j' h_j R_ij u_j
     coupling = normalised * critic_term
-    for j in range(N):
-        b = basis_of[j]
-        for l in range(n):
-            total = 0.0
+    for a in range(p):
+        total = 0.0
+        for j in range(N):
             for c in range(m):
-                total += h[j, l, c] * ru[j, c]
-            z[l] = coupling * total  # z is free again: sigma_j' (h_j R_ij u_j) needs it as scratch
-        for a in range(p):
-            total = 0.0
-            for l in range(n):
-                total += jacobians[i, k, b, a, l] * z[l]
-            rates[actor0 + a] += total
+                total += policy_gain[i, k, j, a, c] * ru[j, c]
+        rates[actor0 + a] += coupling * total
     return rho, delta
 
 
 @_compiled_inline
-def _trajectory_slot(x, g, exponents, state_costs, point_jacobians, point_g, point_state_cost):
-    """Slot 0 of every local player: x(t)'s sigma_b', g_j and x'Q_i x."""
+def _trajectory_slot(x, g, exponents, half_inverse, basis_of, state_costs, point_jacobians, half_gain, policy_gain,
+                     sigma_g, point_state_cost):
+    """Slot 0 of every local player: x(t)'s sigma_b', ``_slot_products`` and x'Q_i x."""
     P, _, B, _, n = point_jacobians.shape
-    N, _, m = g.shape
     for i in range(P):
         for b in range(B):
             basis_jacobian(x, exponents[b], point_jacobians[i, 0, b])
-        for j in range(N):
-            for l in range(n):
-                for c in range(m):
-                    point_g[i, 0, j, l, c] = g[j, l, c]
+        _slot_products(i, 0, point_jacobians, g, half_inverse, basis_of, half_gain, policy_gain, sigma_g)
         total = 0.0
         for l in range(n):
             for c in range(n):
@@ -270,14 +281,15 @@ def _gamma_rate(i, rho, gain, state, gamma_omega, rates):
 
 @_compiled
 def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
-                  point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs, input_costs,
+                  point_drift, point_regressors, point_products, point_state_cost, num_points, state_costs, input_costs,
                   half_inverse, slot_weights, gains, state, all_actor, rates, omega, rho, delta, controls, work):
     """The right-hand sides of eqs. CriticUpdate and ActorUpdate of the P local players at x.
 
     At x: drift f(x) (n,), g (N, n, m) padded, regressor Y(x) (n, q) and theta (P, q), used for
     the players with identified[i] (f_hat = Y theta_hat_i). At the points of player i (slots
     1..num_points[i]; slot 0 of these arrays is written here with x's): point_jacobians
-    (P, K, B, p, n), point_drift (P, K, n), point_regressors (P, K, n, q), point_g (P, K, N, n, m),
+    (P, K, B, p, n), point_drift (P, K, n), point_regressors (P, K, n, q), point_products
+    (``form_point_products``' half_gain (P, K, N, n, m), policy_gain and sigma_g (P, K, N, p, m)),
     point_state_cost (P, K). Costs: state_costs Q_i (P, n, n), input_costs R_ij (P, N, m, m),
     half_inverse -1/2 R_jj^-1 (N, m, m). gains (P, 6) by GAIN_COLUMNS; weights w_ik (P, K):
     eta_c1 on the trajectory, eta_c2 / M_i on the points. state, rates: flat [W_c | Gamma | W_a];
@@ -288,18 +300,20 @@ def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of
     ||Gamma_i||_F exceeds Gamma_bar_i (then the caller decides the spectral norm's indicator)."""
     P, K, B, p, n = point_jacobians.shape
     N, m = g.shape[0], g.shape[2]
-    f, v, h, u, s, ru, z, gamma_omega = _scratch(work, N, n, m, p)
+    f, u, s, ru, z, gamma_omega = _scratch(work, N, n, m, p)
+    half_gain, policy_gain, sigma_g = point_products
     over = False
     for r in range(rates.shape[0]):
         rates[r] = 0.0
-    _trajectory_slot(x, g, exponents, state_costs, point_jacobians, point_g, point_state_cost)
+    _trajectory_slot(x, g, exponents, half_inverse, basis_of, state_costs, point_jacobians, half_gain, policy_gain,
+                     sigma_g, point_state_cost)
     for i in range(P):
         gain = gains[i]
         for k in range(num_points[i] + 1):  # slot 0 the trajectory, then the points
             _slot_drift(i, k, identified, drift, regressor, point_drift, point_regressors, theta, f)
             rho[i, k], delta[i, k] = _point_laws(
-                i, k, point_jacobians, f, point_g, point_state_cost, half_inverse, input_costs, basis_of, own_basis,
-                state, all_actor, gain[NU], slot_weights[i, k], v, h, u, s, ru, z, omega, gamma_omega, rates)
+                i, k, point_jacobians, half_gain, policy_gain, sigma_g, f, point_state_cost, input_costs, own_basis,
+                state, all_actor, gain[NU], slot_weights[i, k], u, s, ru, z, omega, gamma_omega, rates)
             if k == 0 and i == 0:  # the policies at x(t): what the plant is driven with
                 for j in range(N):
                     for c in range(m):
@@ -320,7 +334,7 @@ def evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of
 
 @_compiled
 def learning_pass(count, time_step, x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis,
-                  point_jacobians, point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs,
+                  point_jacobians, point_drift, point_regressors, point_products, point_state_cost, num_points, state_costs,
                   input_costs, half_inverse, slot_weights, gains, state, all_actor, local_players, rates, omega, rho,
                   delta, controls, work, law_matrix, law_vector, estimate, next_estimate, settle_from, max_rate):
     """``count`` explicit Euler steps of the local players' laws at one sample x (a player's
@@ -339,7 +353,7 @@ def learning_pass(count, time_step, x, drift, g, regressor, theta, identified, e
     q_drift, q = theta.shape[1], law_vector.shape[0]
     for step in range(count):
         if evaluate_laws(x, drift, g, regressor, theta, identified, exponents, basis_of, own_basis, point_jacobians,
-                         point_drift, point_regressors, point_g, point_state_cost, num_points, state_costs, input_costs,
+                         point_drift, point_regressors, point_products, point_state_cost, num_points, state_costs, input_costs,
                          half_inverse, slot_weights, gains, state, all_actor, rates, omega, rho, delta, controls, work):
             return step
         if step >= settle_from:
@@ -369,11 +383,12 @@ def learning_pass(count, time_step, x, drift, g, regressor, theta, identified, e
 
 
 @_compiled
-def evaluate_runs(x, drift, g, exponents, basis_of, own_basis, point_jacobians, point_drift, point_g, point_state_cost,
+def evaluate_runs(x, drift, g, exponents, basis_of, own_basis, point_jacobians, point_drift, point_products, point_state_cost,
                   num_points, state_costs, input_costs, half_inverse, slot_weights, gains, flat, rates, omega, rho,
                   delta, controls, over, f_known, work):
     """``evaluate_laws`` of R runs of one game, every player learning in each (f known): x (R, n),
-    drift (R, n), g (R, N, n, m); the points' arrays with a leading axis of R, or of 1 when the
+    drift (R, n), g (R, N, n, m); the points' arrays (point_products a tuple of three) with a
+    leading axis of R, or of 1 when the
     runs share their points (slot 0 is rewritten for each run); gains (R, N, 6), slot_weights
     (R, N, K); the learning state of run r is flat[r] = [W_c | Gamma | W_a], its rates go to
     rates[r]; the outputs have a leading runs axis. controls (R, N, m): every player's policy
@@ -389,7 +404,8 @@ def evaluate_runs(x, drift, g, exponents, basis_of, own_basis, point_jacobians, 
         actor = flat[r, actors:].reshape((P, p))
         over[r] = evaluate_laws(
             x[r], drift[r], g[r], no_regressor, no_theta, not_identified, exponents, basis_of, own_basis,
-            point_jacobians[shared], point_drift[shared], no_point_regressors, point_g[shared], point_state_cost[shared],
+            point_jacobians[shared], point_drift[shared], no_point_regressors,
+            (point_products[0][shared], point_products[1][shared], point_products[2][shared]), point_state_cost[shared],
             num_points, state_costs, input_costs, half_inverse, slot_weights[r], gains[r], flat[r], actor, rates[r],
             omega[r], rho[r], delta[r], controls[r], work)
 
@@ -415,21 +431,24 @@ def warm_up() -> None:
     num_points = np.ones(P, dtype=np.int64)
     size = P * (2 * p + p * p)
     work = f8(work_size(N, n, m, p))
+    products = (f8((P, K, N, n, m)), f8((P, K, N, p, m)), f8((P, K, N, p, m)))
     policy_at(f8(n), f8((N, n, m)), f8((N, m, m)), exponents, basis_of, f8((P, p)), players, f8((1, 1, B, p, n)),
-              work, f8((P, m)))
+              f8((1, 1, N, n, m)), f8((1, 1, N, p, m)), f8((1, 1, N, p, m)), work, f8((P, m)))
+    form_point_products(f8((P, K, B, p, n)), f8((P, K, N, n, m)), f8((N, m, m)), basis_of, num_points, *products)
     evaluate_laws(f8(n), f8(n), f8((N, n, m)), f8((n, q)), f8((P, q)), np.zeros(P, dtype=np.bool_), exponents,
-                  basis_of, players, f8((P, K, B, p, n)), f8((P, K, n)), f8((P, K, n, q)), f8((P, K, N, n, m)),
+                  basis_of, players, f8((P, K, B, p, n)), f8((P, K, n)), f8((P, K, n, q)), products,
                   f8((P, K)), num_points, f8((P, n, n)), f8((P, N, m, m)), f8((N, m, m)), f8((P, K)),
                   f8((P, len(GAIN_COLUMNS))), f8(size), f8((N, p)), f8(size), f8((P, K, p)), f8((P, K)), f8((P, K)),
                   f8((N, m)), work)
     for identified, q_law in ((False, 0), (True, q)):
         learning_pass(1, 1.0, f8(n), f8(n), f8((N, n, m)), f8((n, q)), f8((P, q)), np.full(P, identified), exponents,
-                      basis_of, players, f8((P, K, B, p, n)), f8((P, K, n)), f8((P, K, n, q)), f8((P, K, N, n, m)),
+                      basis_of, players, f8((P, K, B, p, n)), f8((P, K, n)), f8((P, K, n, q)), products,
                       f8((P, K)), num_points, f8((P, n, n)), f8((P, N, m, m)), f8((N, m, m)), f8((P, K)),
                       f8((P, len(GAIN_COLUMNS))), f8(size), f8((N, p)), players, f8(size), f8((P, K, p)), f8((P, K)),
                       f8((P, K)), f8((N, m)), work, f8((q_law, q_law)), f8(q_law), f8(q_law), f8(q_law), 0, f8(P))
+    runs_products = tuple(a[None] for a in products)
     evaluate_runs(f8((R, n)), f8((R, n)), f8((R, N, n, m)), exponents, basis_of, players, f8((R, P, K, B, p, n)),
-                  f8((R, P, K, n)), f8((R, P, K, N, n, m)), f8((R, P, K)), num_points, f8((P, n, n)),
+                  f8((R, P, K, n)), runs_products, f8((R, P, K)), num_points, f8((P, n, n)),
                   f8((P, N, m, m)), f8((N, m, m)), f8((R, P, K)), f8((R, P, len(GAIN_COLUMNS))), f8((R, size)),
                   f8((R, size)), f8((R, P, K, p)), f8((R, P, K)), f8((R, P, K)), f8((R, N, m)),
                   np.zeros(R, dtype=np.bool_), f_known(P, K, n), work)

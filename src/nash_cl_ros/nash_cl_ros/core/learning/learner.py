@@ -148,6 +148,9 @@ class Learner:
         self._point_jacobians = np.zeros((P, K, len(self._exponents), p, n))
         self._point_drift = np.zeros((P, K, n))
         self._point_g = np.zeros((P, K, N, n, m))
+        # h_j, sigma_j' h_j and sigma_j' g_j at the points (kernels.form_point_products)
+        self._point_products = (np.zeros((P, K, N, n, m)), np.zeros((P, K, N, p, m)), np.zeros((P, K, N, p, m)))
+        self._policy_scratch = (np.empty((1, 1, N, n, m)), np.empty((1, 1, N, p, m)), np.empty((1, 1, N, p, m)))
         self._point_state_cost = np.zeros((P, K))
         for k, points in enumerate(self._points):
             for slot, point in enumerate(points, start=1):
@@ -176,6 +179,8 @@ class Learner:
         for k, points in enumerate(self._points):
             if len(points):
                 self._point_g[k, 1 : 1 + len(points)] = self.game._input_matrices(points)
+        kernels.form_point_products(self._point_jacobians, self._point_g, self._half_inverse, self._basis_of,
+                                    self.num_points, *self._point_products)
 
     def input_gains_changed(self) -> None:
         """The game's model now has other g_j (the players' estimate g_hat_j): the points' g_j
@@ -261,7 +266,7 @@ class Learner:
         rate = evaluation.rate
         over = kernels.evaluate_laws(
             state, drift, g, regressor, self._theta, self._identified_mask, self._exponents, self._basis_of,
-            self._own_basis, self._point_jacobians, self._point_drift, self._point_regressors, self._point_g,
+            self._own_basis, self._point_jacobians, self._point_drift, self._point_regressors, self._point_products,
             self._point_state_cost, self.num_points, self._state_costs, self._input_costs, self._half_inverse,
             self.slot_weights, self.gains, learner_state.flat, np.ascontiguousarray(all_actor, dtype=float), rate.flat,
             evaluation.omega, evaluation.rho, evaluation.delta, evaluation.controls, self._work)
@@ -294,7 +299,7 @@ class Learner:
         return kernels.learning_pass(
             count, time_step, state, drift, g, regressor, self._theta, self._identified_mask, self._exponents,
             self._basis_of, self._own_basis, self._point_jacobians, self._point_drift, self._point_regressors,
-            self._point_g, self._point_state_cost, self.num_points, self._state_costs, self._input_costs,
+            self._point_products, self._point_state_cost, self.num_points, self._state_costs, self._input_costs,
             self._half_inverse, self.slot_weights, self.gains, learner_state.flat, bundle, self._local, out.rate.flat,
             out.omega, out.rho, out.delta, out.controls, self._work, law_matrix, law_vector, estimate,
             np.empty_like(estimate), settle_from, self._no_rates if max_rate is None else max_rate)
@@ -305,7 +310,7 @@ class Learner:
         The laws' own code, so a player's control and the laws' u_j are the same bits."""
         out = np.empty((len(players), self.game.max_input_dim))
         kernels.policy_at(state, g, self._half_inverse, self._exponents, self._basis_of, actor, players,
-                          self._jacobian_scratch, self._work, out)
+                          self._jacobian_scratch, *self._policy_scratch, self._work, out)
         return out
 
     def _frozen_gains(self, gamma: np.ndarray):

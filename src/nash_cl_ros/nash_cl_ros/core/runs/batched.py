@@ -132,7 +132,9 @@ class BatchedRuns:
         # shared by the runs, or one a run.
         self._point_arrays = {
             name: np.ascontiguousarray(np.stack([getattr(l, "_point_" + name) for l in learners]))
-            for name in ("jacobians", "drift", "g", "state_cost")}
+            for name in ("jacobians", "drift", "state_cost")}
+        self._point_arrays["products"] = tuple(np.ascontiguousarray(np.stack([l._point_products[a] for l in learners]))
+                                               for a in range(3))
         self._f_known = kernels.f_known(N, K, n)
         gains = [[s.gains for s in c.players] for c in configs]
 
@@ -183,7 +185,7 @@ class BatchedRuns:
         points = arrays["points"]
         kernels.evaluate_runs(
             x, drift, g, laws._exponents, laws._basis_of, laws._own_basis, points["jacobians"], points["drift"],
-            points["g"], points["state_cost"], laws.num_points, laws._state_costs, laws._input_costs, laws._half_inverse,
+            points["products"], points["state_cost"], laws.num_points, laws._state_costs, laws._input_costs, laws._half_inverse,
             arrays["slot_weights"], arrays["gains"], flat, rates, omega, rho, delta, controls, over, self._f_known,
             laws._work)
         failed = None
@@ -332,7 +334,8 @@ class BatchedRuns:
         for key in per_run:
             arrays[key] = arrays[key][keep]
         if not self.shared_points:
-            arrays["points"] = {name: table[keep] for name, table in arrays["points"].items()}
+            arrays["points"] = {name: tuple(t[keep] for t in table) if name == "products" else table[keep]
+                                for name, table in arrays["points"].items()}
 
     def _out_of_bounds(self, x, flat, arrays):
         """Runs outside any bound (core.runs.divergence.RunBounds; NaN counts as outside), (R,)."""

@@ -249,6 +249,7 @@ class Simulator:
         learner_state = initial_learner_state(self.config)
         N, m = game.num_players, game.max_input_dim
         everyone = np.arange(N, dtype=np.int64)
+        buffer = self.learner.new_evaluation()  # a sample's evaluation: read before the next sample's
         samples = {key: [] for key in SAMPLED + ("theta", "lambda_min", "excitation")}
         previous = None  # (x~_k, Y(x~_k), sum_j g_j(x~_k) u_jk, U(x~_k, u_k)) of the last step
         basis = self.input_basis
@@ -287,7 +288,8 @@ class Simulator:
                         theta[row] = identifiers[i].theta
                 if sample:
                     held = learner_state.actor.copy()  # the actors of sample k: the bundle the players hold over it
-                    evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, point, theta, regressor)
+                    evaluation = self.learner.evaluate(measured, learner_state, learner_state.actor, point, theta, regressor,
+                                                       buffer)
                 else:
                     evaluation = self._held_evaluation(measured, learner_state, held, point, theta, regressor)
                 if (sample and k % (every * S) == 0) or k == steps or diverged:

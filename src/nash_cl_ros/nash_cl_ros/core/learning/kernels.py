@@ -45,17 +45,22 @@ def require_compiler() -> None:
                                    f"scripts/setup.sh ({_IMPORT_ERROR})")
 
 
+# numpy's error model: a division by zero gives inf or nan (which the run's bounds report), not
+# an exception raised from a kernel that holds no reference counts.
+_OPTIONS = dict(cache=True, nogil=True, _nrt=False, error_model="numpy")
+
+
 def _compiled(function):
     if _numba is None:
         return function  # never called: require_compiler refuses first
-    return _numba.njit(cache=True, nogil=True, _nrt=False)(function)
+    return _numba.njit(**_OPTIONS)(function)
 
 
 def _compiled_inline(function):
     """Compiled into its callers: a point's laws are called a hundred times a step."""
     if _numba is None:
         return function
-    return _numba.njit(cache=True, nogil=True, _nrt=False, inline="always")(function)
+    return _numba.njit(inline="always", **_OPTIONS)(function)
 
 
 # The columns of the gains array (P, 6) the laws read, one row a local player.

@@ -2,13 +2,13 @@
 
 One call evaluates, for every local player i and each of its slots k (slot 0 the trajectory
 point x(t), slots 1..M_i its extrapolation points x_ik), the Bellman error and the rates of
-eqs. CriticUpdate and ActorUpdate. Nothing of size (points x p x N p) is stored: at a point the
-laws need only sigma_j'(x_k) (p x n), f(x_k) (or Y(x_k) for an identified player), g_j(x_k) and
-x_k' Q_i x_k, and every coupling of the paper factors through n-vectors,
+eqs. CriticUpdate and ActorUpdate. Nothing of size (points x p x N p) is stored: what no weight
+changes is formed once a point (``form_point_products``; slot 0 each step): sigma_j'(x_k),
+h_j = -1/2 g_j R_jj^-1, sigma_j' h_j and sigma_j' g_j (p x m), f(x_k) or Y(x_k), x_k' Q_i x_k.
+Every coupling of the paper then factors through m-vectors:
 
-    v_j   = sigma_j'^T W_aj                      (n)
-    u_j   = h_j' v_j,  h_j = -1/2 g_j R_jj^-1    (m)  the policy of eq. Vu at x_k
-    s_j   = g_j' v_j                             (m)
+    u_j   = (sigma_j' h_j)' W_aj                 (m)  the policy of eq. Vu at x_k
+    s_j   = (sigma_j' g_j)' W_aj                 (m)
     omega = sigma_i' (f + sum_j h_j s_j)         (p)  = sigma_i' f - 1/2 sum_j sigma_i' G_j sigma_j'^T W_aj
     delta = omega' W_ci + x'Q_i x + sum_j u_j' R_ij u_j    (1/4 W_aj' sigma_j' G_ij sigma_j'^T W_aj = u_j' R_ij u_j)
     c_j   = sigma_j' h_j R_ij u_j                (p)  = 1/4 sigma_j' G_ij sigma_j'^T W_aj

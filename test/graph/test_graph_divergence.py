@@ -33,8 +33,11 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     # The exchange of actor weights in realtime lags by a sample or two, as the machine's load
     # has it, and at eta_a1 = 10 that once took the learning on a converging path (no sample
     # late): eta_a1 = 30 diverges on every path (simulate: t = 1.72 s).
-    run = {"duration": 4.0} if mode == "lockstep" else {"duration": 4.0, "mode": "realtime", "time_step": 0.005,
-                                                         "sample_period": 0.02, "eta_a1": 30.0}
+    # How late in real time depends on how far the learning lags its samples (the machine's load):
+    # 2.1-2.5 s on a quiet machine, once 3.8 s; the run lasts long enough for any of them.
+    duration = 4.0 if mode == "lockstep" else 8.0
+    run = {"duration": duration} if mode == "lockstep" else {"duration": duration, "mode": "realtime", "time_step": 0.005,
+                                                             "sample_period": 0.02, "eta_a1": 30.0}
     config = write_diverging_game(tmp_path / "diverging.yaml", **run)
     result, out = _run_game(tmp_path, config, "--out", tmp_path / "run")
     assert result.returncode == 1, result.stdout + result.stderr
@@ -44,7 +47,8 @@ def test_a_diverging_game_ends_with_one_line_exit_1_and_the_diverged_object(ros_
     assert "DIVERGED at t = " in result.stdout and "(not a result)" in result.stdout  # the heading over what it has
     diverged = json.loads(out.read_text())["diverged"]
     assert {"time", "what", "value", "bound"} <= set(diverged) and diverged["value"] > diverged["bound"]
-    assert 1.0 < diverged["time"] < 3.5, diverged  # test/support/diverging_game.py: t ~ 2.1-2.5 s
+    # test/support/diverging_game.py: t ~ 2.1-2.5 s in lockstep, before the end of the run in real time
+    assert 1.0 < diverged["time"] < (3.5 if mode == "lockstep" else duration), diverged
     # Every node stopped with exit code 1 and said why (run_game fails on any other exit code).
     log_dir = ROOT / re.search(r"logs in (\S+)/$", result.stdout.splitlines()[0]).group(1)  # run_game.sh runs in ROOT
     logs = {p.name: p.read_text() for p in log_dir.glob("*.log")}
